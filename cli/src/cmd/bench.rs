@@ -1,0 +1,145 @@
+//! `l2e bench`: micro-benchmarks of relabelling and environment stepping on one core, as a table or JSON.
+
+use anyhow::{Context, Result, bail};
+use l2e_core::Scenario;
+use l2e_core::relabel::{KernelKind, Strategy, bench::bench_strategy_ms};
+use std::path::PathBuf;
+use std::process::Command;
+
+/// Flags of `l2e bench`.
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Fewer repetitions (for smoke tests; figures are noisier).
+    #[arg(long)]
+    quick: bool,
+    /// Seed of the benchmark inputs.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A Python with numpy: also time `relabel_numpy.py 100 1000` from the
+    /// anchors directory in this run and report the ratio.
+    #[arg(long)]
+    numpy_python: Option<PathBuf>,
+    /// Folder of the side-by-side anchor scripts.
+    #[arg(long, default_value = "../shared/anchors")]
+    anchors_dir: PathBuf,
+}
+
+struct Row {
+    key: &'static str,
+    value: f64,
+    unit: &'static str,
+    what: &'static str,
+}
+
+/// Runs the benchmarks and prints them.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let (reps, push_steps, maze_steps) = if args.quick {
+        (2, 500, 200_000)
+    } else {
+        (20, 20_000, 20_000_000)
+    };
+    let bias_ms = |n, m, reps| {
+        bench_strategy_ms(Strategy::Biased { n, m }, reps, args.seed).context("relabel bench")
+    };
+    let mut rows = vec![
+        Row {
+            key: "relabel_bias_100_1000_ms",
+            value: bias_ms(100, 1000, reps)?,
+            unit: "ms/episode",
+            what: "S^bias_{100,1000}, T=250, L=50, D=6, one core",
+        },
+        Row {
+            key: "relabel_bias_10_100_ms",
+            value: bias_ms(10, 100, reps * 5)?,
+            unit: "ms/episode",
+            what: "S^bias_{10,100}, same episode",
+        },
+        Row {
+            key: "relabel_uni_1000_ms",
+            value: bench_strategy_ms(Strategy::Uniform { n: 1000 }, reps, args.seed)
+                .context("relabel bench")?,
+            unit: "ms/episode",
+            what: "S^uni_1000 (rewards of 1000 plans), same episode",
+        },
+        Row {
+            key: "push_env_steps_per_s",
+            value: l2e_actor::bench::push_steps_per_s(Scenario::PushBasic, push_steps, args.seed),
+            unit: "steps/s",
+            what: "basic pushing, 50 physics sub-steps per step, random actions, one core",
+        },
+        Row {
+            key: "obstacle_env_steps_per_s",
+            value: l2e_actor::bench::push_steps_per_s(
+                Scenario::PushObstacle,
+                push_steps,
+                args.seed,
+            ),
+            unit: "steps/s",
+            what: "obstacle pushing, random actions, one core",
+        },
+        Row {
+            key: "maze_env_steps_per_s",
+            value: l2e_actor::bench::maze_steps_per_s(maze_steps, args.seed),
+            unit: "steps/s",
+            what: "2D maze, 3 obstacles, random actions, one core",
+        },
+    ];
+    if let Some(python) = &args.numpy_python {
+        let numpy_ms = numpy_anchor_ms(python, &args.anchors_dir)?;
+        let ours = rows[0].value;
+        rows.push(Row {
+            key: "relabel_numpy_bias_100_1000_ms",
+            value: numpy_ms,
+            unit: "ms/episode",
+            what: "anchors/relabel_numpy.py 100 1000 in this run",
+        });
+        rows.push(Row {
+            key: "relabel_speedup_vs_numpy",
+            value: numpy_ms / ours,
+            unit: "x",
+            what: "numpy ms / l2e ms, S^bias_{100,1000}",
+        });
+    }
+    let kernel = KernelKind::detect().name();
+    if args.json {
+        let mut obj = serde_json::Map::new();
+        for r in &rows {
+            obj.insert(r.key.into(), serde_json::json!(r.value));
+        }
+        obj.insert("relabel_kernel".into(), serde_json::json!(kernel));
+        obj.insert("quick".into(), serde_json::json!(args.quick));
+        println!("{}", serde_json::Value::Object(obj));
+    } else {
+        println!("{:<32} {:>14}  {:<11} what", "benchmark", "value", "unit");
+        for r in &rows {
+            println!("{:<32} {:>14.3}  {:<11} {}", r.key, r.value, r.unit, r.what);
+        }
+        println!("relabel kernel: {kernel}");
+    }
+    Ok(())
+}
+
+/// Runs the numpy anchor once and parses its "N ms/episode" line.
+fn numpy_anchor_ms(python: &PathBuf, dir: &std::path::Path) -> Result<f64> {
+    let script = dir.join("relabel_numpy.py");
+    let out = Command::new(python)
+        .arg(&script)
+        .args(["100", "1000"])
+        .output()
+        .with_context(|| format!("running {} {}", python.display(), script.display()))?;
+    if !out.status.success() {
+        bail!(
+            "numpy anchor failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.split_whitespace()
+        .zip(text.split_whitespace().skip(1))
+        .find(|(_, unit)| unit.starts_with("ms/episode"))
+        .and_then(|(v, _)| v.parse().ok())
+        .with_context(|| format!("no 'ms/episode' figure in the anchor's output: {text}"))
+}

@@ -1,0 +1,70 @@
+//! The `l2e` command line: `reward`, `relabel` and `bench` (later issues add `up`, `status`, `plan`, `eval`, `plot`).
+//!
+//! Exit codes: 0 success, 2 malformed input (the message names the field), 1 any other failure.
+
+mod cmd;
+mod input;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "l2e",
+    version,
+    about = "Learning to Execute: plan-conditioned RL training service"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Per-step FV-RS rewards and success flags of achieved goals under a plan (JSON in, JSON out).
+    Reward {
+        /// Input JSON file, or `-` for stdin.
+        #[arg(long, default_value = "-")]
+        input: PathBuf,
+    },
+    /// Returns of candidate plans over an episode and the S^bias selection (JSON in, JSON out).
+    Relabel {
+        /// Input JSON file, or `-` for stdin.
+        #[arg(long, default_value = "-")]
+        input: PathBuf,
+    },
+    /// Micro-benchmarks: relabelling and environment stepping on one core.
+    Bench(cmd::bench::BenchArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Reward { input } => cmd::reward::run(&input).map(|o| print_json(&o)),
+        Command::Relabel { input } => cmd::relabel::run(&input).map(|o| print_json(&o)),
+        Command::Bench(args) => {
+            return match cmd::bench::run(&args) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("l2e bench: {e:#}");
+                    ExitCode::FAILURE
+                }
+            };
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("l2e: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn print_json<T: serde::Serialize>(value: &T) {
+    println!(
+        "{}",
+        serde_json::to_string(value).expect("output types always serialise")
+    );
+}

@@ -1,0 +1,274 @@
+//! The `l2e reward`, `l2e relabel` and `l2e bench` contracts, checked by running the real binary.
+
+use serde_json::{Value, json};
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+fn l2e(args: &[&str], stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_l2e"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("l2e starts");
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(stdin.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn ok_json(args: &[&str], stdin: &str) -> Value {
+    let out = l2e(args, stdin);
+    assert!(
+        out.status.success(),
+        "l2e {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+/// The relaxed reward computed independently in f64 (reference section 2).
+fn relaxed_f64(plan: &[Vec<f64>], g: &[f64], c: f64, w: f64, o: f64, push: bool) -> (f64, bool) {
+    let last = plan.last().unwrap();
+    let (a, b) = if push { (3, 5) } else { (0, 2) };
+    let tol = if push { 0.1 } else { 0.05 };
+    let dist: f64 = (a..b).map(|i| (g[i] - last[i]).powi(2)).sum::<f64>().sqrt();
+    if dist < tol {
+        return (1.0, true);
+    }
+    let mut best = (f64::INFINITY, 0usize);
+    for (k, p) in plan.iter().enumerate() {
+        let d: f64 = p
+            .iter()
+            .zip(g)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if d < best.0 {
+            best = (d, k);
+        }
+    }
+    let l = plan.len() as f64;
+    (
+        c * (-best.0 * best.0 / (2.0 * w * w)).exp() * (o + best.1 as f64 / l),
+        false,
+    )
+}
+
+#[test]
+fn reward_matches_the_reference_formula_for_pushing() {
+    let plan: Vec<Vec<f64>> = (0..50)
+        .map(|k| {
+            let s = k as f64 / 49.0;
+            vec![-0.5 + 0.8 * s, 0.1, 0.14, -0.3 + 0.8 * s, 0.1, 0.65]
+        })
+        .collect();
+    let achieved: Vec<Vec<f64>> = (0..40)
+        .map(|t| {
+            let s = t as f64 / 39.0;
+            vec![
+                -0.6 + s,
+                0.3 * s,
+                0.2,
+                -0.35 + 0.85 * s,
+                0.05 + 0.1 * s,
+                0.65,
+            ]
+        })
+        .collect();
+    let out = ok_json(
+        &["reward", "--input", "-"],
+        &json!({"scenario": "push-basic", "plan": plan, "achieved": achieved}).to_string(),
+    );
+    let rewards = out["rewards"].as_array().unwrap();
+    let success = out["success"].as_array().unwrap();
+    assert_eq!(rewards.len(), 40);
+    assert_eq!(success.len(), 40);
+    let mut any_success = false;
+    for (t, g) in achieved.iter().enumerate() {
+        let (r, s) = relaxed_f64(&plan, g, 0.5, 0.5, 0.0, true);
+        let got = rewards[t].as_f64().unwrap();
+        assert!((got - r).abs() < 1e-5, "step {t}: {got} vs {r}");
+        assert_eq!(success[t].as_bool().unwrap(), s, "step {t}");
+        if s {
+            assert_eq!(got, 1.0);
+        } else {
+            assert!(got < 1.0);
+        }
+        any_success |= s;
+    }
+    assert!(any_success, "the trajectory ends at the goal");
+}
+
+#[test]
+fn reward_uses_the_maze_parameters() {
+    let plan = json!([[0.1, 0.1], [0.3, 0.2], [0.5, 0.5], [0.8, 0.9]]);
+    let achieved = vec![
+        vec![0.12, 0.1],
+        vec![0.31, 0.25],
+        vec![0.6, 0.6],
+        vec![0.79, 0.88],
+    ];
+    let out = ok_json(
+        &["reward"],
+        &json!({"scenario": "maze", "plan": plan, "achieved": achieved}).to_string(),
+    );
+    let planf: Vec<Vec<f64>> = serde_json::from_value(plan).unwrap();
+    for (t, g) in achieved.iter().enumerate() {
+        let (r, s) = relaxed_f64(&planf, g, 0.5, 0.05, 0.9, false);
+        assert!(
+            (out["rewards"][t].as_f64().unwrap() - r).abs() < 1e-5,
+            "step {t}"
+        );
+        assert_eq!(out["success"][t].as_bool().unwrap(), s);
+    }
+    assert_eq!(out["success"][3], json!(true));
+}
+
+fn assert_rejected(args: &[&str], input: &str, field: &str) {
+    let out = l2e(args, input);
+    assert_eq!(out.status.code(), Some(2), "exit code for {input}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(field), "stderr {err:?} should name {field}");
+    assert!(out.stdout.is_empty(), "nothing on stdout");
+}
+
+#[test]
+fn malformed_reward_input_names_the_field_and_exits_2() {
+    let r = ["reward", "--input", "-"];
+    assert_rejected(
+        &r,
+        r#"{"scenario": "push-basic", "plan": [[0,0,0,0,0,0],[1,1,1,1,1,1]]}"#,
+        "achieved",
+    );
+    assert_rejected(
+        &r,
+        r#"{"scenario": "pushing", "plan": [[0,0],[1,1]], "achieved": []}"#,
+        "scenario",
+    );
+    assert_rejected(
+        &r,
+        r#"{"scenario": "maze", "plan": [[0,0],[1]], "achieved": []}"#,
+        "plan[1]",
+    );
+    assert_rejected(
+        &r,
+        r#"{"scenario": "maze", "plan": [[0,0],[1,"a"]], "achieved": []}"#,
+        "plan[1][1]",
+    );
+    assert_rejected(
+        &r,
+        r#"{"scenario": "maze", "plan": [[0,0],[1,1]], "achieved": [[0.5]]}"#,
+        "achieved[0]",
+    );
+    assert_rejected(
+        &r,
+        r#"{"scenario": "maze", "plan": [[0,0]], "achieved": []}"#,
+        "at least 2",
+    );
+    assert_rejected(
+        &r,
+        r#"{"scenario": "maze", "plan": [[0,0],[1,1]], "achieved": [], "x": 1}"#,
+        "x",
+    );
+    assert_rejected(&r, "not json", "invalid input");
+    let out = l2e(&["reward", "--input", "/nonexistent/file.json"], "");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/file.json"));
+}
+
+fn maze_plan_through(points: &[[f64; 2]]) -> Value {
+    json!(points)
+}
+
+#[test]
+fn relabel_keeps_the_largest_distinct_returns() {
+    let achieved = json!([[0.1, 0.1], [0.2, 0.2], [0.3, 0.3]]);
+    // c0 follows the trajectory exactly; c1 = c0 (same return); c2 is off a bit; c3 far away; c4 ends at the goal.
+    let c0 = maze_plan_through(&[[0.1, 0.1], [0.2, 0.2], [0.3, 0.3], [0.9, 0.9]]);
+    let c2 = maze_plan_through(&[[0.1, 0.12], [0.2, 0.22], [0.3, 0.32], [0.9, 0.9]]);
+    let c3 = maze_plan_through(&[[0.9, 0.1], [0.9, 0.2], [0.9, 0.3], [0.9, 0.4]]);
+    let c4 = maze_plan_through(&[[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.3, 0.31]]);
+    let input = |n: usize| {
+        json!({"scenario": "maze", "n": n, "achieved": achieved,
+               "candidates": [c0, c0, c2, c3, c4]})
+        .to_string()
+    };
+    let out = ok_json(&["relabel"], &input(3));
+    let returns: Vec<f64> = serde_json::from_value(out["returns"].clone()).unwrap();
+    assert_eq!(returns.len(), 5);
+    assert_eq!(returns[0], returns[1]);
+    assert!(
+        returns[4] > returns[0],
+        "reaching the goal counts 1: {returns:?}"
+    );
+    assert!(
+        returns[0] > returns[2] && returns[2] > returns[3],
+        "{returns:?}"
+    );
+    // The three largest distinct values: c4, c0 (first occurrence, not c1), c2.
+    assert_eq!(out["kept"], json!([0, 2, 4]));
+    // Five candidates, four distinct values: n = 5 falls back to the five largest (all).
+    let out = ok_json(&["relabel"], &input(5));
+    assert_eq!(out["kept"], json!([0, 1, 2, 3, 4]));
+    // n = 4 takes the four distinct values.
+    let out = ok_json(&["relabel"], &input(4));
+    assert_eq!(out["kept"], json!([0, 2, 3, 4]));
+}
+
+#[test]
+fn malformed_relabel_input_names_the_field_and_exits_2() {
+    let r = ["relabel"];
+    let plan = "[[0.1,0.1],[0.2,0.2]]";
+    assert_rejected(
+        &r,
+        &format!(r#"{{"scenario":"maze","n":0,"achieved":[[0.1,0.1]],"candidates":[{plan}]}}"#),
+        "n",
+    );
+    assert_rejected(
+        &r,
+        &format!(r#"{{"scenario":"maze","n":-1,"achieved":[[0.1,0.1]],"candidates":[{plan}]}}"#),
+        "n",
+    );
+    assert_rejected(
+        &r,
+        r#"{"scenario":"maze","n":1,"achieved":[[0.1,0.1]],"candidates":[]}"#,
+        "candidates",
+    );
+    assert_rejected(
+        &r,
+        &format!(
+            r#"{{"scenario":"maze","n":1,"achieved":[[0.1,0.1]],"candidates":[{plan},[[0.1,0.1],[0.2,0.2],[0.3,0.3]]]}}"#
+        ),
+        "candidates[1]",
+    );
+    assert_rejected(
+        &r,
+        &format!(r#"{{"scenario":"maze","n":1,"achieved":[[0.1]],"candidates":[{plan}]}}"#),
+        "achieved[0]",
+    );
+    assert_rejected(
+        &r,
+        &format!(r#"{{"scenario":"maze","n":1,"candidates":[{plan}]}}"#),
+        "achieved",
+    );
+}
+
+#[test]
+fn bench_json_has_the_contract_keys() {
+    let out = ok_json(&["bench", "--json", "--quick"], "");
+    for key in [
+        "relabel_bias_100_1000_ms",
+        "push_env_steps_per_s",
+        "maze_env_steps_per_s",
+    ] {
+        let v = out[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing in {out}"));
+        assert!(v.is_finite() && v > 0.0, "{key} = {v}");
+    }
+}

@@ -1,0 +1,325 @@
+//! Resolution of the file form into a [`RunConfig`] (scenario defaults filled in) and its inverse.
+
+use super::RunConfig;
+use super::raw::{
+    AutoOr, RawCluster, RawConfig, RawEnv, RawPlan, RawReplay, RawReward, RawRun, RawSac,
+    StrategyName,
+};
+use super::sections::{
+    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoal, PlanConfig,
+    ReplayConfig, ReplayStrategy, RunSettings, SacConfig, TargetEntropy,
+};
+use crate::encoder::Encoding;
+use crate::error::{Error, Result};
+use crate::reward::RewardParams;
+use crate::scenario::Scenario;
+
+/// The only config version this build reads and writes.
+pub const CONFIG_VERSION: i64 = 1;
+
+/// f64 from the file into an f32 field, rejecting what f32 cannot hold.
+fn to_f32(field: &str, v: f64) -> Result<f32> {
+    let x = v as f32;
+    if !v.is_finite() || !x.is_finite() {
+        return Err(Error::invalid(field, "not a finite number"));
+    }
+    Ok(x)
+}
+
+/// An f32 as the f64 its shortest decimal form denotes (0.1f32 -> 0.1), so the
+/// written file shows what was meant and reads back as the same f32.
+fn pretty_f64(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(v as f64)
+}
+
+fn strategy(raw: &RawReplay) -> Result<ReplayStrategy> {
+    let name = raw.strategy.unwrap_or(StrategyName::Bias);
+    let allowed: &[&str] = match name {
+        StrategyName::None => &[],
+        StrategyName::Uniform => &["n"],
+        StrategyName::Bias => &["n", "m"],
+        StrategyName::HerFuture | StrategyName::HerEpisode | StrategyName::HerFinal => &["k"],
+    };
+    let mut s = match name {
+        StrategyName::None => ReplayStrategy::None,
+        StrategyName::Uniform => ReplayStrategy::Uniform {
+            n: raw.n.unwrap_or(1000),
+        },
+        StrategyName::Bias => ReplayStrategy::Bias {
+            n: raw.n.unwrap_or(100),
+            m: raw.m.unwrap_or(1000),
+        },
+        StrategyName::HerFuture => ReplayStrategy::Her {
+            goal: HerGoal::Future,
+            k: 5,
+        },
+        StrategyName::HerEpisode => ReplayStrategy::Her {
+            goal: HerGoal::Episode,
+            k: 5,
+        },
+        StrategyName::HerFinal => ReplayStrategy::Her {
+            goal: HerGoal::Final,
+            k: 5,
+        },
+    };
+    if let ReplayStrategy::Her { k, .. } = &mut s {
+        *k = raw.k.unwrap_or(*k);
+    }
+    for (key, given) in [
+        ("n", raw.n.is_some()),
+        ("m", raw.m.is_some()),
+        ("k", raw.k.is_some()),
+    ] {
+        if given && !allowed.contains(&key) {
+            return Err(Error::invalid(
+                format!("replay.{key}"),
+                format!("is not used by strategy {:?}", s.name()),
+            ));
+        }
+    }
+    Ok(s)
+}
+
+/// Fills every missing key with the published value for the chosen scenario, then validates.
+pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
+    if let Some(v) = raw.version
+        && v != CONFIG_VERSION
+    {
+        return Err(Error::invalid(
+            "version",
+            format!("unsupported config version {v} (this build reads version {CONFIG_VERSION})"),
+        ));
+    }
+    let RawConfig {
+        run,
+        env,
+        plan,
+        reward,
+        replay,
+        sac,
+        cluster,
+        ..
+    } = raw;
+
+    let scenario = match &run.scenario {
+        None => Scenario::PushBasic,
+        Some(s) => s.parse::<Scenario>().map_err(|_| {
+            Error::invalid(
+                "run.scenario",
+                format!("unknown scenario {s:?} (expected push-basic, push-obstacle or maze)"),
+            )
+        })?,
+    };
+    let run = RunSettings {
+        seed: run.seed.unwrap_or(0),
+        scenario,
+        name: run.name.unwrap_or_else(|| scenario.name().to_owned()),
+        max_env_steps: run.max_env_steps,
+        eval_interval: run
+            .eval_interval
+            .unwrap_or(scenario.default_eval_interval()),
+        eval_episodes: run.eval_episodes.unwrap_or(30),
+    };
+    let env = EnvConfig {
+        action_noise: match env.action_noise {
+            Some(v) => to_f32("env.action_noise", v)?,
+            None => scenario.default_action_noise(),
+        },
+        drift: env.drift.unwrap_or(scenario.default_drift()),
+        random_finger_start: env.random_finger_start.unwrap_or(false),
+        episode_len: env.episode_len.unwrap_or(scenario.episode_len()),
+        maze_obstacles: env
+            .maze_obstacles
+            .unwrap_or(crate::geometry::MAZE_OBSTACLES),
+    };
+    let plan = PlanConfig {
+        length: plan.length.unwrap_or(scenario.default_plan_len()),
+        keyframes: plan.keyframes.unwrap_or(scenario.default_keyframes()),
+        encoding: plan.encoding.unwrap_or(Encoding::default_for(scenario)),
+    };
+
+    let ent_coef = match (sac.ent_coef, sac.ent_coef_init) {
+        (None | Some(AutoOr::Auto), init) => EntCoef::Auto {
+            init: init.unwrap_or(1.0),
+        },
+        (Some(AutoOr::Value(v)), None) => EntCoef::Fixed(v),
+        (Some(AutoOr::Value(_)), Some(_)) => {
+            return Err(Error::invalid(
+                "sac.ent_coef_init",
+                "is only used with ent_coef = \"auto\"",
+            ));
+        }
+    };
+    let sac = SacConfig {
+        learning_rate: sac.learning_rate.unwrap_or(3e-4),
+        batch_size: sac.batch_size.unwrap_or(256),
+        gamma: sac.gamma.unwrap_or(scenario.default_gamma()),
+        tau: sac.tau.unwrap_or(0.005),
+        learning_starts: sac.learning_starts.unwrap_or(5000),
+        gradient_steps_per_env_step: sac.gradient_steps_per_env_step.unwrap_or(1.0),
+        target_entropy: match sac.target_entropy {
+            None | Some(AutoOr::Auto) => TargetEntropy::Auto,
+            Some(AutoOr::Value(v)) => TargetEntropy::Value(v),
+        },
+        ent_coef,
+        net_arch: sac.net_arch.unwrap_or_else(|| scenario.default_net_arch()),
+        use_sde: sac.use_sde.unwrap_or(true),
+        log_std_init: sac.log_std_init.unwrap_or(-3.0),
+        sde_sample_freq: sac.sde_sample_freq.unwrap_or(-1),
+        action_noise_sigma: sac.action_noise_sigma.unwrap_or(0.1),
+        device: sac.device.unwrap_or(Device::Auto),
+        publish_every: sac.publish_every.unwrap_or(100),
+        checkpoint_every: sac.checkpoint_every.unwrap_or(100_000),
+    };
+
+    let published = RewardParams::published(scenario);
+    let f = |field: &str, v: Option<f64>, default: f32| v.map_or(Ok(default), |v| to_f32(field, v));
+    let reward = RewardParams {
+        shaping: reward.shaping.unwrap_or(published.shaping),
+        scale: f("reward.scale", reward.scale, published.scale)?,
+        width: f("reward.width", reward.width, published.width)?,
+        offset: f("reward.offset", reward.offset, published.offset)?,
+        cutoff: f("reward.cutoff", reward.cutoff, published.cutoff)?,
+        // Potential-based shaping keeps the optimal policy only with the RL discount.
+        gamma: f("reward.gamma", reward.gamma, sac.gamma as f32)?,
+    };
+
+    let replay = ReplayConfig {
+        strategy: strategy(&replay)?,
+        capacity: replay.capacity.unwrap_or(1_000_000),
+        capacity_counts: replay.capacity_counts.unwrap_or(CapacityCounts::All),
+        min_size: replay
+            .min_size
+            .unwrap_or(usize::try_from(sac.learning_starts).unwrap_or(usize::MAX)),
+        batch_size: replay.batch_size.unwrap_or(sac.batch_size),
+        pool_capacity: replay.pool_capacity.unwrap_or(100_000),
+        samples_per_insert: replay
+            .samples_per_insert
+            .unwrap_or(sac.gradient_steps_per_env_step),
+        rate_tolerance: replay.rate_tolerance.unwrap_or(10_000.0),
+        rate_limiter: replay.rate_limiter.unwrap_or(true),
+        fsync: replay.fsync.unwrap_or(Fsync::Interval),
+        fsync_interval_ms: replay.fsync_interval_ms.unwrap_or(1000),
+        snapshot_interval_s: replay.snapshot_interval_s.unwrap_or(600),
+    };
+    let cluster = ClusterConfig {
+        replay_shards: cluster.replay_shards.unwrap_or(1),
+        actors: cluster.actors.unwrap_or(2),
+        envs_per_actor: cluster.envs_per_actor.unwrap_or(8),
+        planner_workers: cluster.planner_workers.unwrap_or(2),
+        evaluator: cluster.evaluator.unwrap_or(true),
+        host: cluster.host.unwrap_or_else(|| "127.0.0.1".to_owned()),
+    };
+
+    let cfg = RunConfig {
+        run,
+        env,
+        plan,
+        reward,
+        replay,
+        sac,
+        cluster,
+    };
+    super::validate::validate(&cfg)?;
+    Ok(cfg)
+}
+
+/// The file form with every key written out.
+pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
+    let (strategy, n, m, k) = match c.replay.strategy {
+        ReplayStrategy::None => (StrategyName::None, None, None, None),
+        ReplayStrategy::Uniform { n } => (StrategyName::Uniform, Some(n), None, None),
+        ReplayStrategy::Bias { n, m } => (StrategyName::Bias, Some(n), Some(m), None),
+        ReplayStrategy::Her { goal, k } => {
+            let name = match goal {
+                HerGoal::Future => StrategyName::HerFuture,
+                HerGoal::Episode => StrategyName::HerEpisode,
+                HerGoal::Final => StrategyName::HerFinal,
+            };
+            (name, None, None, Some(k))
+        }
+    };
+    let (ent_coef, ent_coef_init) = match c.sac.ent_coef {
+        EntCoef::Auto { init } => (AutoOr::Auto, Some(init)),
+        EntCoef::Fixed(v) => (AutoOr::Value(v), None),
+    };
+    let r = &c.reward;
+    RawConfig {
+        version: Some(CONFIG_VERSION),
+        run: RawRun {
+            seed: Some(c.run.seed),
+            scenario: Some(c.run.scenario.name().to_owned()),
+            name: Some(c.run.name.clone()),
+            max_env_steps: c.run.max_env_steps,
+            eval_interval: Some(c.run.eval_interval),
+            eval_episodes: Some(c.run.eval_episodes),
+        },
+        env: RawEnv {
+            action_noise: Some(pretty_f64(c.env.action_noise)),
+            drift: Some(c.env.drift),
+            random_finger_start: Some(c.env.random_finger_start),
+            episode_len: Some(c.env.episode_len),
+            maze_obstacles: Some(c.env.maze_obstacles),
+        },
+        plan: RawPlan {
+            length: Some(c.plan.length),
+            keyframes: Some(c.plan.keyframes),
+            encoding: Some(c.plan.encoding),
+        },
+        reward: RawReward {
+            shaping: Some(r.shaping),
+            scale: Some(pretty_f64(r.scale)),
+            width: Some(pretty_f64(r.width)),
+            offset: Some(pretty_f64(r.offset)),
+            cutoff: Some(pretty_f64(r.cutoff)),
+            gamma: Some(pretty_f64(r.gamma)),
+        },
+        replay: RawReplay {
+            strategy: Some(strategy),
+            n,
+            m,
+            k,
+            capacity: Some(c.replay.capacity),
+            capacity_counts: Some(c.replay.capacity_counts),
+            min_size: Some(c.replay.min_size),
+            batch_size: Some(c.replay.batch_size),
+            pool_capacity: Some(c.replay.pool_capacity),
+            samples_per_insert: Some(c.replay.samples_per_insert),
+            rate_tolerance: Some(c.replay.rate_tolerance),
+            rate_limiter: Some(c.replay.rate_limiter),
+            fsync: Some(c.replay.fsync),
+            fsync_interval_ms: Some(c.replay.fsync_interval_ms),
+            snapshot_interval_s: Some(c.replay.snapshot_interval_s),
+        },
+        sac: RawSac {
+            learning_rate: Some(c.sac.learning_rate),
+            batch_size: Some(c.sac.batch_size),
+            gamma: Some(c.sac.gamma),
+            tau: Some(c.sac.tau),
+            learning_starts: Some(c.sac.learning_starts),
+            gradient_steps_per_env_step: Some(c.sac.gradient_steps_per_env_step),
+            target_entropy: Some(match c.sac.target_entropy {
+                TargetEntropy::Auto => AutoOr::Auto,
+                TargetEntropy::Value(v) => AutoOr::Value(v),
+            }),
+            ent_coef: Some(ent_coef),
+            ent_coef_init,
+            net_arch: Some(c.sac.net_arch.clone()),
+            use_sde: Some(c.sac.use_sde),
+            log_std_init: Some(c.sac.log_std_init),
+            sde_sample_freq: Some(c.sac.sde_sample_freq),
+            action_noise_sigma: Some(c.sac.action_noise_sigma),
+            device: Some(c.sac.device),
+            publish_every: Some(c.sac.publish_every),
+            checkpoint_every: Some(c.sac.checkpoint_every),
+        },
+        cluster: RawCluster {
+            replay_shards: Some(c.cluster.replay_shards),
+            actors: Some(c.cluster.actors),
+            envs_per_actor: Some(c.cluster.envs_per_actor),
+            planner_workers: Some(c.cluster.planner_workers),
+            evaluator: Some(c.cluster.evaluator),
+            host: Some(c.cluster.host.clone()),
+        },
+    }
+}

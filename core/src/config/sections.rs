@@ -1,0 +1,290 @@
+//! The resolved sections of a run configuration: plain fields, every default filled in for the scenario.
+
+use crate::encoder::Encoding;
+use crate::scenario::Scenario;
+
+/// `[run]`: what this run is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSettings {
+    /// Seed of everything random in the run (default 0).
+    pub seed: u64,
+    /// The task (default push-basic).
+    pub scenario: Scenario,
+    /// Name of the run, used for its directory (default: the scenario's name).
+    /// Letters, digits, `.`, `_` and `-` only.
+    pub name: String,
+    /// Stop after this many environment transitions (default: run until stopped).
+    pub max_env_steps: Option<u64>,
+    /// Environment transitions between evaluations (default: 50,000 basic and
+    /// maze, 250,000 obstacle; reference section 7).
+    pub eval_interval: u64,
+    /// Test episodes per evaluation, deterministic policy (default 30).
+    pub eval_episodes: usize,
+}
+
+/// `[env]`: the environment (reference section 4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvConfig {
+    /// Action uncertainty u (pushing: 0.1 basic, 0.5 obstacle) or, for the maze,
+    /// the half-width of the additive uniform action noise (0.01).
+    pub action_noise: f32,
+    /// Whether the pushing perturbation is the one-sided drift (true for basic
+    /// pushing, false for obstacle pushing; ignored by the maze).
+    pub drift: bool,
+    /// Draw the finger's start uniformly in [-1, 1]^2 instead of fixing it at
+    /// (0, 0) (default false: the L2E runs fix it). Pushing only; it adds the
+    /// finger start to the analytical encoding.
+    pub random_finger_start: bool,
+    /// Steps per episode (default 250; a truncation, not a terminal state).
+    pub episode_len: usize,
+    /// Obstacles drawn per maze episode (default 3; ignored by pushing).
+    pub maze_obstacles: usize,
+}
+
+/// `[plan]`: the plans the planner produces and how the policy sees them (reference sections 2, 5, 6).
+///
+/// Plan density: the reference finds that 50, 12 or 3 plan states make little
+/// difference (3 starts a little slower), so `length` can be lowered to cut the
+/// relabelling cost (it is linear in L); with `encoding = "none"` it also sets
+/// the size of the policy input (L * D).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanConfig {
+    /// Plan length L (default 50 basic, 100 obstacle, 20 maze; >= 2).
+    pub length: usize,
+    /// Intermediate box keyframes of the Manhattan planner (default 0 basic,
+    /// 1 obstacle; must be 0 for the maze).
+    pub keyframes: usize,
+    /// What the policy sees of the plan (default analytical for pushing, none
+    /// for the maze, whose moving obstacles leave no analytical summary).
+    pub encoding: Encoding,
+}
+
+/// Which HER goal-selection strategy relabels transitions (reference section 3 baseline).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum HerGoal {
+    /// A goal achieved later in the same episode.
+    Future,
+    /// A goal achieved anywhere in the same episode.
+    Episode,
+    /// The goal achieved at the end of the episode.
+    Final,
+}
+
+/// The replay (relabelling) strategy a shard runs on every inserted episode (reference section 3).
+///
+/// In TOML: `strategy = "bias"` with `n`, `m`; `"uniform"` with `n`;
+/// `"her-future"`, `"her-episode"`, `"her-final"` with `k`; `"none"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ReplayStrategy {
+    /// Store only the real experience.
+    None,
+    /// S^uni_n: relabel the episode with n plans drawn uniformly from the pool.
+    Uniform {
+        /// Relabelled copies per episode (default 1000).
+        n: usize,
+    },
+    /// S^bias_{n,m}: draw m plans, keep the n with the largest distinct returns.
+    Bias {
+        /// Relabelled copies kept per episode (default 100).
+        n: usize,
+        /// Plans drawn and scored per episode (default 1000).
+        m: usize,
+    },
+    /// HER with goals only (binary reward), k relabelled goals per transition.
+    Her {
+        /// Goal selection.
+        goal: HerGoal,
+        /// Relabelled goals per transition (default 5).
+        k: usize,
+    },
+}
+
+impl ReplayStrategy {
+    /// The published L2E strategy, S^bias_{100,1000}.
+    pub const PUBLISHED: ReplayStrategy = ReplayStrategy::Bias { n: 100, m: 1000 };
+
+    /// The `strategy` key's value for this strategy.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ReplayStrategy::None => "none",
+            ReplayStrategy::Uniform { .. } => "uniform",
+            ReplayStrategy::Bias { .. } => "bias",
+            ReplayStrategy::Her {
+                goal: HerGoal::Future,
+                ..
+            } => "her-future",
+            ReplayStrategy::Her {
+                goal: HerGoal::Episode,
+                ..
+            } => "her-episode",
+            ReplayStrategy::Her {
+                goal: HerGoal::Final,
+                ..
+            } => "her-final",
+        }
+    }
+
+    /// Relabelled transitions stored per real transition (n for plan replay, k for HER).
+    pub fn copies_per_transition(&self) -> usize {
+        match *self {
+            ReplayStrategy::None => 0,
+            ReplayStrategy::Uniform { n } | ReplayStrategy::Bias { n, .. } => n,
+            ReplayStrategy::Her { k, .. } => k,
+        }
+    }
+}
+
+/// What `replay.capacity` counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CapacityCounts {
+    /// Real plus relabelled transitions, as the reference's single buffer does
+    /// (with S^bias_{100,1000} one episode then takes 101 * 250 of the 1e6 slots).
+    All,
+    /// Real transitions only; relabelled copies are evicted with their episode.
+    Real,
+}
+
+/// When a replay shard's write-ahead log is flushed to disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Fsync {
+    /// Never fsync (the OS flushes when it likes).
+    Never,
+    /// Fsync before acknowledging every insert.
+    Always,
+    /// Fsync every `fsync_interval_ms`.
+    Interval,
+}
+
+/// `[replay]`: the replay shards (reference sections 3 and 7; architecture data flow 3 and 5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayConfig {
+    /// Relabelling strategy (default S^bias_{100,1000}).
+    pub strategy: ReplayStrategy,
+    /// Transitions kept, over all shards (default 1,000,000).
+    pub capacity: usize,
+    /// Whether `capacity` counts relabelled copies too (default all, as the reference).
+    pub capacity_counts: CapacityCounts,
+    /// Real transitions stored before sampling starts (default: `sac.learning_starts`).
+    pub min_size: usize,
+    /// Transitions per sampled batch (default: `sac.batch_size`).
+    pub batch_size: usize,
+    /// Plans kept in the plan pool, one per episode (default 100,000).
+    pub pool_capacity: usize,
+    /// Sampled batches per inserted real transition the rate limiter holds
+    /// (default: `sac.gradient_steps_per_env_step`, 1.0 = the reference's one
+    /// gradient step of batch 256 per environment step).
+    pub samples_per_insert: f64,
+    /// How many batches sampling may run ahead of or behind the target ratio
+    /// before the limiter blocks the faster side (default 10,000; keep it above
+    /// actors * envs_per_actor * episode_len * samples_per_insert, one wave of episodes).
+    pub rate_tolerance: f64,
+    /// Whether the rate limiter is on (default true).
+    pub rate_limiter: bool,
+    /// Write-ahead-log fsync policy (default interval).
+    pub fsync: Fsync,
+    /// Milliseconds between fsyncs with `fsync = "interval"` (default 1000).
+    pub fsync_interval_ms: u64,
+    /// Seconds between snapshots of a shard; 0 disables them (default 600).
+    pub snapshot_interval_s: u64,
+}
+
+/// Target entropy of the automatic entropy tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TargetEntropy {
+    /// `-dim(action)` (the reference).
+    Auto,
+    /// A fixed value.
+    Value(f64),
+}
+
+impl TargetEntropy {
+    /// The number to use for an action space of `action_dim` components.
+    pub fn value(&self, action_dim: usize) -> f64 {
+        match *self {
+            TargetEntropy::Auto => -(action_dim as f64),
+            TargetEntropy::Value(v) => v,
+        }
+    }
+}
+
+/// Entropy coefficient alpha.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EntCoef {
+    /// Tuned automatically from `init` (the reference: init 1.0).
+    Auto {
+        /// Initial value.
+        init: f64,
+    },
+    /// Fixed.
+    Fixed(f64),
+}
+
+/// Where the learner computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Device {
+    /// CUDA when available, otherwise CPU.
+    Auto,
+    /// CPU.
+    Cpu,
+    /// CUDA (an error when not available).
+    Cuda,
+}
+
+/// `[sac]`: the learner (reference section 7).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SacConfig {
+    /// Adam learning rate of actor, critics and entropy coefficient (3e-4).
+    pub learning_rate: f64,
+    /// Batch size of a gradient step (256).
+    pub batch_size: usize,
+    /// Discount (0.9 pushing, 0.8 maze).
+    pub gamma: f64,
+    /// Target smoothing coefficient (0.005).
+    pub tau: f64,
+    /// Environment transitions before the first gradient step (5000).
+    pub learning_starts: u64,
+    /// Gradient steps per environment transition (1.0).
+    pub gradient_steps_per_env_step: f64,
+    /// Target entropy (auto: -dim(action)).
+    pub target_entropy: TargetEntropy,
+    /// Entropy coefficient (auto from 1.0).
+    pub ent_coef: EntCoef,
+    /// Hidden layers of the policy and of each of the two critics
+    /// ([1024, 512, 256, 128, 64, 32] basic, [512, 512, 512] obstacle,
+    /// [512, 256, 128, 64, 32] maze).
+    pub net_arch: Vec<usize>,
+    /// Generalised state-dependent exploration (true).
+    pub use_sde: bool,
+    /// Initial log standard deviation of gSDE (-3.0).
+    pub log_std_init: f64,
+    /// Steps between redraws of the gSDE exploration matrix; -1 = once per episode (-1).
+    pub sde_sample_freq: i64,
+    /// Standard deviation of the added Gaussian action noise (0.1).
+    pub action_noise_sigma: f64,
+    /// Compute device (auto).
+    pub device: Device,
+    /// Gradient steps between weight publications to the actors (100).
+    pub publish_every: u64,
+    /// Gradient steps between checkpoints; 0 disables them (100,000).
+    pub checkpoint_every: u64,
+}
+
+/// `[cluster]`: process counts and addresses (architecture: deployment).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClusterConfig {
+    /// Replay shards (1).
+    pub replay_shards: usize,
+    /// Actor processes (2).
+    pub actors: usize,
+    /// Environments M stepped by each actor (8).
+    pub envs_per_actor: usize,
+    /// Planner worker threads (2).
+    pub planner_workers: usize,
+    /// Whether an evaluator runs the evaluation protocol (true).
+    pub evaluator: bool,
+    /// Host the services listen on (127.0.0.1).
+    pub host: String,
+}

@@ -1,0 +1,39 @@
+//! The one error type of l2e-core, with structured fields.
+
+/// Everything that can go wrong in l2e-core.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum Error {
+    /// A value failed validation; `field` names it the way a user wrote it.
+    #[error("invalid {field}: {reason}")]
+    Invalid {
+        /// The field (for example `plan[3][1]` or `replay.n`).
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A scenario name that is not one of push-basic, push-obstacle, maze.
+    #[error("unknown scenario {name:?} (expected push-basic, push-obstacle or maze)")]
+    UnknownScenario {
+        /// The name that was given.
+        name: String,
+    },
+    /// A configuration file that does not parse or does not validate.
+    #[error("config: {message}")]
+    Config {
+        /// The parser's or validator's message, naming the key.
+        message: String,
+    },
+}
+
+impl Error {
+    /// Shorthand for [`Error::Invalid`].
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::Invalid {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Result alias of l2e-core.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

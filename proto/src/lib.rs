@@ -1,0 +1,22 @@
+//! The `l2e.v1` gRPC protocol: generated prost messages, tonic clients and
+//! servers, the encoded descriptor set for reflection, and small helpers.
+//!
+//! Services: [`v1::planner_server::Planner`], [`v1::replay_server::Replay`],
+//! [`v1::learner_server::Learner`] and [`v1::agent_server::Agent`] (actors and
+//! evaluators); every one of them answers `Status` with a [`v1::Status`].
+
+pub mod conv;
+pub mod error;
+pub mod shape;
+
+pub use error::{Error, Result};
+
+/// Generated code of the `l2e.v1` package (messages, enums, clients, servers).
+pub mod v1 {
+    tonic::include_proto!("l2e.v1");
+}
+
+/// The encoded `FileDescriptorSet` of every `l2e.v1` file, with source info
+/// (comments), for gRPC reflection and for tools that inspect the protocol.
+pub const FILE_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/l2e_v1_descriptor.bin"));

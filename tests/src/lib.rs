@@ -1,0 +1,1 @@
+//! l2e-tests: helpers shared by the cross-process integration tests in `tests/tests/`.
