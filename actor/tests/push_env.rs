@@ -323,3 +323,46 @@ fn bad_config_and_bad_starts_are_rejected() {
     assert!(!PushConfig::published(Scenario::PushObstacle).drift);
     assert!(PushConfig::published(Scenario::PushBasic).drift);
 }
+
+#[test]
+fn drift_slows_the_finger_and_centred_noise_does_not() {
+    let a = [0.05f32, 0.05, 0.0];
+    let norm = (2.0f32 * 0.05 * 0.05).sqrt();
+    for (drift, u) in [(true, 0.1f32), (false, 0.5)] {
+        let mut env = PushEnv::new(PushConfig {
+            obstacle: false,
+            action_noise: u,
+            drift,
+            random_finger_start: false,
+        })
+        .unwrap();
+        let (mut sum, mut n) = (0.0f64, 0usize);
+        for seed in 0..40u64 {
+            env.reset_to(
+                seed,
+                [-1.0, -1.0, FINGER_Z_NOMINAL],
+                [1.2, -1.2],
+                [0.0, 0.0],
+            )
+            .unwrap();
+            for _ in 0..20 {
+                let before = env.finger();
+                env.step(&a);
+                let after = env.finger();
+                sum += (after[0] - before[0]) as f64 - a[0] as f64;
+                n += 1;
+            }
+        }
+        let mean = sum / n as f64;
+        if drift {
+            // Expected -u * ||a||.
+            let expect = -(u * norm) as f64;
+            assert!(
+                (mean - expect).abs() < 0.1 * expect.abs(),
+                "drift mean {mean}, expected {expect}"
+            );
+        } else {
+            assert!(mean.abs() < 0.1 * (u * norm) as f64, "centred mean {mean}");
+        }
+    }
+}

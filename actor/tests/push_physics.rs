@@ -16,10 +16,9 @@ fn quiet(obstacle: bool) -> PushEnv {
 
 /// Roll and pitch (radians) of a quaternion (w, x, y, z): the tilt of the box's z axis.
 fn tilt(q: [f32; 4]) -> f32 {
-    let [w, x, y, _z] = q;
+    let [_w, x, y, _z] = q;
     // z component of the rotated z axis.
     let zz = 1.0 - 2.0 * (x * x + y * y);
-    let _ = w;
     zz.clamp(-1.0, 1.0).acos()
 }
 

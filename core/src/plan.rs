@@ -26,7 +26,7 @@ impl Plan {
                 format!("state dimension {dim} does not match {scenario} (expected {want})"),
             ));
         }
-        if states.len() % dim != 0 {
+        if !states.len().is_multiple_of(dim) {
             return Err(Error::invalid(
                 "plan",
                 format!(

@@ -379,4 +379,59 @@ mod tests {
         p.scale = 0.6;
         assert!(RewardFn::new(Scenario::Maze, p).is_err());
     }
+
+    mod props {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn scenario() -> impl Strategy<Value = Scenario> {
+            prop::sample::select(Scenario::ALL.to_vec())
+        }
+
+        proptest! {
+            /// Shaping never reaches the goal reward: the bonus stays below 1,
+            /// and every success scores exactly 1, for every shaping variant.
+            #[test]
+            fn bonus_below_one_and_success_exactly_one(
+                sc in scenario(),
+                len in 2usize..30,
+                seed in any::<u64>(),
+                shaping in prop::sample::select(vec![
+                    Shaping::Relaxed, Shaping::CutOff, Shaping::Sum, Shaping::BoxDistance,
+                ]),
+                scale in 0.0f32..0.52,
+                width in 0.01f32..2.0,
+            ) {
+                use rand::{Rng, SeedableRng};
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+                let dim = sc.state_dim();
+                let plan: Vec<f32> = (0..len * dim).map(|_| rng.random_range(-1.5f32..1.5)).collect();
+                let params = RewardParams {
+                    shaping,
+                    scale,
+                    width,
+                    offset: if sc.is_push() { 0.0 } else { 0.9 },
+                    ..RewardParams::published(sc)
+                };
+                let r = RewardFn::new(sc, params).unwrap();
+                let last = &plan[(len - 1) * dim..];
+                for _ in 0..20 {
+                    let mut g: Vec<f32> = (0..dim).map(|_| rng.random_range(-1.5f32..1.5)).collect();
+                    if rng.random_bool(0.3) {
+                        // Land near the goal.
+                        for (gi, li) in g.iter_mut().zip(last) {
+                            *gi = li + rng.random_range(-0.06f32..0.06);
+                        }
+                    }
+                    let v = r.reward(&plan, None, &g);
+                    if r.is_success(&g, last) {
+                        prop_assert_eq!(v, 1.0);
+                    } else {
+                        prop_assert!(v < 1.0, "reward {} without success", v);
+                        prop_assert!(r.relaxed_bonus(&plan, &g) < 1.0);
+                    }
+                }
+            }
+        }
+    }
 }

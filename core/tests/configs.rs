@@ -1,7 +1,7 @@
 //! Every example config in deploy/configs parses, validates, names its scenario and writes out every key.
 
 use l2e_core::Scenario;
-use l2e_core::config::{ReplayStrategy, RunConfig};
+use l2e_core::config::{RunConfig, Strategy};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
@@ -100,7 +100,7 @@ fn smoke_config_is_small() {
     let c = RunConfig::load(configs_dir().join("maze-smoke.toml")).unwrap();
     assert_eq!(c.scenario(), Scenario::Maze);
     assert_eq!(c.sac().net_arch, vec![64, 64]);
-    assert_eq!(c.replay().strategy, ReplayStrategy::Bias { n: 10, m: 100 });
+    assert_eq!(c.replay().strategy, Strategy::Biased { n: 10, m: 100 });
     assert_eq!(c.replay().capacity, 200_000);
     assert!(c.replay().min_size <= 1000);
     assert!(c.run().max_env_steps.is_some_and(|m| m <= 50_000));

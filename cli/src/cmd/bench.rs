@@ -81,6 +81,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             what: "obstacle pushing, random actions, one core",
         },
         Row {
+            key: "push_env_pusher_steps_per_s",
+            value: l2e_actor::bench::pusher_steps_per_s(
+                Scenario::PushBasic,
+                push_steps / 4,
+                args.seed,
+            ),
+            unit: "steps/s",
+            what: "basic pushing, scripted pusher in contact with the box (worst case), one core",
+        },
+        Row {
             key: "maze_env_steps_per_s",
             value: l2e_actor::bench::maze_steps_per_s(maze_steps, args.seed),
             unit: "steps/s",

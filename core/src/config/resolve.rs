@@ -6,8 +6,8 @@ use super::raw::{
     StrategyName,
 };
 use super::sections::{
-    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoal, PlanConfig,
-    ReplayConfig, ReplayStrategy, RunSettings, SacConfig, TargetEntropy,
+    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, PlanConfig,
+    ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
 };
 use crate::encoder::Encoding;
 use crate::error::{Error, Result};
@@ -32,7 +32,7 @@ fn pretty_f64(v: f32) -> f64 {
     v.to_string().parse().unwrap_or(v as f64)
 }
 
-fn strategy(raw: &RawReplay) -> Result<ReplayStrategy> {
+fn strategy(raw: &RawReplay) -> Result<Strategy> {
     let name = raw.strategy.unwrap_or(StrategyName::Bias);
     let allowed: &[&str] = match name {
         StrategyName::None => &[],
@@ -41,28 +41,28 @@ fn strategy(raw: &RawReplay) -> Result<ReplayStrategy> {
         StrategyName::HerFuture | StrategyName::HerEpisode | StrategyName::HerFinal => &["k"],
     };
     let mut s = match name {
-        StrategyName::None => ReplayStrategy::None,
-        StrategyName::Uniform => ReplayStrategy::Uniform {
+        StrategyName::None => Strategy::None,
+        StrategyName::Uniform => Strategy::Uniform {
             n: raw.n.unwrap_or(1000),
         },
-        StrategyName::Bias => ReplayStrategy::Bias {
+        StrategyName::Bias => Strategy::Biased {
             n: raw.n.unwrap_or(100),
             m: raw.m.unwrap_or(1000),
         },
-        StrategyName::HerFuture => ReplayStrategy::Her {
-            goal: HerGoal::Future,
+        StrategyName::HerFuture => Strategy::Her {
+            goals: HerGoals::Future,
             k: 5,
         },
-        StrategyName::HerEpisode => ReplayStrategy::Her {
-            goal: HerGoal::Episode,
+        StrategyName::HerEpisode => Strategy::Her {
+            goals: HerGoals::Episode,
             k: 5,
         },
-        StrategyName::HerFinal => ReplayStrategy::Her {
-            goal: HerGoal::Final,
+        StrategyName::HerFinal => Strategy::Her {
+            goals: HerGoals::Final,
             k: 5,
         },
     };
-    if let ReplayStrategy::Her { k, .. } = &mut s {
+    if let Strategy::Her { k, .. } = &mut s {
         *k = raw.k.unwrap_or(*k);
     }
     for (key, given) in [
@@ -73,7 +73,7 @@ fn strategy(raw: &RawReplay) -> Result<ReplayStrategy> {
         if given && !allowed.contains(&key) {
             return Err(Error::invalid(
                 format!("replay.{key}"),
-                format!("is not used by strategy {:?}", s.name()),
+                format!("is not used by strategy {:?}", s.config_name()),
             ));
         }
     }
@@ -227,14 +227,14 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
 /// The file form with every key written out.
 pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
     let (strategy, n, m, k) = match c.replay.strategy {
-        ReplayStrategy::None => (StrategyName::None, None, None, None),
-        ReplayStrategy::Uniform { n } => (StrategyName::Uniform, Some(n), None, None),
-        ReplayStrategy::Bias { n, m } => (StrategyName::Bias, Some(n), Some(m), None),
-        ReplayStrategy::Her { goal, k } => {
-            let name = match goal {
-                HerGoal::Future => StrategyName::HerFuture,
-                HerGoal::Episode => StrategyName::HerEpisode,
-                HerGoal::Final => StrategyName::HerFinal,
+        Strategy::None => (StrategyName::None, None, None, None),
+        Strategy::Uniform { n } => (StrategyName::Uniform, Some(n), None, None),
+        Strategy::Biased { n, m } => (StrategyName::Bias, Some(n), Some(m), None),
+        Strategy::Her { goals, k } => {
+            let name = match goals {
+                HerGoals::Future => StrategyName::HerFuture,
+                HerGoals::Episode => StrategyName::HerEpisode,
+                HerGoals::Final => StrategyName::HerFinal,
             };
             (name, None, None, Some(k))
         }

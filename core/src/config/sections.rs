@@ -1,6 +1,7 @@
 //! The resolved sections of a run configuration: plain fields, every default filled in for the scenario.
 
 use crate::encoder::Encoding;
+pub use crate::relabel::{HerGoals, Strategy};
 use crate::scenario::Scenario;
 
 /// `[run]`: what this run is.
@@ -59,81 +60,6 @@ pub struct PlanConfig {
     pub encoding: Encoding,
 }
 
-/// Which HER goal-selection strategy relabels transitions (reference section 3 baseline).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum HerGoal {
-    /// A goal achieved later in the same episode.
-    Future,
-    /// A goal achieved anywhere in the same episode.
-    Episode,
-    /// The goal achieved at the end of the episode.
-    Final,
-}
-
-/// The replay (relabelling) strategy a shard runs on every inserted episode (reference section 3).
-///
-/// In TOML: `strategy = "bias"` with `n`, `m`; `"uniform"` with `n`;
-/// `"her-future"`, `"her-episode"`, `"her-final"` with `k`; `"none"`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ReplayStrategy {
-    /// Store only the real experience.
-    None,
-    /// S^uni_n: relabel the episode with n plans drawn uniformly from the pool.
-    Uniform {
-        /// Relabelled copies per episode (default 1000).
-        n: usize,
-    },
-    /// S^bias_{n,m}: draw m plans, keep the n with the largest distinct returns.
-    Bias {
-        /// Relabelled copies kept per episode (default 100).
-        n: usize,
-        /// Plans drawn and scored per episode (default 1000).
-        m: usize,
-    },
-    /// HER with goals only (binary reward), k relabelled goals per transition.
-    Her {
-        /// Goal selection.
-        goal: HerGoal,
-        /// Relabelled goals per transition (default 5).
-        k: usize,
-    },
-}
-
-impl ReplayStrategy {
-    /// The published L2E strategy, S^bias_{100,1000}.
-    pub const PUBLISHED: ReplayStrategy = ReplayStrategy::Bias { n: 100, m: 1000 };
-
-    /// The `strategy` key's value for this strategy.
-    pub fn name(&self) -> &'static str {
-        match self {
-            ReplayStrategy::None => "none",
-            ReplayStrategy::Uniform { .. } => "uniform",
-            ReplayStrategy::Bias { .. } => "bias",
-            ReplayStrategy::Her {
-                goal: HerGoal::Future,
-                ..
-            } => "her-future",
-            ReplayStrategy::Her {
-                goal: HerGoal::Episode,
-                ..
-            } => "her-episode",
-            ReplayStrategy::Her {
-                goal: HerGoal::Final,
-                ..
-            } => "her-final",
-        }
-    }
-
-    /// Relabelled transitions stored per real transition (n for plan replay, k for HER).
-    pub fn copies_per_transition(&self) -> usize {
-        match *self {
-            ReplayStrategy::None => 0,
-            ReplayStrategy::Uniform { n } | ReplayStrategy::Bias { n, .. } => n,
-            ReplayStrategy::Her { k, .. } => k,
-        }
-    }
-}
-
 /// What `replay.capacity` counts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -161,7 +87,7 @@ pub enum Fsync {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayConfig {
     /// Relabelling strategy (default S^bias_{100,1000}).
-    pub strategy: ReplayStrategy,
+    pub strategy: Strategy,
     /// Transitions kept, over all shards (default 1,000,000).
     pub capacity: usize,
     /// Whether `capacity` counts relabelled copies too (default all, as the reference).

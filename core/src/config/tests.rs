@@ -28,8 +28,8 @@ fn defaults_are_the_published_values() {
         assert_eq!(*c.reward(), RewardParams::published(sc));
         assert_eq!(c.reward_fn(), RewardFn::published(sc));
         let r = c.replay();
-        assert_eq!(r.strategy, ReplayStrategy::Bias { n: 100, m: 1000 });
-        assert_eq!(r.strategy, ReplayStrategy::PUBLISHED);
+        assert_eq!(r.strategy, Strategy::Biased { n: 100, m: 1000 });
+        assert_eq!(r.strategy, Strategy::PUBLISHED);
         assert_eq!(r.capacity, 1_000_000);
         assert_eq!(r.capacity_counts, CapacityCounts::All);
         assert_eq!((r.min_size, r.batch_size), (5000, 256));
@@ -187,37 +187,37 @@ fn bad_values_name_the_field() {
 #[test]
 fn every_strategy_parses() {
     let c = |t: &str| RunConfig::from_toml_str(t).unwrap().replay().strategy;
-    assert_eq!(c("[replay]\nstrategy = \"none\"\n"), ReplayStrategy::None);
+    assert_eq!(c("[replay]\nstrategy = \"none\"\n"), Strategy::None);
     assert_eq!(
         c("[replay]\nstrategy = \"uniform\"\n"),
-        ReplayStrategy::Uniform { n: 1000 }
+        Strategy::Uniform { n: 1000 }
     );
     assert_eq!(
         c("[replay]\nstrategy = \"uniform\"\nn = 7\n"),
-        ReplayStrategy::Uniform { n: 7 }
+        Strategy::Uniform { n: 7 }
     );
     assert_eq!(
         c("[replay]\nn = 10\nm = 100\n"),
-        ReplayStrategy::Bias { n: 10, m: 100 }
+        Strategy::Biased { n: 10, m: 100 }
     );
     assert_eq!(
         c("[replay]\nstrategy = \"her-future\"\n"),
-        ReplayStrategy::Her {
-            goal: HerGoal::Future,
+        Strategy::Her {
+            goals: HerGoals::Future,
             k: 5
         }
     );
     assert_eq!(
         c("[replay]\nstrategy = \"her-episode\"\nk = 10\n"),
-        ReplayStrategy::Her {
-            goal: HerGoal::Episode,
+        Strategy::Her {
+            goals: HerGoals::Episode,
             k: 10
         }
     );
     assert_eq!(
         c("[replay]\nstrategy = \"her-final\"\nk = 1\n"),
-        ReplayStrategy::Her {
-            goal: HerGoal::Final,
+        Strategy::Her {
+            goals: HerGoals::Final,
             k: 1
         }
     );
@@ -250,16 +250,16 @@ fn overrides_edit_single_keys() {
     c.apply_override("replay.strategy", "her-future").unwrap();
     assert_eq!(
         c.replay().strategy,
-        ReplayStrategy::Her {
-            goal: HerGoal::Future,
+        Strategy::Her {
+            goals: HerGoals::Future,
             k: 5
         }
     );
     c.apply_override("replay.k", "10").unwrap();
     assert_eq!(
         c.replay().strategy,
-        ReplayStrategy::Her {
-            goal: HerGoal::Future,
+        Strategy::Her {
+            goals: HerGoals::Future,
             k: 10
         }
     );
@@ -319,7 +319,7 @@ fn source_overrides_resolve_scenario_defaults() {
         64,
         "replay.batch_size follows sac.batch_size"
     );
-    assert_eq!(c.replay().strategy, ReplayStrategy::Uniform { n: 1000 });
+    assert_eq!(c.replay().strategy, Strategy::Uniform { n: 1000 });
     let e = s
         .apply_env([("L2E_SAC_BOGUS", "1")])
         .unwrap_err()

@@ -1,7 +1,7 @@
 //! Validation of a resolved [`RunConfig`]: every range and cross-field check, each error naming the full key.
 
 use super::RunConfig;
-use super::sections::{CapacityCounts, EntCoef, Fsync, ReplayStrategy, TargetEntropy};
+use super::sections::{CapacityCounts, EntCoef, Fsync, Strategy, TargetEntropy};
 use crate::encoder::{Encoding, encoding_dim};
 use crate::error::{Error, Result};
 use crate::reward::RewardFn;
@@ -113,9 +113,9 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
     // [replay]
     let r = &c.replay;
     match r.strategy {
-        ReplayStrategy::None => {}
-        ReplayStrategy::Uniform { n } => at_least("replay.n", n as u64, 1)?,
-        ReplayStrategy::Bias { n, m } => {
+        Strategy::None => {}
+        Strategy::Uniform { n } => at_least("replay.n", n as u64, 1)?,
+        Strategy::Biased { n, m } => {
             at_least("replay.n", n as u64, 1)?;
             at_least("replay.m", m as u64, 1)?;
             if n > m {
@@ -125,7 +125,7 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
                 ));
             }
         }
-        ReplayStrategy::Her { k, .. } => at_least("replay.k", k as u64, 1)?,
+        Strategy::Her { k, .. } => at_least("replay.k", k as u64, 1)?,
     }
     at_least("replay.batch_size", r.batch_size as u64, 1)?;
     at_least("replay.pool_capacity", r.pool_capacity as u64, 1)?;

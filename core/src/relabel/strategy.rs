@@ -66,6 +66,45 @@ impl HerGoals {
 }
 
 impl Strategy {
+    /// The published L2E strategy, S^bias_{100,1000}.
+    pub const PUBLISHED: Strategy = Strategy::Biased { n: 100, m: 1000 };
+
+    /// The run configuration's `replay.strategy` value for this strategy
+    /// (`none`, `uniform`, `bias`, `her-future`, `her-episode`, `her-final`).
+    pub fn config_name(&self) -> &'static str {
+        match self {
+            Strategy::None => "none",
+            Strategy::Uniform { .. } => "uniform",
+            Strategy::Biased { .. } => "bias",
+            Strategy::Her {
+                goals: HerGoals::Future,
+                ..
+            } => "her-future",
+            Strategy::Her {
+                goals: HerGoals::Episode,
+                ..
+            } => "her-episode",
+            Strategy::Her {
+                goals: HerGoals::Final,
+                ..
+            } => "her-final",
+        }
+    }
+
+    /// Relabelled transitions stored per real transition: n for plan replay,
+    /// k for HER future and episode, 1 for HER final.
+    pub fn copies_per_transition(&self) -> usize {
+        match *self {
+            Strategy::None => 0,
+            Strategy::Uniform { n } | Strategy::Biased { n, .. } => n,
+            Strategy::Her {
+                goals: HerGoals::Final,
+                ..
+            } => 1,
+            Strategy::Her { k, .. } => k,
+        }
+    }
+
     /// Checks the counts: n, m, and k (future, episode) must be at least 1.
     pub fn validate(&self) -> Result<()> {
         let positive = |field: &str, v: usize| {
