@@ -31,6 +31,14 @@ pub enum Error {
         /// The length it had.
         got: usize,
     },
+    /// The plan source of an evaluation failed (for example the planner found no path).
+    #[error("planning failed for episode {episode}: {message}")]
+    Plan {
+        /// Index of the episode.
+        episode: usize,
+        /// The planner's message.
+        message: String,
+    },
     /// A batch was built from no environments or from environments of different scenarios.
     #[error("invalid batch: {reason}")]
     Batch {

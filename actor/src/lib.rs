@@ -2,6 +2,7 @@
 //!
 //! Rollout, policy inference and baselines build on [`env::Env`] and [`env::EnvBatch`].
 
+pub mod baseline;
 pub mod bench;
 pub mod env;
 pub mod error;

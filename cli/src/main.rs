@@ -1,4 +1,4 @@
-//! The `l2e` command line: `reward`, `relabel` and `bench` (later issues add `up`, `status`, `plan`, `eval`, `plot`).
+//! The `l2e` command line: `reward`, `relabel`, `plan`, `eval` and `bench` (later issues add `up`, `status`, `plot`).
 //!
 //! Exit codes: 0 success, 2 malformed input (the message names the field), 1 any other failure.
 
@@ -34,7 +34,11 @@ enum Command {
         #[arg(long, default_value = "-")]
         input: PathBuf,
     },
-    /// Micro-benchmarks: relabelling and environment stepping on one core.
+    /// Plans for a JSON array of problems, in-process or from a running planner.
+    Plan(cmd::plan::PlanArgs),
+    /// Evaluates a controller (plan execution) over fresh episodes; prints JSON.
+    Eval(cmd::eval::EvalArgs),
+    /// Micro-benchmarks: relabelling, environments and planners on one core.
     Bench(cmd::bench::BenchArgs),
 }
 
@@ -43,6 +47,34 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Reward { input } => cmd::reward::run(&input).map(|o| print_json(&o)),
         Command::Relabel { input } => cmd::relabel::run(&input).map(|o| print_json(&o)),
+        Command::Plan(args) => {
+            return match cmd::plan::run(&args) {
+                Ok(v) => {
+                    print_json(&v);
+                    ExitCode::SUCCESS
+                }
+                Err(cmd::plan::PlanFailure::Input(e)) => {
+                    eprintln!("l2e: {e}");
+                    ExitCode::from(2)
+                }
+                Err(cmd::plan::PlanFailure::Other(e)) => {
+                    eprintln!("l2e plan: {e:#}");
+                    ExitCode::FAILURE
+                }
+            };
+        }
+        Command::Eval(args) => {
+            return match cmd::eval::run(&args) {
+                Ok(report) => {
+                    print_json(&report);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("l2e eval: {e:#}");
+                    ExitCode::from(2)
+                }
+            };
+        }
         Command::Bench(args) => {
             return match cmd::bench::run(&args) {
                 Ok(()) => ExitCode::SUCCESS,

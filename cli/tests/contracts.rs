@@ -272,3 +272,139 @@ fn bench_json_has_the_contract_keys() {
         assert!(v.is_finite() && v > 0.0, "{key} = {v}");
     }
 }
+
+#[test]
+fn plan_local_returns_plans_in_order_with_encodings() {
+    let input = json!([
+        {"scenario": "push-basic", "finger": [0.0, 0.0], "box": [0.5, -0.4], "goal": [-0.8, 0.9],
+         "length": 50, "keyframes": 0, "seed": 0},
+        {"scenario": "maze", "start": [0.1, 0.1], "goal": [0.9, 0.9],
+         "obstacles": [[0.4, 0.0, 0.5, 0.6]], "length": 20, "seed": 3},
+        {"scenario": "push-obstacle", "finger": [0.0, 1.0], "box": [0.5, -0.6], "goal": [-0.5, 1.0],
+         "seed": 1}
+    ]);
+    let out = ok_json(&["plan", "--local", "--input", "-"], &input.to_string());
+    let plans = out.as_array().unwrap();
+    assert_eq!(plans.len(), 3);
+    let push: Vec<Vec<f64>> = serde_json::from_value(plans[0]["plan"].clone()).unwrap();
+    assert_eq!(push.len(), 50);
+    assert!(push.iter().all(|s| s.len() == 6));
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-5;
+    assert!(
+        close(push[0][0], 0.0) && close(push[0][2], 0.14),
+        "finger start {:?}",
+        push[0]
+    );
+    assert!(close(push[0][3], 0.5) && close(push[0][4], -0.4) && close(push[0][5], 0.65));
+    let last = push.last().unwrap();
+    assert!(
+        close(last[3], -0.8) && close(last[4], 0.9),
+        "box ends at the goal: {last:?}"
+    );
+    let enc: Vec<f64> = serde_json::from_value(plans[0]["encoding"].clone()).unwrap();
+    assert_eq!(enc.len(), 4);
+    assert!(close(enc[0], 0.5) && close(enc[1], -0.4) && close(enc[2], -0.8) && close(enc[3], 0.9));
+
+    let maze: Vec<Vec<f64>> = serde_json::from_value(plans[1]["plan"].clone()).unwrap();
+    assert_eq!(maze.len(), 20);
+    assert!(close(maze[0][0], 0.1) && close(maze[0][1], 0.1));
+    assert!(close(maze[19][0], 0.9) && close(maze[19][1], 0.9));
+    assert!(
+        maze.iter()
+            .all(|p| !(p[0] >= 0.4 && p[0] <= 0.5 && p[1] <= 0.6)),
+        "avoids the wall"
+    );
+    assert_eq!(
+        plans[1]["encoding"].as_array().unwrap().len(),
+        40,
+        "maze: the flattened plan"
+    );
+
+    let obstacle: Vec<Vec<f64>> = serde_json::from_value(plans[2]["plan"].clone()).unwrap();
+    assert_eq!(obstacle.len(), 100);
+    assert_eq!(
+        plans[2]["encoding"].as_array().unwrap().len(),
+        6,
+        "box start, goal, keyframe"
+    );
+
+    // The same input gives the same plans.
+    assert_eq!(ok_json(&["plan", "--local"], &input.to_string()), out);
+}
+
+#[test]
+fn malformed_plan_input_names_the_field_and_exits_2() {
+    let p = ["plan", "--local"];
+    assert_rejected(
+        &p,
+        r#"[{"scenario": "push-basic", "box": [0.5, 0.5], "goal": [0, 0]}]"#,
+        "finger",
+    );
+    assert_rejected(
+        &p,
+        r#"[{"scenario": "push-basic", "finger": [0, 0], "box": [2.5, 0.5], "goal": [0, 0]}]"#,
+        "box",
+    );
+    assert_rejected(
+        &p,
+        r#"[{"scenario": "maze", "start": [0.1, 0.1], "goal": [1.5, 0.9]}]"#,
+        "goal",
+    );
+    assert_rejected(
+        &p,
+        r#"[{"scenario": "maze", "start": [0.45, 0.3], "goal": [0.9, 0.9], "obstacles": [[0.4, 0.0, 0.5, 0.6]]}]"#,
+        "start",
+    );
+    assert_rejected(
+        &p,
+        r#"[{"scenario": "maze", "start": [0.1, 0.1], "goal": [0.9, 0.9], "length": 1}]"#,
+        "length",
+    );
+    assert_rejected(
+        &p,
+        r#"[{"scenario": "cube", "goal": [0.9, 0.9]}]"#,
+        "scenario",
+    );
+    assert_rejected(&p, r#"{"scenario": "maze"}"#, "invalid input");
+}
+
+#[test]
+fn plan_execution_shows_the_premise_of_the_paper() {
+    let eval = |noise: &str| {
+        ok_json(
+            &[
+                "eval",
+                "--controller",
+                "plan",
+                "--scenario",
+                "push-basic",
+                "--episodes",
+                "20",
+                "--steps",
+                "250",
+                "--noise",
+                noise,
+                "--seed",
+                "7",
+            ],
+            "",
+        )
+    };
+    let clean = eval("0");
+    let noisy = eval("0.1");
+    let rate = |v: &Value| v["success_rate"].as_f64().unwrap();
+    assert!(
+        rate(&clean) > 0.5,
+        "without noise most executions reach the goal: {clean}"
+    );
+    assert!(
+        rate(&noisy) < 0.5,
+        "with the basic task's drift most fail: {noisy}"
+    );
+    assert!(
+        clean["mean_final_reward"].as_f64().unwrap() > noisy["mean_final_reward"].as_f64().unwrap()
+    );
+    let out = l2e(&["eval", "--controller", "magic"], "");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--controller"));
+}

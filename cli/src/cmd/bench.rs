@@ -36,10 +36,10 @@ struct Row {
 
 /// Runs the benchmarks and prints them.
 pub fn run(args: &BenchArgs) -> Result<()> {
-    let (reps, push_steps, maze_steps) = if args.quick {
-        (2, 500, 200_000)
+    let (reps, push_steps, maze_steps, plans) = if args.quick {
+        (2, 500, 200_000, 20)
     } else {
-        (20, 20_000, 20_000_000)
+        (20, 20_000, 20_000_000, 500)
     };
     let bias_ms = |n, m, reps| {
         bench_strategy_ms(Strategy::Biased { n, m }, reps, args.seed).context("relabel bench")
@@ -95,6 +95,25 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             value: l2e_actor::bench::maze_steps_per_s(maze_steps, args.seed),
             unit: "steps/s",
             what: "2D maze, 3 obstacles, random actions, one core",
+        },
+        Row {
+            key: "manhattan_plans_per_s",
+            value: l2e_planner::bench::manhattan_plans_per_s(plans * 20, args.seed),
+            unit: "plans/s",
+            what: "Manhattan push plans (L=50, no keyframes), one core",
+        },
+        Row {
+            key: "rrt_ms_per_plan",
+            value: l2e_planner::bench::rrt_ms_per_plan(plans, args.seed),
+            unit: "ms/plan",
+            what: "RRT* maze plans (500 iterations, 3 obstacles), failed attempts' time included, one core",
+        },
+        Row {
+            key: "planner_grpc_plans_per_s",
+            value: l2e_planner::bench::grpc_plans_per_s(plans / 10 + 1, 64, 1, args.seed)
+                .context("planner gRPC bench")?,
+            unit: "plans/s",
+            what: "PlanBatch of 64 basic-pushing problems from one client, 1 planner worker, loopback",
         },
     ];
     if let Some(python) = &args.numpy_python {

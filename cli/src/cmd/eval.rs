@@ -1,0 +1,127 @@
+//! `l2e eval`: evaluate a controller over fresh episodes and print JSON (`--controller plan`: open-loop plan execution).
+
+use anyhow::{Context, Result, bail};
+use l2e_actor::baseline::{EvalReport, PlanExecution, evaluate};
+use l2e_actor::env::{Env, EpisodeStart, MazeConfig, MazeEnv, PushConfig, PushEnv};
+use l2e_core::{Plan, RewardFn, Scenario};
+use l2e_planner::{manhattan, rrt};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// Flags of `l2e eval`.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// The controller: `plan` (plan execution, reference section 7).
+    #[arg(long, default_value = "plan")]
+    controller: String,
+    /// push-basic, push-obstacle or maze.
+    #[arg(long, default_value = "push-basic")]
+    scenario: String,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 30)]
+    episodes: usize,
+    /// Step limit per episode (an episode also ends at the goal).
+    #[arg(long, default_value_t = 250)]
+    steps: usize,
+    /// Action uncertainty u (default: the scenario's; drift as the scenario defines it).
+    #[arg(long)]
+    noise: Option<f32>,
+    /// Seed of the episodes and plans.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// Runs the evaluation.
+pub fn run(args: &EvalArgs) -> Result<EvalReport> {
+    if args.controller != "plan" {
+        bail!(
+            "invalid --controller: {:?} is not a known controller (expected plan)",
+            args.controller
+        );
+    }
+    let scenario: Scenario = args
+        .scenario
+        .parse()
+        .map_err(|e| anyhow::anyhow!("invalid --scenario: {e}"))?;
+    let reward = RewardFn::published(scenario);
+    let len = scenario.default_plan_len();
+    let keyframes = scenario.default_keyframes();
+    let noise = args.noise.unwrap_or(scenario.default_action_noise());
+    if !noise.is_finite() || noise < 0.0 {
+        bail!("invalid --noise: must be a finite number >= 0, got {noise}");
+    }
+    let report = if scenario.is_push() {
+        let mut cfg = PushConfig::published(scenario);
+        cfg.action_noise = noise;
+        let mut env = PushEnv::new(cfg).context("building the pushing environment")?;
+        let obstacle = scenario == Scenario::PushObstacle;
+        evaluate(
+            &mut env,
+            &mut PlanExecution,
+            &reward,
+            args.episodes,
+            args.steps,
+            args.seed,
+            |start, seed| push_plan(start, seed, len, keyframes, obstacle),
+        )?
+    } else {
+        let cfg = MazeConfig {
+            action_noise: noise,
+            ..MazeConfig::published()
+        };
+        let mut env = MazeEnv::new(cfg).context("building the maze")?;
+        debug_assert_eq!(env.scenario(), Scenario::Maze);
+        evaluate(
+            &mut env,
+            &mut PlanExecution,
+            &reward,
+            args.episodes,
+            args.steps,
+            args.seed,
+            |start, seed| maze_plan(start, seed, len),
+        )?
+    };
+    Ok(report)
+}
+
+fn push_plan(
+    start: &EpisodeStart,
+    seed: u64,
+    len: usize,
+    keyframes: usize,
+    obstacle: bool,
+) -> Result<Plan, String> {
+    let EpisodeStart::Push {
+        finger,
+        box_pos,
+        goal,
+    } = start
+    else {
+        return Err("not a pushing episode".into());
+    };
+    let problem = manhattan::PushProblem::new(*finger, [box_pos[0], box_pos[1]], *goal);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    manhattan::plan(&problem, len, keyframes, obstacle, &mut rng)
+        .map(|m| m.plan)
+        .map_err(|e| e.to_string())
+}
+
+fn maze_plan(start: &EpisodeStart, seed: u64, len: usize) -> Result<Plan, String> {
+    let EpisodeStart::Maze {
+        start,
+        goal,
+        obstacles,
+    } = start
+    else {
+        return Err("not a maze episode".into());
+    };
+    let problem = rrt::MazeProblem {
+        start: *start,
+        goal: *goal,
+        obstacles: obstacles.clone(),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rrt::plan(&problem, len, &mut rng)
+        .map(|m| m.plan)
+        .map_err(|e| e.to_string())
+}

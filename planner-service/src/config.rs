@@ -1,0 +1,126 @@
+//! The planner service's configuration: the run configuration plus service limits, and the per-scenario defaults it implies.
+
+use crate::error::{Error, Result};
+use l2e_core::Scenario;
+use l2e_core::config::RunConfig;
+use l2e_core::encoder::Encoding;
+use std::time::Duration;
+
+/// Default largest number of problems in one PlanBatch call.
+pub const DEFAULT_MAX_BATCH: usize = 4096;
+/// Default largest plan length L a problem may ask for.
+pub const DEFAULT_MAX_PLAN_LEN: usize = 10_000;
+/// Default time in-flight calls get to finish after shutdown begins.
+pub const DEFAULT_DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
+/// Most intermediate keyframes a pushing problem may ask for (as `plan.keyframes` in the run config).
+pub const MAX_KEYFRAMES: usize = 16;
+
+/// Everything `run` needs: the run configuration and the service's limits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfig {
+    /// The run configuration (its digest is reported by Status).
+    pub run: RunConfig,
+    /// Worker threads that plan (default `cluster.planner_workers`).
+    pub workers: usize,
+    /// Largest number of problems in one PlanBatch call.
+    pub max_batch: usize,
+    /// Largest plan length L a problem may ask for.
+    pub max_plan_len: usize,
+    /// After shutdown begins, connections still open after this long are
+    /// closed (a client that never answers the server's GOAWAY would
+    /// otherwise hold the shutdown up).
+    pub drain_timeout: Duration,
+}
+
+impl PlannerConfig {
+    /// The service configuration of a run: `cluster.planner_workers` workers and the default limits.
+    pub fn new(run: RunConfig) -> Self {
+        PlannerConfig {
+            workers: run.cluster().planner_workers,
+            run,
+            max_batch: DEFAULT_MAX_BATCH,
+            max_plan_len: DEFAULT_MAX_PLAN_LEN,
+            drain_timeout: DEFAULT_DRAIN_TIMEOUT,
+        }
+    }
+
+    /// Checks the limits.
+    pub fn validate(&self) -> Result<()> {
+        let minimum = [
+            ("workers", self.workers, 1),
+            ("max_batch", self.max_batch, 1),
+            ("max_plan_len", self.max_plan_len, 2),
+        ];
+        match minimum.iter().find(|(_, v, min)| v < min) {
+            Some((name, _, min)) => Err(Error::Config {
+                reason: format!("{name} must be >= {min}"),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Plan length L when a problem asks for the default (length 0): the
+    /// run's `plan.length` for the run's scenario, the published one for the others.
+    pub fn default_len(&self, scenario: Scenario) -> usize {
+        if scenario == self.run.scenario() {
+            self.run.plan().length
+        } else {
+            scenario.default_plan_len()
+        }
+    }
+
+    /// Intermediate keyframes when a pushing problem asks for 0: the run's
+    /// `plan.keyframes` for the run's scenario, the published number (0
+    /// basic, 1 obstacle) for the others.
+    pub fn default_keyframes(&self, scenario: Scenario) -> usize {
+        if scenario == self.run.scenario() {
+            self.run.plan().keyframes
+        } else {
+            scenario.default_keyframes()
+        }
+    }
+
+    /// The encoding returned plans carry and whether it includes the finger
+    /// start: the run's `plan.encoding` and `env.random_finger_start` for the
+    /// run's scenario, the published encoding without the finger for the
+    /// others (analytical for pushing, none for the maze).
+    pub fn encoding(&self, scenario: Scenario) -> (Encoding, bool) {
+        if scenario == self.run.scenario() {
+            (self.run.plan().encoding, self.run.env().random_finger_start)
+        } else {
+            (Encoding::default_for(scenario), false)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_follow_the_run_for_its_scenario() {
+        let mut run = RunConfig::default_for(Scenario::PushBasic);
+        run.apply_override("plan.length", "12").unwrap();
+        run.apply_override("plan.encoding", "none").unwrap();
+        let c = PlannerConfig::new(run);
+        assert_eq!(c.workers, 2);
+        assert!(c.validate().is_ok());
+        assert_eq!(c.default_len(Scenario::PushBasic), 12);
+        assert_eq!(c.default_len(Scenario::PushObstacle), 100);
+        assert_eq!(c.default_len(Scenario::Maze), 20);
+        assert_eq!(c.default_keyframes(Scenario::PushObstacle), 1);
+        assert_eq!(c.encoding(Scenario::PushBasic), (Encoding::None, false));
+        assert_eq!(
+            c.encoding(Scenario::PushObstacle),
+            (Encoding::Analytical, false)
+        );
+        assert_eq!(c.encoding(Scenario::Maze), (Encoding::None, false));
+        let bad = PlannerConfig { max_batch: 0, ..c };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("max_batch")
+        );
+    }
+}

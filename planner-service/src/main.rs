@@ -1,0 +1,117 @@
+//! `l2e-planner`: the planner service binary (flags, config, telemetry, signals; the rest is the library).
+
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
+use l2e_core::Scenario;
+use l2e_core::config::RunConfig;
+use l2e_planner::PlannerConfig;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+use tracing_subscriber::EnvFilter;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum LogFormat {
+    Text,
+    Json,
+}
+
+/// Serves Manhattan push plans and RRT* maze plans over gRPC (l2e.v1.Planner).
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Address to listen on; port 0 picks a free port (the bound address is
+    /// printed to stdout as `listening on ADDR`).
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    listen: String,
+    /// Run configuration (TOML); default: the published push-basic config.
+    /// Every problem names its own scenario; the config sets the workers,
+    /// the default plan length and the encoding of its scenario's plans.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Log format (logs go to stderr; RUST_LOG filters, default info).
+    #[arg(long, value_enum, default_value = "text")]
+    log_format: LogFormat,
+    /// Planner worker threads (default: cluster.planner_workers of the config).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Largest number of problems in one PlanBatch call.
+    #[arg(long, default_value_t = l2e_planner::config::DEFAULT_MAX_BATCH)]
+    max_batch: usize,
+    /// Seconds in-flight calls get after a shutdown signal before remaining
+    /// connections are closed.
+    #[arg(long, default_value_t = l2e_planner::config::DEFAULT_DRAIN_TIMEOUT.as_secs_f64())]
+    drain_timeout_s: f64,
+}
+
+fn init_telemetry(format: LogFormat) {
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    match format {
+        LogFormat::Text => builder.init(),
+        LogFormat::Json => builder.json().init(),
+    }
+}
+
+/// Completes on the first ctrl-c or SIGTERM; a second one exits at once.
+async fn shutdown_signal() {
+    async fn any_signal() {
+        let ctrl_c = tokio::signal::ctrl_c();
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{SignalKind, signal};
+            match signal(SignalKind::terminate()) {
+                Ok(mut term) => {
+                    tokio::select! {
+                        _ = ctrl_c => {}
+                        _ = term.recv() => {}
+                    }
+                }
+                Err(_) => {
+                    let _ = ctrl_c.await;
+                }
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = ctrl_c.await;
+        }
+    }
+    any_signal().await;
+    tracing::info!("signal received, draining (a second signal exits at once)");
+    tokio::spawn(async {
+        any_signal().await;
+        std::process::exit(130);
+    });
+}
+
+#[tokio::main]
+async fn main() -> Result<()> {
+    let args = Args::parse();
+    init_telemetry(args.log_format);
+    let run = match &args.config {
+        Some(path) => {
+            RunConfig::load(path).with_context(|| format!("loading {}", path.display()))?
+        }
+        None => RunConfig::default_for(Scenario::PushBasic),
+    };
+    let mut config = PlannerConfig::new(run);
+    if let Some(workers) = args.workers {
+        config.workers = workers;
+    }
+    config.max_batch = args.max_batch;
+    config.drain_timeout = Duration::try_from_secs_f64(args.drain_timeout_s)
+        .context("--drain-timeout-s must be a non-negative number of seconds")?;
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .with_context(|| format!("binding {}", args.listen))?;
+    let addr = listener.local_addr()?;
+    let mut stdout = std::io::stdout().lock();
+    writeln!(stdout, "listening on {addr}")?;
+    stdout.flush()?;
+    drop(stdout);
+    l2e_planner::run(config, listener, shutdown_signal()).await?;
+    Ok(())
+}

@@ -1,0 +1,156 @@
+//! The one error type of l2e-replay, with structured fields and its single mapping to gRPC status codes.
+
+use tonic::Code;
+
+/// Everything that can go wrong in l2e-replay.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An episode or request that can never be stored as given; `field` names
+    /// it the way the protocol spells it (`Episode.observations[12]`).
+    #[error("{field}: {reason}")]
+    InvalidArgument {
+        /// The field, for example `Episode.observations[12]`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A shard configuration that cannot serve.
+    #[error("config: {reason}")]
+    Config {
+        /// What is wrong.
+        reason: String,
+    },
+    /// The write-ahead log or a snapshot could not be read or written.
+    #[error("wal {path}: {reason}")]
+    Wal {
+        /// The file.
+        path: String,
+        /// What happened.
+        reason: String,
+    },
+    /// The relabelling worker pool could not be built or dropped a job.
+    #[error("worker pool: {reason}")]
+    WorkerPool {
+        /// What happened.
+        reason: String,
+    },
+    /// A bug: an invariant of the store did not hold.
+    #[error("internal: {reason}")]
+    Internal {
+        /// What happened.
+        reason: String,
+    },
+    /// A socket or file operation failed.
+    #[error("io: {0}")]
+    Io(#[from] std::io::Error),
+    /// The gRPC server or a client connection failed.
+    #[error("transport: {0}")]
+    Transport(#[from] tonic::transport::Error),
+    /// A gRPC call failed (clients: load generator, benchmarks).
+    #[error("rpc: {0}")]
+    Rpc(#[from] Box<tonic::Status>),
+    /// The reflection service could not be built from the descriptor sets.
+    #[error("reflection: {0}")]
+    Reflection(#[from] tonic_reflection::server::Error),
+}
+
+impl Error {
+    /// Shorthand for [`Error::InvalidArgument`].
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::InvalidArgument {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// Shorthand for [`Error::Internal`].
+    pub fn internal(reason: impl Into<String>) -> Self {
+        Error::Internal {
+            reason: reason.into(),
+        }
+    }
+
+    /// The gRPC status code of this error (the one place codes are chosen):
+    /// INVALID_ARGUMENT for bad input, the code of a failed call for client
+    /// errors, INTERNAL for the rest.
+    pub fn code(&self) -> Code {
+        match self {
+            Error::InvalidArgument { .. } => Code::InvalidArgument,
+            Error::Rpc(s) => s.code(),
+            Error::Transport(_) => Code::Unavailable,
+            Error::Config { .. }
+            | Error::Wal { .. }
+            | Error::WorkerPool { .. }
+            | Error::Internal { .. }
+            | Error::Io(_)
+            | Error::Reflection(_) => Code::Internal,
+        }
+    }
+}
+
+impl From<Error> for tonic::Status {
+    fn from(e: Error) -> Self {
+        tonic::Status::new(e.code(), e.to_string())
+    }
+}
+
+impl From<tonic::Status> for Error {
+    fn from(s: tonic::Status) -> Self {
+        Error::Rpc(Box::new(s))
+    }
+}
+
+impl From<l2e_proto::Error> for Error {
+    /// Protocol shape errors are bad input; the field is `Message.field`.
+    fn from(e: l2e_proto::Error) -> Self {
+        use l2e_proto::Error as P;
+        match &e {
+            P::BadLength { message, field, .. } | P::Missing { message, field } => {
+                let field = format!("{message}.{field}");
+                let msg = e.to_string();
+                let reason = msg.strip_prefix(&field).unwrap_or(&msg).trim().to_owned();
+                Error::InvalidArgument { field, reason }
+            }
+            P::UnknownScenario { .. } => Error::invalid("scenario", e.to_string()),
+            _ => Error::invalid("message", e.to_string()),
+        }
+    }
+}
+
+impl From<l2e_core::Error> for Error {
+    /// Core validation errors name their field; others are configuration errors.
+    fn from(e: l2e_core::Error) -> Self {
+        match e {
+            l2e_core::Error::Invalid { field, reason } => Error::InvalidArgument { field, reason },
+            other => Error::Config {
+                reason: other.to_string(),
+            },
+        }
+    }
+}
+
+/// Result alias of l2e-replay.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_and_messages() {
+        let e = Error::invalid("Episode.observations[3]", "not a finite number");
+        assert_eq!(e.to_string(), "Episode.observations[3]: not a finite number");
+        let s = tonic::Status::from(e);
+        assert_eq!(s.code(), Code::InvalidArgument);
+        let p = l2e_proto::Error::BadLength {
+            message: "Episode",
+            field: "actions",
+            expected: 4,
+            actual: 3,
+        };
+        let e = Error::from(p);
+        assert_eq!(e.to_string(), "Episode.actions: has 3 values, expected 4");
+        assert_eq!(Error::internal("x").code(), Code::Internal);
+        assert!(!Error::internal("x").to_string().ends_with('.'));
+    }
+}

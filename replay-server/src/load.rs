@@ -1,0 +1,148 @@
+//! `l2e load`: K concurrent clients insert N synthetic episodes (random plans and trajectories of a scenario's shapes) into a shard.
+
+use crate::error::{Error, Result};
+use crate::validate::proto_scenario;
+use l2e_core::Scenario;
+use l2e_core::config::RunConfig;
+use l2e_proto::v1 as pb;
+use l2e_proto::v1::replay_client::ReplayClient;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::transport::Channel;
+
+/// What a load run achieved.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LoadReport {
+    /// Episodes acknowledged as stored or duplicate.
+    pub acked: u64,
+    /// Episodes rejected.
+    pub rejected: u64,
+    /// Acknowledged episodes per second of wall time.
+    pub episodes_per_s: f64,
+}
+
+/// `http://` in front of an endpoint given as `host:port`.
+pub fn endpoint_url(endpoint: &str) -> String {
+    if endpoint.contains("://") {
+        endpoint.to_owned()
+    } else {
+        format!("http://{endpoint}")
+    }
+}
+
+/// Connects a Replay client to `endpoint` (`host:port` or a URL).
+pub async fn connect(endpoint: &str) -> Result<ReplayClient<Channel>> {
+    let channel = tonic::transport::Endpoint::from_shared(endpoint_url(endpoint))
+        .map_err(|e| Error::invalid("endpoint", e.to_string()))?
+        .connect()
+        .await?;
+    Ok(ReplayClient::new(channel)
+        .max_decoding_message_size(crate::MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(crate::MAX_MESSAGE_BYTES))
+}
+
+/// A synthetic episode with the shapes `run` sets (scenario, plan length,
+/// encoding, `env.episode_len` steps): plan and achieved goals uniform in
+/// [-1.3, 1.3] (the relabelling benchmark's distribution), observations and
+/// actions uniform in [-1, 1].
+pub fn synthetic_episode(rng: &mut ChaCha8Rng, run: &RunConfig, actor_id: &str, sequence: u64) -> Result<pb::Episode> {
+    let scenario = run.scenario();
+    let (d, l, t) = (scenario.state_dim(), run.plan().length, run.env().episode_len);
+    let mut uniform = |n: usize, a: f32| -> Vec<f32> { (0..n).map(|_| rng.random_range(-a..a)).collect() };
+    let states = uniform(l * d, 1.3);
+    let keyframes: Vec<[f32; 2]> = uniform(2 * run.plan().keyframes, 1.0).chunks(2).map(|c| [c[0], c[1]]).collect();
+    let plan = l2e_core::Plan::new(scenario, states.clone(), d)?.with_keyframes(keyframes.clone())?;
+    let mut encoding = Vec::new();
+    run.plan_encoder().encode(&plan, &mut encoding)?;
+    let achieved = uniform(t * d, 1.3);
+    let observations = uniform((t + 1) * scenario.obs_dim(), 1.0);
+    let actions = uniform(t * scenario.action_dim(), 1.0);
+    Ok(pb::Episode {
+        actor_id: actor_id.to_owned(),
+        sequence,
+        scenario: proto_scenario(scenario) as i32,
+        plan: Some(pb::Plan {
+            length: l as u32,
+            dim: d as u32,
+            states,
+            encoding,
+            keyframes: keyframes.iter().flatten().copied().collect(),
+            id: None,
+        }),
+        steps: t as u32,
+        obs_dim: scenario.obs_dim() as u32,
+        observations,
+        action_dim: scenario.action_dim() as u32,
+        actions,
+        goal_dim: d as u32,
+        achieved_goals: achieved,
+        weights_version: 0,
+        episode_return: 0.0,
+        success: false,
+        env_steps: (sequence + 1) * t as u64,
+        terminated: false,
+    })
+}
+
+/// Inserts `episodes` synthetic episodes of `scenario`'s published shapes
+/// over `actors` concurrent insert streams (actor ids `load-{seed}-{k}`) and
+/// reports acks, rejections and episodes per second.
+pub async fn run_load(endpoint: &str, episodes: usize, actors: usize, scenario: Scenario, seed: u64) -> Result<LoadReport> {
+    run_load_with(endpoint, episodes, actors, &RunConfig::default_for(scenario), seed).await
+}
+
+/// [`run_load`] with the shapes of a given run configuration (use the shard's own).
+pub async fn run_load_with(endpoint: &str, episodes: usize, actors: usize, run: &RunConfig, seed: u64) -> Result<LoadReport> {
+    if actors == 0 {
+        return Err(Error::invalid("actors", "must be at least 1"));
+    }
+    let client = connect(endpoint).await?;
+    let started = Instant::now();
+    let mut tasks = Vec::new();
+    for k in 0..actors {
+        let n = episodes / actors + usize::from(k < episodes % actors);
+        let mut client = client.clone();
+        let run = run.clone();
+        tasks.push(tokio::spawn(async move {
+            let (tx, rx) = mpsc::channel(16);
+            let actor = format!("load-{seed}-{k}");
+            let gen_actor = actor.clone();
+            let generator = tokio::task::spawn_blocking(move || -> Result<()> {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9).wrapping_add(k as u64));
+                for seq in 0..n as u64 {
+                    let ep = synthetic_episode(&mut rng, &run, &gen_actor, seq)?;
+                    if tx.blocking_send(pb::InsertEpisodesRequest { episode: Some(ep) }).is_err() {
+                        break;
+                    }
+                }
+                Ok(())
+            });
+            let mut acks = client.insert_episodes(ReceiverStream::new(rx)).await?.into_inner();
+            let (mut acked, mut rejected) = (0u64, 0u64);
+            while let Some(ack) = acks.message().await? {
+                match pb::InsertStatus::try_from(ack.status) {
+                    Ok(pb::InsertStatus::Stored | pb::InsertStatus::Duplicate) => acked += 1,
+                    _ => rejected += 1,
+                }
+            }
+            generator.await.map_err(|e| Error::internal(e.to_string()))??;
+            tracing::debug!(actor = %actor, acked, rejected, "load client done");
+            Ok::<_, Error>((acked, rejected))
+        }));
+    }
+    let (mut acked, mut rejected) = (0, 0);
+    for t in tasks {
+        let (a, r) = t.await.map_err(|e| Error::internal(e.to_string()))??;
+        acked += a;
+        rejected += r;
+    }
+    let secs = started.elapsed().as_secs_f64();
+    Ok(LoadReport {
+        acked,
+        rejected,
+        episodes_per_s: if secs > 0.0 { acked as f64 / secs } else { 0.0 },
+    })
+}

@@ -1,0 +1,127 @@
+//! `l2e-replay`: one replay shard (flags, config, telemetry, signals; the rest is the library).
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, ValueEnum};
+use l2e_core::Scenario;
+use l2e_core::config::{ConfigSource, RunConfig};
+use l2e_replay::ShardConfig;
+use std::io::Write;
+use std::path::PathBuf;
+use tracing_subscriber::EnvFilter;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum LogFormat {
+    Text,
+    Json,
+}
+
+/// Serves one replay shard over gRPC (l2e.v1.Replay): stores episodes,
+/// relabels them with other plans on insert and streams sampled batches.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Address to listen on; port 0 picks a free port (the bound address is
+    /// printed to stdout as `listening on ADDR`).
+    #[arg(long, default_value = "127.0.0.1:50061")]
+    listen: String,
+    /// Index of this shard, 0 to cluster.replay_shards - 1.
+    #[arg(long, default_value_t = 0)]
+    shard: u32,
+    /// Directory of the shard's write-ahead log; without it nothing is durable.
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Run configuration (TOML); default: the published push-basic config.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Overrides one config key, as `section.key=value` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Relabelling worker threads.
+    #[arg(long, default_value_t = l2e_replay::config::DEFAULT_WORKERS)]
+    workers: usize,
+    /// Log format (logs go to stderr; RUST_LOG filters, default info).
+    #[arg(long, value_enum, default_value = "text")]
+    log_format: LogFormat,
+}
+
+fn init_telemetry(format: LogFormat) {
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    match format {
+        LogFormat::Text => builder.init(),
+        LogFormat::Json => builder.json().init(),
+    }
+}
+
+/// Completes on the first ctrl-c or SIGTERM; a second one exits at once.
+async fn shutdown_signal() {
+    async fn any_signal() {
+        let ctrl_c = tokio::signal::ctrl_c();
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{SignalKind, signal};
+            match signal(SignalKind::terminate()) {
+                Ok(mut term) => {
+                    tokio::select! {
+                        _ = ctrl_c => {}
+                        _ = term.recv() => {}
+                    }
+                }
+                Err(_) => {
+                    let _ = ctrl_c.await;
+                }
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = ctrl_c.await;
+        }
+    }
+    any_signal().await;
+    tracing::info!("signal received, draining (a second signal exits at once)");
+    tokio::spawn(async {
+        any_signal().await;
+        std::process::exit(130);
+    });
+}
+
+fn load_config(args: &Args) -> Result<RunConfig> {
+    let mut source = match &args.config {
+        Some(path) => ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?,
+        None => {
+            let mut s = ConfigSource::new();
+            s.set("run.scenario", Scenario::PushBasic.name())?;
+            s
+        }
+    };
+    source.apply_env(std::env::vars())?;
+    for kv in &args.set {
+        let Some((k, v)) = kv.split_once('=') else {
+            bail!("--set {kv}: expected KEY=VALUE");
+        };
+        source.set(k.trim(), v.trim())?;
+    }
+    Ok(source.build()?)
+}
+
+#[tokio::main]
+async fn main() -> Result<()> {
+    let args = Args::parse();
+    init_telemetry(args.log_format);
+    let run = load_config(&args)?;
+    let mut config = ShardConfig::new(run, args.shard);
+    config.workers = args.workers;
+    config.data_dir = args.data_dir.clone();
+    config.validate()?;
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .with_context(|| format!("binding {}", args.listen))?;
+    let addr = listener.local_addr()?;
+    tracing::info!(%addr, shard = args.shard, digest = %config.run.digest(), "listening");
+    let mut stdout = std::io::stdout().lock();
+    writeln!(stdout, "listening on {addr}")?;
+    stdout.flush()?;
+    drop(stdout);
+    l2e_replay::run(config, listener, shutdown_signal()).await?;
+    Ok(())
+}

@@ -1,0 +1,171 @@
+//! The rate limiter: sampled transitions per inserted real transition with a tolerance, as Reverb's SampleToInsertRatio; the faster side waits.
+//!
+//! With `spi` sampled transitions per inserted transition, `min` the warm-up
+//! size and `tol` the tolerance (all in transitions), let
+//! `diff = inserted * spi - sampled`. An insert may go ahead while
+//! `diff <= spi * min + tol`, a sample while `diff >= spi * min - tol` (and the
+//! shard stores at least `min` real transitions). Both checks are made before
+//! the operation, so some side may always go ahead (no deadlock, whatever the
+//! episode and batch sizes) and the ratio overshoots its band by at most one
+//! episode or one batch. Switched off, only the warm-up holds samples back.
+
+use l2e_proto::v1 as pb;
+use std::sync::Mutex;
+use std::time::Duration;
+use tokio::sync::Notify;
+
+/// Longest a waiter sleeps before it checks again (a guard against a missed wakeup).
+const RECHECK: Duration = Duration::from_millis(50);
+
+#[derive(Debug, Default, Clone, Copy)]
+struct Counts {
+    inserted: f64,
+    sampled: f64,
+}
+
+/// The limiter of one shard.
+#[derive(Debug)]
+pub struct RateLimiter {
+    enabled: bool,
+    spi: f64,
+    tol: f64,
+    min_size: u64,
+    counts: Mutex<Counts>,
+    notify: Notify,
+}
+
+impl RateLimiter {
+    /// A limiter with `spi` sampled transitions per inserted transition, a
+    /// tolerance of `tol` transitions and a warm-up of `min_size` transitions.
+    pub fn new(enabled: bool, spi: f64, tol: f64, min_size: u64) -> Self {
+        RateLimiter {
+            enabled,
+            spi,
+            tol,
+            min_size,
+            counts: Mutex::new(Counts::default()),
+            notify: Notify::new(),
+        }
+    }
+
+    /// Starts from restored contents at the centre of the band, as if the
+    /// learner had kept up exactly (sampled counts are not logged).
+    pub fn restore(&self, stored_real: u64) {
+        let mut c = self.counts.lock().expect("limiter lock");
+        c.inserted = stored_real as f64;
+        c.sampled = (self.spi * (stored_real.saturating_sub(self.min_size)) as f64).max(0.0);
+    }
+
+    fn diff(&self, c: &Counts) -> f64 {
+        c.inserted * self.spi - c.sampled
+    }
+    fn max_diff(&self) -> f64 {
+        self.spi * self.min_size as f64 + self.tol
+    }
+    fn min_diff(&self) -> f64 {
+        self.spi * self.min_size as f64 - self.tol
+    }
+
+    /// Wakes every waiter to check again (after the stored contents changed).
+    pub fn wake(&self) {
+        self.notify.notify_waiters();
+    }
+
+    /// Waits until an insert of `steps` transitions may go ahead and counts it.
+    pub async fn acquire_insert(&self, steps: u64) {
+        loop {
+            let notified = self.notify.notified();
+            {
+                let mut c = self.counts.lock().expect("limiter lock");
+                if !self.enabled || self.diff(&c) <= self.max_diff() {
+                    c.inserted += steps as f64;
+                    drop(c);
+                    self.wake();
+                    return;
+                }
+            }
+            let _ = tokio::time::timeout(RECHECK, notified).await;
+        }
+    }
+
+    /// Uncounts an insert that was not stored (duplicate, rejected, failed).
+    pub fn refund_insert(&self, steps: u64) {
+        let mut c = self.counts.lock().expect("limiter lock");
+        c.inserted -= steps as f64;
+        drop(c);
+        self.wake();
+    }
+
+    /// Waits until a batch of `rows` may be sampled (the shard stores at least
+    /// `min_size` real transitions, as `stored_real` reports, and the ratio
+    /// allows it) and counts it.
+    pub async fn acquire_sample(&self, rows: u64, min_size: u64, stored_real: impl Fn() -> u64) {
+        loop {
+            let notified = self.notify.notified();
+            if stored_real() >= min_size.max(self.min_size).max(1) {
+                let mut c = self.counts.lock().expect("limiter lock");
+                if !self.enabled || self.diff(&c) >= self.min_diff() {
+                    c.sampled += rows as f64;
+                    drop(c);
+                    self.wake();
+                    return;
+                }
+            }
+            let _ = tokio::time::timeout(RECHECK, notified).await;
+        }
+    }
+
+    /// Sampled transitions per inserted transition so far.
+    pub fn ratio(&self) -> f64 {
+        let c = *self.counts.lock().expect("limiter lock");
+        if c.inserted > 0.0 { c.sampled / c.inserted } else { 0.0 }
+    }
+
+    /// The protocol view, given the real transitions stored now.
+    pub fn state(&self, stored_real: u64) -> pb::RateLimiterState {
+        let c = *self.counts.lock().expect("limiter lock");
+        let d = self.diff(&c);
+        let throttle = if stored_real < self.min_size.max(1) {
+            pb::Throttle::Warmup
+        } else if !self.enabled {
+            pb::Throttle::Open
+        } else if d > self.max_diff() {
+            pb::Throttle::Inserts
+        } else if d < self.min_diff() {
+            pb::Throttle::Samples
+        } else {
+            pb::Throttle::Open
+        };
+        pb::RateLimiterState {
+            samples_per_insert: self.spi,
+            tolerance: self.tol,
+            current_ratio: if c.inserted > 0.0 { c.sampled / c.inserted } else { 0.0 },
+            throttle: throttle as i32,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn the_faster_side_waits() {
+        let rl = RateLimiter::new(true, 2.0, 10.0, 0);
+        // inserts run ahead until diff > tol
+        for _ in 0..6 {
+            tokio::time::timeout(Duration::from_millis(200), rl.acquire_insert(1)).await.unwrap();
+        }
+        assert!(tokio::time::timeout(Duration::from_millis(120), rl.acquire_insert(1)).await.is_err());
+        assert_eq!(rl.state(6).throttle, pb::Throttle::Inserts as i32);
+        // sampling unblocks inserts; sampling too far runs into the lower bound
+        for _ in 0..12 {
+            tokio::time::timeout(Duration::from_millis(200), rl.acquire_sample(2, 0, || 6)).await.unwrap();
+        }
+        assert!(tokio::time::timeout(Duration::from_millis(120), rl.acquire_sample(2, 0, || 6)).await.is_err());
+        let off = RateLimiter::new(false, 2.0, 0.0, 5);
+        assert!(tokio::time::timeout(Duration::from_millis(120), off.acquire_sample(1, 0, || 4)).await.is_err(), "warm-up");
+        tokio::time::timeout(Duration::from_millis(200), off.acquire_sample(1, 0, || 5)).await.unwrap();
+        assert_eq!(off.state(4).throttle, pb::Throttle::Warmup as i32);
+    }
+}

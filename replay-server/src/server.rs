@@ -1,0 +1,99 @@
+//! `run`: opens (restores) the shard and serves Replay, gRPC health and reflection on a bound listener until shutdown.
+
+use crate::config::ShardConfig;
+use crate::error::{Error, Result};
+use crate::service::ReplayService;
+use crate::shard::Shard;
+use crate::workers::Workers;
+use l2e_core::config::Fsync;
+use l2e_proto::v1::replay_server::ReplayServer;
+use std::future::Future;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::net::TcpListener;
+use tokio_stream::wrappers::TcpListenerStream;
+use tonic::server::NamedService;
+use tonic_health::ServingStatus;
+use tracing::{info, warn};
+
+/// Largest message the server decodes; larger than the episode limit so that
+/// an oversized episode gets a REJECTED ack naming the limit, not a transport error.
+pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+
+/// The fully-qualified name of the replay service (`l2e.v1.Replay`).
+pub const SERVICE_NAME: &str = <ReplayServer<ReplayService> as NamedService>::NAME;
+
+/// Opens the shard (restoring its log, off the runtime), then serves
+/// `l2e.v1.Replay`, `grpc.health.v1.Health` (SERVING for `l2e.v1.Replay` and
+/// `""` once restored) and reflection on `listener` until `shutdown`
+/// completes; then health turns NOT_SERVING, in-flight calls finish, the log
+/// is flushed to disk and the function returns.
+pub async fn run(config: ShardConfig, listener: TcpListener, shutdown: impl Future<Output = ()> + Send) -> Result<()> {
+    let shard = tokio::task::spawn_blocking(move || Shard::open(config))
+        .await
+        .map_err(|e| Error::internal(e.to_string()))??;
+    serve(Arc::new(shard), listener, shutdown).await
+}
+
+/// Serves an already opened shard as [`run`] does (benchmarks and tests
+/// that prepare the shard in process first).
+pub async fn serve(shard: Arc<Shard>, listener: TcpListener, shutdown: impl Future<Output = ()> + Send) -> Result<()> {
+    let addr = listener.local_addr()?;
+    let workers = Arc::new(Workers::new(shard.config().workers)?);
+    let fsync = shard.config().run.replay().fsync;
+    let interval = Duration::from_millis(shard.config().run.replay().fsync_interval_ms.max(1));
+    let service = ReplayService::new(shard.clone(), workers);
+    let (reporter, health) = tonic_health::server::health_reporter();
+    reporter.set_serving::<ReplayServer<ReplayService>>().await;
+    reporter.set_service_status("", ServingStatus::Serving).await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(l2e_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .with_service_name(SERVICE_NAME)
+        .with_service_name("grpc.health.v1.Health")
+        .with_service_name("grpc.reflection.v1.ServerReflection")
+        .build_v1()?;
+    let syncer = (shard.is_durable() && fsync == Fsync::Interval).then(|| {
+        let shard = shard.clone();
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(interval);
+            loop {
+                tick.tick().await;
+                let s = shard.clone();
+                match tokio::task::spawn_blocking(move || s.sync()).await {
+                    Ok(Ok(())) => {}
+                    Ok(Err(e)) => warn!(error = %e, "fsync of the log failed"),
+                    Err(_) => break,
+                }
+            }
+        })
+    });
+    let shutdown = async move {
+        shutdown.await;
+        info!("shutting down");
+        reporter.set_not_serving::<ReplayServer<ReplayService>>().await;
+        reporter.set_service_status("", ServingStatus::NotServing).await;
+    };
+    let (shard_id, strategy) = (shard.config().shard_id, shard.strategy().to_string());
+    info!(%addr, shard = shard_id, %strategy, durable = shard.is_durable(), "replay shard serving");
+    let served = tonic::transport::Server::builder()
+        .add_service(health)
+        .add_service(reflection)
+        .add_service(
+            ReplayServer::new(service)
+                .max_decoding_message_size(MAX_MESSAGE_BYTES)
+                .max_encoding_message_size(MAX_MESSAGE_BYTES),
+        )
+        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
+        .await;
+    if let Some(task) = syncer {
+        task.abort();
+    }
+    let s = shard.clone();
+    tokio::task::spawn_blocking(move || s.sync())
+        .await
+        .map_err(|e| Error::internal(e.to_string()))??;
+    served?;
+    info!(shard = shard_id, "replay shard stopped");
+    Ok(())
+}

@@ -1,0 +1,491 @@
+//! One replay shard: validation, relabelling against the plan pool, the commit path (log, pool, store), restore and sampling.
+//!
+//! Locks, always taken in this order: `commit` (one insert commits at a
+//! time, so the log order is the pool's push order and the store's insert
+//! order), `pool` (relabellers read it for a whole relabelling; commits push
+//! to it), `store` (samplers read it for one batch; commits write it).
+//! Everything here is blocking and runs on the relabelling workers or on
+//! blocking threads, never on the async runtime's workers.
+
+use crate::config::ShardConfig;
+use crate::error::{Error, Result};
+use crate::stats::Stats;
+use crate::store::{Batch, Copies, InputMode, Layout, Store, StoredEpisode};
+use crate::validate::{Validated, validate};
+use crate::wal::{Recovery, Wal, WalRecord, kind};
+use l2e_core::encoder::PlanEncoder;
+use l2e_core::relabel::{GoalPair, PlanId, PlanPool, Relabeler, Relabelling, Strategy};
+use l2e_core::{RewardFn, Scenario};
+use l2e_proto::v1 as pb;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::cell::RefCell;
+use std::collections::{BTreeSet, HashMap};
+use std::sync::{Arc, Mutex, RwLock};
+use std::time::Instant;
+use tracing::{info, warn};
+
+thread_local! {
+    /// One relabeler per worker thread, reused across episodes.
+    static RELABELER: RefCell<Option<Relabeler>> = const { RefCell::new(None) };
+}
+
+/// The outcome of one insert.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Stored with this episode id.
+    Stored(u64),
+    /// The idempotency key was seen before; nothing changed.
+    Duplicate,
+    /// The episode is invalid; nothing changed.
+    Rejected(Error),
+}
+
+/// An insert's outcome with the shard's contents after it.
+#[derive(Debug)]
+pub struct InsertResult {
+    /// What happened.
+    pub outcome: Outcome,
+    /// Episodes stored after the insert.
+    pub stored_episodes: u64,
+    /// Real transitions stored after the insert.
+    pub stored_transitions: u64,
+}
+
+/// The candidate plan pool with each plan's encoding beside it.
+#[derive(Debug)]
+struct Pool {
+    plans: PlanPool,
+    enc: Vec<f32>,
+    enc_dim: usize,
+}
+
+impl Pool {
+    fn next_id(&self) -> PlanId {
+        self.plans.ids().end
+    }
+    fn slot(&self, id: PlanId) -> usize {
+        (id % self.plans.capacity() as u64) as usize
+    }
+    fn get(&self, id: PlanId) -> Option<(&[f32], &[f32])> {
+        let states = self.plans.get(id)?;
+        let s = self.slot(id) * self.enc_dim;
+        Some((states, &self.enc[s..s + self.enc_dim]))
+    }
+    /// Whether `id` is still in the pool after one more push.
+    fn survives_push(&self, id: PlanId) -> bool {
+        let full = self.plans.len() == self.plans.capacity();
+        self.plans.contains(id) && !(full && id == self.plans.ids().start)
+    }
+    fn push(&mut self, states: &[f32], enc: &[f32]) -> Result<PlanId> {
+        if enc.len() != self.enc_dim {
+            return Err(Error::internal("encoding width"));
+        }
+        let id = self.plans.push(states)?;
+        let s = self.slot(id) * self.enc_dim;
+        if s == self.enc.len() {
+            self.enc.extend_from_slice(enc);
+        } else {
+            self.enc[s..s + self.enc_dim].copy_from_slice(enc);
+        }
+        Ok(id)
+    }
+}
+
+/// Idempotency keys seen, per actor: every sequence below `below`, plus those in `above`.
+#[derive(Debug, Default)]
+struct Dedup {
+    actors: HashMap<Arc<str>, (u64, BTreeSet<u64>)>,
+}
+
+impl Dedup {
+    fn contains(&self, actor: &str, seq: u64) -> bool {
+        self.actors
+            .get(actor)
+            .is_some_and(|(below, above)| seq < *below || above.contains(&seq))
+    }
+    /// Records a key; returns the actor's interned id.
+    fn insert(&mut self, actor: &str, seq: u64) -> Arc<str> {
+        let key: Arc<str> = match self.actors.get_key_value(actor) {
+            Some((k, _)) => k.clone(),
+            None => Arc::from(actor),
+        };
+        let (below, above) = self.actors.entry(key.clone()).or_default();
+        if seq >= *below {
+            above.insert(seq);
+            while above.remove(below) {
+                *below += 1;
+            }
+        }
+        key
+    }
+}
+
+#[derive(Debug)]
+struct Commit {
+    wal: Option<Wal>,
+    dedup: Dedup,
+}
+
+/// One replay shard.
+#[derive(Debug)]
+pub struct Shard {
+    config: ShardConfig,
+    layout: Layout,
+    strategy: Strategy,
+    reward: RewardFn,
+    encoder: PlanEncoder,
+    commit: Mutex<Commit>,
+    pool: RwLock<Pool>,
+    store: RwLock<Store>,
+    /// Counters for Status.
+    pub stats: Stats,
+    recovery: Recovery,
+}
+
+/// FNV-1a 64 of the parts, for per-episode relabelling seeds.
+fn mix(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for &b in *p {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        h ^= 0xff;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+impl Shard {
+    /// Opens a shard: builds the empty store and pool and, with a data
+    /// directory, restores every logged episode (cutting a torn tail).
+    pub fn open(config: ShardConfig) -> Result<Shard> {
+        config.validate()?;
+        let run = &config.run.clone();
+        let scenario: Scenario = run.scenario();
+        let replay = run.replay();
+        let strategy = replay.strategy;
+        let layout = Layout {
+            scenario,
+            obs_dim: scenario.obs_dim(),
+            action_dim: scenario.action_dim(),
+            goal_dim: scenario.state_dim(),
+            plan_len: run.plan().length,
+            enc_dim: run.encoding_dim(),
+            mode: if matches!(strategy, Strategy::Her { .. }) {
+                InputMode::Goal
+            } else {
+                InputMode::Plan
+            },
+        };
+        let reward = run.reward_fn();
+        let store = Store::new(layout, reward, config.shard_capacity(), replay.capacity_counts)?;
+        let pool = Pool {
+            plans: PlanPool::new(scenario, layout.plan_len, replay.pool_capacity)?,
+            enc: Vec::new(),
+            enc_dim: layout.enc_dim,
+        };
+        let mut shard = Shard {
+            encoder: run.plan_encoder(),
+            layout,
+            strategy,
+            reward,
+            commit: Mutex::new(Commit {
+                wal: None,
+                dedup: Dedup::default(),
+            }),
+            pool: RwLock::new(pool),
+            store: RwLock::new(store),
+            stats: Stats::new(config.shard_id, run),
+            recovery: Recovery::default(),
+            config,
+        };
+        if let Some(dir) = shard.config.data_dir.clone() {
+            std::fs::create_dir_all(&dir)?;
+            let path = dir.join(format!("shard-{}.wal", shard.config.shard_id));
+            let (wal, records, recovery) = Wal::open(&path, replay.fsync)?;
+            if recovery.cut_bytes > 0 {
+                warn!(path = %path.display(), cut_bytes = recovery.cut_bytes, "cut a torn or corrupt log tail");
+            }
+            let started = Instant::now();
+            {
+                let commit = shard.commit.get_mut().expect("commit lock");
+                let pool = shard.pool.get_mut().expect("pool lock");
+                let store = shard.store.get_mut().expect("store lock");
+                for rec in records {
+                    Self::apply(&shard.stats, rec, pool, store, &mut commit.dedup)?;
+                }
+                commit.wal = Some(wal);
+            }
+            shard.recovery = recovery;
+            let store = shard.store.read().expect("store lock");
+            shard.stats.limiter.restore(store.real());
+            info!(
+                path = %path.display(),
+                records = recovery.records,
+                episodes = store.episodes_len(),
+                real = store.real(),
+                relabelled = store.relabelled(),
+                took_ms = started.elapsed().as_secs_f64() * 1e3,
+                "restored"
+            );
+        }
+        Ok(shard)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ShardConfig {
+        &self.config
+    }
+    /// The shapes of stored episodes and sampled rows.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    /// The replay strategy.
+    pub fn strategy(&self) -> Strategy {
+        self.strategy
+    }
+    /// The reward function rows are scored with.
+    pub fn reward_fn(&self) -> &RewardFn {
+        &self.reward
+    }
+    /// What opening the log found.
+    pub fn recovery(&self) -> Recovery {
+        self.recovery
+    }
+    /// Runs `f` with the store read-locked.
+    pub fn with_store<T>(&self, f: impl FnOnce(&Store) -> T) -> T {
+        f(&self.store.read().expect("store lock"))
+    }
+    /// Plans in the candidate pool.
+    pub fn pool_len(&self) -> usize {
+        self.pool.read().expect("pool lock").plans.len()
+    }
+    /// Real transitions stored now.
+    pub fn stored_real(&self) -> u64 {
+        self.stats.stored_real()
+    }
+
+    /// Adds plans (states, encoding) to the candidate pool without episodes,
+    /// for benchmarks; refused on a durable shard (the log could not replay it).
+    pub fn push_pool_plans<'a>(&self, plans: impl IntoIterator<Item = (&'a [f32], &'a [f32])>) -> Result<()> {
+        let commit = self.commit.lock().expect("commit lock");
+        if commit.wal.is_some() {
+            return Err(Error::Config {
+                reason: "cannot seed the plan pool of a durable shard".into(),
+            });
+        }
+        let mut pool = self.pool.write().expect("pool lock");
+        for (states, enc) in plans {
+            pool.push(states, enc)?;
+        }
+        Ok(())
+    }
+
+    fn result(&self, outcome: Outcome) -> InsertResult {
+        InsertResult {
+            outcome,
+            stored_episodes: self.stats.stored_episodes(),
+            stored_transitions: self.stats.stored_real(),
+        }
+    }
+
+    /// Validates, relabels and stores one episode (blocking; on a worker).
+    /// `Err` only for failures of the shard itself (the log); bad episodes
+    /// are `Outcome::Rejected`.
+    pub fn insert_blocking(&self, ep: pb::Episode) -> Result<InsertResult> {
+        if self.commit.lock().expect("commit lock").dedup.contains(&ep.actor_id, ep.sequence) {
+            self.stats.duplicate();
+            return Ok(self.result(Outcome::Duplicate));
+        }
+        let v = match validate(ep, &self.layout, &self.encoder, self.config.limits) {
+            Ok(v) => v,
+            Err(e) => {
+                self.stats.reject(&e);
+                return Ok(self.result(Outcome::Rejected(e)));
+            }
+        };
+        let started = Instant::now();
+        let relabelling = match self.relabel(&v) {
+            Ok(r) => r,
+            Err(e) => {
+                self.stats.reject(&e);
+                return Ok(self.result(Outcome::Rejected(e)));
+            }
+        };
+        self.stats.relabelled_in(started.elapsed());
+        let outcome = self.commit_validated(v, relabelling)?;
+        Ok(self.result(outcome))
+    }
+
+    /// Relabels against the pool as it is now (read-locked throughout).
+    fn relabel(&self, v: &Validated) -> Result<Relabelling> {
+        let pool = self.pool.read().expect("pool lock");
+        if self.strategy.uses_plans() && pool.plans.is_empty() {
+            // the shard's first episode has no past plans to be replayed with
+            return Ok(Relabelling::None);
+        }
+        let seed = mix(&[
+            &self.config.run.run().seed.to_le_bytes(),
+            &self.config.shard_id.to_le_bytes(),
+            v.actor_id.as_bytes(),
+            &v.sequence.to_le_bytes(),
+        ]);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        RELABELER.with(|cell| {
+            let mut cell = cell.borrow_mut();
+            let rl = match cell.as_mut() {
+                Some(rl) if rl.reward_fn() == &self.reward => rl,
+                _ => cell.insert(Relabeler::new(self.reward)),
+            };
+            Ok(rl.relabel(self.strategy, &v.achieved, &pool.plans, &mut rng)?)
+        })
+    }
+
+    /// Logs and stores a relabelled episode (one commit at a time).
+    fn commit_validated(&self, v: Validated, relabelling: Relabelling) -> Result<Outcome> {
+        let mut commit = self.commit.lock().expect("commit lock");
+        if commit.dedup.contains(&v.actor_id, v.sequence) {
+            self.stats.duplicate();
+            return Ok(Outcome::Duplicate);
+        }
+        let (plan_id, rec_kind, copy_plans, goal_pairs) = {
+            let pool = self.pool.read().expect("pool lock");
+            let store = self.store.read().expect("store lock");
+            let plan_id = pool.next_id();
+            match relabelling {
+                Relabelling::None => (plan_id, kind::NONE, vec![], vec![]),
+                Relabelling::Plans(p) => {
+                    // a plan that left the pool while this episode was relabelled
+                    // (and that no stored episode keeps) is dropped here, so the
+                    // log records only copies a replay can resolve
+                    let ids = p
+                        .plan_ids
+                        .into_iter()
+                        .filter(|&id| store.has_plan(id) || pool.survives_push(id))
+                        .collect();
+                    (plan_id, kind::PLANS, ids, vec![])
+                }
+                Relabelling::Goals(g) => {
+                    let pairs = g
+                        .pairs
+                        .iter()
+                        .map(|p| (u32::from(p.transition) << 16) | u32::from(p.goal))
+                        .collect();
+                    (plan_id, kind::GOALS, vec![], pairs)
+                }
+            }
+        };
+        let rec = WalRecord {
+            episode: Some(pb::Episode {
+                actor_id: v.actor_id,
+                sequence: v.sequence,
+                scenario: crate::validate::proto_scenario(self.layout.scenario) as i32,
+                plan: Some(pb::Plan {
+                    length: self.layout.plan_len as u32,
+                    dim: self.layout.goal_dim as u32,
+                    states: v.plan_states,
+                    encoding: v.encoding,
+                    keyframes: vec![],
+                    id: Some(plan_id),
+                }),
+                steps: v.steps as u32,
+                obs_dim: self.layout.obs_dim as u32,
+                observations: v.observations,
+                action_dim: self.layout.action_dim as u32,
+                actions: v.actions,
+                goal_dim: self.layout.goal_dim as u32,
+                achieved_goals: v.achieved,
+                success: v.success,
+                terminated: v.terminated,
+                ..Default::default()
+            }),
+            plan_id,
+            kind: rec_kind,
+            copy_plans,
+            goal_pairs,
+        };
+        if let Some(wal) = commit.wal.as_mut() {
+            wal.append(&rec)?;
+        }
+        let mut pool = self.pool.write().expect("pool lock");
+        let mut store = self.store.write().expect("store lock");
+        let eid = Self::apply(&self.stats, rec, &mut pool, &mut store, &mut commit.dedup)?;
+        drop((store, pool, commit));
+        self.stats.limiter.wake();
+        Ok(Outcome::Stored(eid))
+    }
+
+    /// Applies one logged episode to pool, store and keys (commit and restore).
+    fn apply(stats: &Stats, rec: WalRecord, pool: &mut Pool, store: &mut Store, dedup: &mut Dedup) -> Result<u64> {
+        let bad = |what: &str| Error::Wal {
+            path: "record".into(),
+            reason: what.into(),
+        };
+        let ep = rec.episode.ok_or_else(|| bad("record without an episode"))?;
+        let plan = ep.plan.ok_or_else(|| bad("record without a plan"))?;
+        let plan_id = pool.push(&plan.states, &plan.encoding)?;
+        if plan_id != rec.plan_id {
+            return Err(bad("plan ids out of order"));
+        }
+        let copies = match rec.kind {
+            kind::PLANS => Copies::Plans(rec.copy_plans.into_boxed_slice()),
+            kind::GOALS => Copies::Goals(
+                rec.goal_pairs
+                    .iter()
+                    .map(|&p| GoalPair {
+                        transition: (p >> 16) as u16,
+                        goal: (p & 0xffff) as u16,
+                    })
+                    .collect(),
+            ),
+            _ => Copies::None,
+        };
+        let actor_id = dedup.insert(&ep.actor_id, ep.sequence);
+        let stored = StoredEpisode {
+            eid: 0,
+            actor_id: actor_id.clone(),
+            sequence: ep.sequence,
+            steps: ep.steps as usize,
+            plan_id,
+            observations: ep.observations.into(),
+            actions: ep.actions.into(),
+            achieved: ep.achieved_goals.into(),
+            terminated: ep.terminated,
+            success: ep.success,
+            copies,
+        };
+        let evicted_before = store.evicted();
+        let eid = store.insert(stored, &|id| pool.get(id))?;
+        stats.stored(&actor_id, ep.success, store, store.evicted() - evicted_before);
+        Ok(eid)
+    }
+
+    /// Draws one batch of `rows` transitions (blocking; off the runtime).
+    pub fn sample_blocking(&self, rng: &mut ChaCha8Rng, rows: usize, out: &mut Batch, provenance: bool) -> Result<()> {
+        self.store.read().expect("store lock").sample(rng, rows, out, provenance)?;
+        self.stats.sampled(rows as u64, out.relabelled as u64);
+        Ok(())
+    }
+
+    /// Flushes the log to disk.
+    pub fn sync(&self) -> Result<()> {
+        match self.commit.lock().expect("commit lock").wal.as_mut() {
+            Some(wal) => wal.sync(),
+            None => Ok(()),
+        }
+    }
+
+    /// Whether the shard logs its episodes.
+    pub fn is_durable(&self) -> bool {
+        self.config.data_dir.is_some()
+    }
+
+    /// The Status message.
+    pub fn status(&self, uptime_seconds: f64) -> pb::Status {
+        let pool_len = self.pool_len();
+        let store = self.store.read().expect("store lock");
+        self.stats.status(uptime_seconds, &store, pool_len, self.strategy, &self.config.run)
+    }
+}

@@ -1,0 +1,209 @@
+//! Shard counters, relabelling latency quantiles, recent success rate, per-actor counts and the rate limiter, for Status.
+
+use crate::error::Error;
+use crate::rate::RateLimiter;
+use crate::store::Store;
+use l2e_core::config::RunConfig;
+use l2e_core::relabel::Strategy;
+use l2e_proto::v1 as pb;
+use std::collections::{HashMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tracing::debug;
+
+/// Relabelling times kept for the quantiles.
+const LATENCY_WINDOW: usize = 4096;
+/// Episodes the recent success rate is over.
+const SUCCESS_WINDOW: usize = 100;
+
+/// Counters of one shard.
+#[derive(Debug)]
+pub struct Stats {
+    shard_id: u32,
+    /// The rate limiter.
+    pub limiter: RateLimiter,
+    episodes: AtomicU64,
+    real: AtomicU64,
+    relabelled: AtomicU64,
+    inserted: AtomicU64,
+    evicted: AtomicU64,
+    duplicates: AtomicU64,
+    rejected: AtomicU64,
+    samples_served: AtomicU64,
+    relabelled_served: AtomicU64,
+    batches_served: AtomicU64,
+    /// Episodes waiting for a relabelling worker.
+    pub queue_depth: AtomicU64,
+    relabel_ms: Mutex<VecDeque<f64>>,
+    recent: Mutex<VecDeque<bool>>,
+    actors: Mutex<HashMap<Arc<str>, u64>>,
+}
+
+impl Stats {
+    /// Zero counters and the limiter of `run.replay()` (its batch units turned
+    /// into transitions with `replay.batch_size`).
+    pub fn new(shard_id: u32, run: &RunConfig) -> Self {
+        let r = run.replay();
+        let b = r.batch_size as f64;
+        Stats {
+            shard_id,
+            limiter: RateLimiter::new(
+                r.rate_limiter,
+                r.samples_per_insert * b,
+                r.rate_tolerance * b,
+                r.min_size as u64,
+            ),
+            episodes: AtomicU64::new(0),
+            real: AtomicU64::new(0),
+            relabelled: AtomicU64::new(0),
+            inserted: AtomicU64::new(0),
+            evicted: AtomicU64::new(0),
+            duplicates: AtomicU64::new(0),
+            rejected: AtomicU64::new(0),
+            samples_served: AtomicU64::new(0),
+            relabelled_served: AtomicU64::new(0),
+            batches_served: AtomicU64::new(0),
+            queue_depth: AtomicU64::new(0),
+            relabel_ms: Mutex::new(VecDeque::new()),
+            recent: Mutex::new(VecDeque::new()),
+            actors: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// Records a stored episode and the store's contents after it.
+    pub fn stored(&self, actor: &Arc<str>, success: bool, store: &Store, evicted: u64) {
+        self.inserted.fetch_add(1, Relaxed);
+        self.evicted.fetch_add(evicted, Relaxed);
+        self.episodes.store(store.episodes_len() as u64, Relaxed);
+        self.real.store(store.real(), Relaxed);
+        self.relabelled.store(store.relabelled(), Relaxed);
+        let mut recent = self.recent.lock().expect("stats lock");
+        if recent.len() == SUCCESS_WINDOW {
+            recent.pop_front();
+        }
+        recent.push_back(success);
+        drop(recent);
+        *self.actors.lock().expect("stats lock").entry(actor.clone()).or_default() += 1;
+    }
+
+    /// Records a duplicate insert.
+    pub fn duplicate(&self) {
+        self.duplicates.fetch_add(1, Relaxed);
+    }
+
+    /// Records a rejected insert.
+    pub fn reject(&self, e: &Error) {
+        self.rejected.fetch_add(1, Relaxed);
+        debug!(shard = self.shard_id, error = %e, "episode rejected");
+    }
+
+    /// Records the time one relabelling took.
+    pub fn relabelled_in(&self, d: Duration) {
+        let mut q = self.relabel_ms.lock().expect("stats lock");
+        if q.len() == LATENCY_WINDOW {
+            q.pop_front();
+        }
+        q.push_back(d.as_secs_f64() * 1e3);
+    }
+
+    /// Records one served batch.
+    pub fn sampled(&self, rows: u64, relabelled: u64) {
+        self.samples_served.fetch_add(rows, Relaxed);
+        self.relabelled_served.fetch_add(relabelled, Relaxed);
+        self.batches_served.fetch_add(1, Relaxed);
+    }
+
+    /// Real transitions stored.
+    pub fn stored_real(&self) -> u64 {
+        self.real.load(Relaxed)
+    }
+    /// Episodes stored.
+    pub fn stored_episodes(&self) -> u64 {
+        self.episodes.load(Relaxed)
+    }
+
+    fn quantile(&self, q: f64) -> f64 {
+        let mut v: Vec<f64> = self.relabel_ms.lock().expect("stats lock").iter().copied().collect();
+        if v.is_empty() {
+            return 0.0;
+        }
+        v.sort_by(f64::total_cmp);
+        let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+        v[i]
+    }
+
+    /// The Status message.
+    pub fn status(&self, uptime_seconds: f64, store: &Store, pool_len: usize, strategy: Strategy, run: &RunConfig) -> pb::Status {
+        let recent = self.recent.lock().expect("stats lock");
+        let success = if recent.is_empty() {
+            0.0
+        } else {
+            recent.iter().filter(|&&s| s).count() as f64 / recent.len() as f64
+        };
+        drop(recent);
+        let actor_episodes = self
+            .actors
+            .lock()
+            .expect("stats lock")
+            .iter()
+            .map(|(k, v)| (k.to_string(), *v))
+            .collect();
+        let replay = pb::ReplayStatus {
+            shard_id: self.shard_id,
+            episodes: store.episodes_len() as u64,
+            real_transitions: store.real(),
+            relabelled_transitions: store.relabelled(),
+            episodes_inserted: self.inserted.load(Relaxed),
+            episodes_evicted: self.evicted.load(Relaxed),
+            duplicates: self.duplicates.load(Relaxed),
+            rejected: self.rejected.load(Relaxed),
+            samples_served: self.samples_served.load(Relaxed),
+            batches_served: self.batches_served.load(Relaxed),
+            relabel_p50_ms: self.quantile(0.5),
+            relabel_p99_ms: self.quantile(0.99),
+            rate_limiter: Some(self.limiter.state(store.real())),
+            recent_success_rate: success,
+            actor_episodes,
+            capacity_transitions: store.capacity(),
+            relabel_queue_depth: self.queue_depth.load(Relaxed) as u32,
+            plan_pool_size: pool_len as u64,
+            strategy: strategy.to_string(),
+        };
+        let mem = store.memory();
+        let counters: HashMap<String, f64> = [
+            ("episodes", replay.episodes as f64),
+            ("transitions", replay.real_transitions as f64),
+            ("relabelled", replay.relabelled_transitions as f64),
+            ("episodes_inserted", replay.episodes_inserted as f64),
+            ("episodes_evicted", replay.episodes_evicted as f64),
+            ("duplicates", replay.duplicates as f64),
+            ("rejected", replay.rejected as f64),
+            ("samples_served", replay.samples_served as f64),
+            ("relabelled_served", self.relabelled_served.load(Relaxed) as f64),
+            ("batches_served", replay.batches_served as f64),
+            ("plan_pool_size", pool_len as f64),
+            ("stored_plans", store.plans().len() as f64),
+            ("real_bytes", mem.real_bytes as f64),
+            ("relabelled_bytes", mem.relabelled_bytes as f64),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_owned(), v))
+        .collect();
+        let labels = HashMap::from([
+            ("scenario".to_owned(), run.scenario().name().to_owned()),
+            ("strategy".to_owned(), strategy.to_string()),
+            ("shard".to_owned(), self.shard_id.to_string()),
+        ]);
+        pb::Status {
+            role: pb::Role::Replay as i32,
+            version: env!("CARGO_PKG_VERSION").to_owned(),
+            uptime_seconds,
+            config_digest: run.digest(),
+            counters,
+            labels,
+            instance: format!("replay-{}", self.shard_id),
+            detail: Some(pb::status::Detail::Replay(replay)),
+        }
+    }
+}
