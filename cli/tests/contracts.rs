@@ -408,3 +408,22 @@ fn plan_execution_shows_the_premise_of_the_paper() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--controller"));
 }
+
+#[test]
+fn maze_plan_execution_redraws_episodes_without_a_path() {
+    // Seed 0 with 30 episodes meets mazes where RRT* finds no path: they are redrawn, not fatal.
+    let out = ok_json(
+        &[
+            "eval",
+            "--scenario",
+            "maze",
+            "--episodes",
+            "30",
+            "--seed",
+            "0",
+        ],
+        "",
+    );
+    assert_eq!(out["episodes"], json!(30));
+    assert!(out["success_rate"].as_f64().unwrap() > 0.5, "{out}");
+}

@@ -327,7 +327,8 @@ fn check_waypoints(p: &PushProblem, kf: &[[f32; 2]], w: &[[f32; 6]]) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    // Obstacle pushing rejects infeasible starts (about a third of the draws).
+    #![proptest_config(ProptestConfig { max_global_rejects: 1 << 20, ..ProptestConfig::with_cases(256) })]
 
     #[test]
     fn basic_plans_follow_the_rules((p, seed) in problem(), len in 2usize..120) {

@@ -61,7 +61,10 @@ pub fn assert_equal_arc_spacing(states: &[f32], dim: usize, polyline: &[&[f32]],
     for k in 0..n - 1 {
         let d = dist(rows[k], rows[k + 1]);
         let (s0, s1) = (k as f32 * spacing, (k + 1) as f32 * spacing);
-        let corner = cum.iter().any(|&c| c > s0 + tol && c < s1 - tol);
+        // A waypoint inside (s0, s1) makes the pair a chord across a corner;
+        // one within `margin` of an end shortens the chord by less than that.
+        let margin = 1e-5;
+        let corner = cum.iter().any(|&c| c > s0 + margin && c < s1 - margin);
         if corner {
             straddling += 1;
             assert!(

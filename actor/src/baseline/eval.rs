@@ -57,12 +57,21 @@ where
     let (mut successes, mut final_reward, mut total_return, mut total_steps, mut dist) =
         (0usize, 0.0f64, 0.0f64, 0usize, 0.0f64);
     for i in 0..episodes {
-        let episode_seed = seed.wrapping_add(i as u64);
-        env.reset(episode_seed);
-        let plan = plan_for(env.start(), episode_seed).map_err(|message| Error::Plan {
-            episode: i,
-            message,
-        })?;
+        let mut redraw = 0u64;
+        let plan = loop {
+            let episode_seed = seed.wrapping_add(i as u64).wrapping_add(redraw << 32);
+            env.reset(episode_seed);
+            match plan_for(env.start(), episode_seed) {
+                Ok(plan) => break plan,
+                Err(message) if redraw + 1 >= MAX_REDRAWS => {
+                    return Err(Error::Plan {
+                        episode: i,
+                        message,
+                    });
+                }
+                Err(_) => redraw += 1,
+            }
+        };
         let mut last_reward = 0.0f32;
         env.achieved_goal(&mut achieved);
         prev.copy_from_slice(&achieved);

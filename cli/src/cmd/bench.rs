@@ -44,6 +44,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let bias_ms = |n, m, reps| {
         bench_strategy_ms(Strategy::Biased { n, m }, reps, args.seed).context("relabel bench")
     };
+    let rrt = l2e_planner::bench::rrt_bench(plans, args.seed);
     let mut rows = vec![
         Row {
             key: "relabel_bias_100_1000_ms",
@@ -104,9 +105,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         },
         Row {
             key: "rrt_ms_per_plan",
-            value: l2e_planner::bench::rrt_ms_per_plan(plans, args.seed),
+            value: rrt.ms_per_plan,
             unit: "ms/plan",
             what: "RRT* maze plans (500 iterations, 3 obstacles), failed attempts' time included, one core",
+        },
+        Row {
+            key: "rrt_path_found_rate",
+            value: rrt.plans as f64 / rrt.attempts as f64,
+            unit: "fraction",
+            what: "RRT* attempts on random mazes that found a path (the actor redraws the rest)",
         },
         Row {
             key: "planner_grpc_plans_per_s",
