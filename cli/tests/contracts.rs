@@ -427,3 +427,77 @@ fn maze_plan_execution_redraws_episodes_without_a_path() {
     assert_eq!(out["episodes"], json!(30));
     assert!(out["success_rate"].as_f64().unwrap() > 0.5, "{out}");
 }
+
+/// A real planner gRPC server on 127.0.0.1:0 in this test process; dropped, it shuts down.
+struct Planner {
+    addr: std::net::SocketAddr,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Planner {
+    fn start() -> Planner {
+        let (addr_tx, addr_rx) = std::sync::mpsc::channel();
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let thread = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(1)
+                .enable_all()
+                .build()
+                .unwrap();
+            rt.block_on(async move {
+                let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+                addr_tx.send(listener.local_addr().unwrap()).unwrap();
+                let config = l2e_planner::PlannerConfig::new(
+                    l2e_core::config::RunConfig::default_for(l2e_core::Scenario::PushBasic),
+                );
+                l2e_planner::run(config, listener, async {
+                    let _ = stopped.await;
+                })
+                .await
+                .unwrap();
+            });
+        });
+        Planner {
+            addr: addr_rx.recv().unwrap(),
+            stop: Some(stop),
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for Planner {
+    fn drop(&mut self) {
+        let _ = self.stop.take().unwrap().send(());
+        let _ = self.thread.take().unwrap().join();
+    }
+}
+
+#[test]
+fn plan_endpoint_asks_a_running_planner() {
+    let planner = Planner::start();
+    let addr = planner.addr.to_string();
+    let input = json!([
+        {"scenario": "push-basic", "finger": [0.0, 0.0], "box": [0.5, -0.4], "goal": [-0.8, 0.9], "seed": 4},
+        {"scenario": "maze", "start": [0.1, 0.1], "goal": [0.9, 0.9], "obstacles": [[0.4, 0.0, 0.5, 0.6]], "seed": 3}
+    ])
+    .to_string();
+    let remote = ok_json(&["plan", "--endpoint", &addr, "--input", "-"], &input);
+    let local = ok_json(&["plan", "--local"], &input);
+    assert_eq!(
+        remote, local,
+        "the service plans exactly what --local plans"
+    );
+    assert_eq!(remote[0]["plan"].as_array().unwrap().len(), 50);
+    // A bad problem is refused by the server with the field named; the server keeps serving.
+    assert_rejected(
+        &["plan", "--endpoint", &addr],
+        r#"[{"scenario": "push-basic", "finger": [0, 0], "box": [0.5, 0.5], "goal": [0, 0], "length": 1}]"#,
+        "length",
+    );
+    assert_eq!(ok_json(&["plan", "--endpoint", &addr], &input), remote);
+    // No planner there: a failure, not an input error.
+    drop(planner);
+    let out = l2e(&["plan", "--endpoint", &addr], &input);
+    assert_eq!(out.status.code(), Some(1));
+}
