@@ -130,9 +130,9 @@ pub fn encoding_dim(
 /// Appends the encoding of `plan` to `out` (it grows `out` at most once and allocates nothing else).
 ///
 /// Analytical: finger start (x, y) (only with `random_finger_start`), box start
-/// (x, y), box goal (x, y), then (x, y) of every keyframe in [`Plan::keyframes`]. An
-/// obstacle-pushing plan without keyframes is an error (the planner always
-/// draws one). On error nothing is appended.
+/// (x, y), box goal (x, y), then (x, y) of every keyframe in [`Plan::keyframes`]
+/// (an obstacle plan drawn with `plan.keyframes = 0` has none; [`PlanEncoder`]
+/// checks the count a run expects). On error nothing is appended.
 pub fn encode(
     encoding: Encoding,
     plan: &Plan,
@@ -145,13 +145,6 @@ pub fn encode(
                 return Err(maze_has_no_analytical());
             }
             let keyframes = plan.keyframes();
-            if plan.scenario() == Scenario::PushObstacle && keyframes.is_empty() {
-                return Err(Error::invalid(
-                    "plan.keyframes",
-                    "an obstacle-pushing plan must carry its intermediate keyframe for \
-                     the analytical encoding; this plan has none",
-                ));
-            }
             let first = plan.first();
             let last = plan.last();
             let finger = if random_finger_start { 2 } else { 0 };
@@ -357,9 +350,6 @@ mod tests {
         assert!(e.to_string().contains("none"), "{e}");
         let e = encode(Encoding::Vae, &maze_plan(5), false, &mut out).unwrap_err();
         assert!(e.to_string().contains("weights"), "{e}");
-        let plan = push_plan(Scenario::PushObstacle, 4, vec![]);
-        let e = encode(Encoding::Analytical, &plan, false, &mut out).unwrap_err();
-        assert!(e.to_string().contains("plan.keyframes"), "{e}");
         assert_eq!(out, vec![1.0]);
     }
 
