@@ -1,4 +1,4 @@
-//! l2e-core: plans, FV-RS reward shaping, plan encoders, replay strategies, scenario geometry and run configuration (no IO, no tch, no rapier).
+//! l2e-core: plans, FV-RS reward shaping, plan encoders, replay strategies, scenario geometry, run configuration, telemetry and shutdown helpers (no tch, no rapier).
 
 pub mod config;
 pub mod encoder;
@@ -8,6 +8,8 @@ pub mod plan;
 pub mod relabel;
 pub mod reward;
 pub mod scenario;
+pub mod shutdown;
+pub mod telemetry;
 
 pub use error::{Error, Result};
 pub use plan::Plan;

@@ -1,20 +1,14 @@
 //! `l2e-planner`: the planner service binary (flags, config, telemetry, signals; the rest is the library).
 
 use anyhow::{Context, Result};
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
+use l2e_core::telemetry::LogFormat;
 use l2e_planner::PlannerConfig;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
-use tracing_subscriber::EnvFilter;
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum LogFormat {
-    Text,
-    Json,
-}
 
 /// Serves Manhattan push plans and RRT* maze plans over gRPC (l2e.v1.Planner).
 #[derive(Parser, Debug)]
@@ -30,7 +24,7 @@ struct Args {
     #[arg(long)]
     config: Option<PathBuf>,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
-    #[arg(long, value_enum, default_value = "text")]
+    #[arg(long, default_value = "text")]
     log_format: LogFormat,
     /// Planner worker threads (default: cluster.planner_workers of the config).
     #[arg(long)]
@@ -44,53 +38,10 @@ struct Args {
     drain_timeout_s: f64,
 }
 
-fn init_telemetry(format: LogFormat) {
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr);
-    match format {
-        LogFormat::Text => builder.init(),
-        LogFormat::Json => builder.json().init(),
-    }
-}
-
-/// Completes on the first ctrl-c or SIGTERM; a second one exits at once.
-async fn shutdown_signal() {
-    async fn any_signal() {
-        let ctrl_c = tokio::signal::ctrl_c();
-        #[cfg(unix)]
-        {
-            use tokio::signal::unix::{SignalKind, signal};
-            match signal(SignalKind::terminate()) {
-                Ok(mut term) => {
-                    tokio::select! {
-                        _ = ctrl_c => {}
-                        _ = term.recv() => {}
-                    }
-                }
-                Err(_) => {
-                    let _ = ctrl_c.await;
-                }
-            }
-        }
-        #[cfg(not(unix))]
-        {
-            let _ = ctrl_c.await;
-        }
-    }
-    any_signal().await;
-    tracing::info!("signal received, draining (a second signal exits at once)");
-    tokio::spawn(async {
-        any_signal().await;
-        std::process::exit(130);
-    });
-}
-
 #[tokio::main]
 async fn main() -> Result<()> {
     let args = Args::parse();
-    init_telemetry(args.log_format);
+    l2e_core::telemetry::init(args.log_format);
     let run = match &args.config {
         Some(path) => {
             RunConfig::load(path).with_context(|| format!("loading {}", path.display()))?
@@ -112,6 +63,6 @@ async fn main() -> Result<()> {
     writeln!(stdout, "listening on {addr}")?;
     stdout.flush()?;
     drop(stdout);
-    l2e_planner::run(config, listener, shutdown_signal()).await?;
+    l2e_planner::run(config, listener, l2e_core::shutdown::signal()).await?;
     Ok(())
 }
