@@ -1,4 +1,4 @@
-//! The `l2e` command line: `reward`, `relabel`, `plan`, `eval` and `bench` (later issues add `up`, `status`, `plot`).
+//! The `l2e` command line: `reward`, `relabel`, `plan`, `eval`, `load`, `status` and `bench` (later issues add `up`, `plot`).
 //!
 //! Exit codes: 0 success, 2 malformed input (the message names the field), 1 any other failure.
 
@@ -38,6 +38,10 @@ enum Command {
     Plan(cmd::plan::PlanArgs),
     /// Evaluates a controller (plan execution) over fresh episodes; prints JSON.
     Eval(cmd::eval::EvalArgs),
+    /// Inserts synthetic episodes into a replay shard from K concurrent clients.
+    Load(cmd::load::LoadArgs),
+    /// One row per service: role, address, health, version, key counters.
+    Status(cmd::status::StatusArgs),
     /// Micro-benchmarks: relabelling, environments and planners on one core.
     Bench(cmd::bench::BenchArgs),
 }
@@ -72,6 +76,28 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("l2e eval: {e:#}");
                     ExitCode::from(2)
+                }
+            };
+        }
+        Command::Load(args) => {
+            return match cmd::load::run(&args) {
+                Ok(report) => {
+                    print_json(&report);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("l2e load: {e:#}");
+                    ExitCode::FAILURE
+                }
+            };
+        }
+        Command::Status(args) => {
+            return match cmd::status::run(&args) {
+                Ok(true) => ExitCode::SUCCESS,
+                Ok(false) => ExitCode::FAILURE,
+                Err(e) => {
+                    eprintln!("l2e status: {e:#}");
+                    ExitCode::FAILURE
                 }
             };
         }

@@ -428,45 +428,67 @@ fn maze_plan_execution_redraws_episodes_without_a_path() {
     assert!(out["success_rate"].as_f64().unwrap() > 0.5, "{out}");
 }
 
-/// A real planner gRPC server on 127.0.0.1:0 in this test process; dropped, it shuts down.
-struct Planner {
+/// A real gRPC server (planner or replay shard) on 127.0.0.1:0 in this test
+/// process, on its own runtime thread; dropped, it shuts down.
+struct Server {
     addr: std::net::SocketAddr,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
-impl Planner {
-    fn start() -> Planner {
+type Stop = std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>;
+
+impl Server {
+    fn start<F, Fut>(serve: F) -> Server
+    where
+        F: FnOnce(tokio::net::TcpListener, Stop) -> Fut + Send + 'static,
+        Fut: std::future::Future<Output = ()>,
+    {
         let (addr_tx, addr_rx) = std::sync::mpsc::channel();
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let thread = std::thread::spawn(move || {
             let rt = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(1)
+                .worker_threads(2)
                 .enable_all()
                 .build()
                 .unwrap();
             rt.block_on(async move {
                 let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
                 addr_tx.send(listener.local_addr().unwrap()).unwrap();
-                let config = l2e_planner::PlannerConfig::new(
-                    l2e_core::config::RunConfig::default_for(l2e_core::Scenario::PushBasic),
-                );
-                l2e_planner::run(config, listener, async {
-                    let _ = stopped.await;
-                })
-                .await
-                .unwrap();
+                serve(
+                    listener,
+                    Box::pin(async {
+                        let _ = stopped.await;
+                    }),
+                )
+                .await;
             });
         });
-        Planner {
+        Server {
             addr: addr_rx.recv().unwrap(),
             stop: Some(stop),
             thread: Some(thread),
         }
     }
+
+    fn planner() -> Server {
+        Server::start(|listener, stop| async move {
+            let config = l2e_planner::PlannerConfig::new(l2e_core::config::RunConfig::default_for(
+                l2e_core::Scenario::PushBasic,
+            ));
+            l2e_planner::run(config, listener, stop).await.unwrap();
+        })
+    }
+
+    fn replay(run: l2e_core::config::RunConfig) -> Server {
+        Server::start(|listener, stop| async move {
+            let config = l2e_replay::ShardConfig::new(run, 0);
+            l2e_replay::run(config, listener, stop).await.unwrap();
+        })
+    }
 }
 
-impl Drop for Planner {
+impl Drop for Server {
     fn drop(&mut self) {
         let _ = self.stop.take().unwrap().send(());
         let _ = self.thread.take().unwrap().join();
@@ -475,7 +497,7 @@ impl Drop for Planner {
 
 #[test]
 fn plan_endpoint_asks_a_running_planner() {
-    let planner = Planner::start();
+    let planner = Server::planner();
     let addr = planner.addr.to_string();
     let input = json!([
         {"scenario": "push-basic", "finger": [0.0, 0.0], "box": [0.5, -0.4], "goal": [-0.8, 0.9], "seed": 4},
@@ -500,4 +522,62 @@ fn plan_endpoint_asks_a_running_planner() {
     drop(planner);
     let out = l2e(&["plan", "--endpoint", &addr], &input);
     assert_eq!(out.status.code(), Some(1));
+}
+
+#[test]
+fn load_then_status_reports_what_the_shard_stored() {
+    let mut run = l2e_core::config::RunConfig::default_for(l2e_core::Scenario::Maze);
+    run.apply_override("replay.rate_limiter", "false").unwrap();
+    run.apply_override("replay.strategy", "bias").unwrap();
+    run.apply_override("replay.n", "3").unwrap();
+    run.apply_override("replay.m", "10").unwrap();
+    let shard = Server::replay(run);
+    let planner = Server::planner();
+    let (r, p) = (shard.addr.to_string(), planner.addr.to_string());
+    let load = ok_json(
+        &[
+            "load",
+            "--replay",
+            &r,
+            "--episodes",
+            "12",
+            "--actors",
+            "3",
+            "--scenario",
+            "maze",
+            "--json",
+        ],
+        "",
+    );
+    assert_eq!(load["acked"], json!(12), "{load}");
+    assert_eq!(load["rejected"], json!(0));
+    assert!(load["episodes_per_s"].as_f64().unwrap() > 0.0);
+
+    let rows = ok_json(
+        &["status", "--endpoint", &r, "--endpoint", &p, "--json"],
+        "",
+    );
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    let shard_row = &rows[0];
+    assert_eq!(shard_row["role"], json!("replay"));
+    assert_eq!(shard_row["address"], json!(r));
+    assert_eq!(shard_row["health"], json!("SERVING"));
+    assert_eq!(shard_row["episodes"], json!(12));
+    assert_eq!(shard_row["transitions"], json!(12 * 250));
+    // The first episode has an empty plan pool; every later one keeps 3 copies.
+    assert_eq!(shard_row["relabelled"], json!(11 * 3 * 250), "{shard_row}");
+    assert_eq!(rows[1]["role"], json!("planner"));
+
+    // The table form names both services; a dead endpoint makes the command fail.
+    let out = l2e(
+        &["status", "--endpoint", &r, "--endpoint", "127.0.0.1:1"],
+        "",
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("replay") && table.contains("UNREACHABLE"),
+        "{table}"
+    );
 }

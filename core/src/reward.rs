@@ -4,8 +4,9 @@
 //! r = 1 on success, otherwise `c * exp(-d*^2 / (2 w^2)) * (o + k*/L)` where
 //! d* is the smallest Euclidean distance from g to a plan state and k* its
 //! 0-based index (the first minimum on ties). All arithmetic is f32 in a
-//! fixed order (squared distance summed over d = 0..D), so the vectorised
-//! relabelling kernel reproduces these numbers bit for bit.
+//! fixed order (squared distance summed over d = 0..D with fused
+//! multiply-adds, see [`sq_dist`]), so the vectorised relabelling kernel
+//! reproduces these numbers bit for bit.
 
 use crate::error::{Error, Result};
 use crate::geometry::{MAZE_SUCCESS_TOL, PUSH_SUCCESS_TOL};
@@ -246,25 +247,58 @@ pub fn is_success(scenario: Scenario, achieved: &[f32], plan_last: &[f32]) -> bo
     }
 }
 
-/// Squared Euclidean distance, summed in index order.
+/// Squared Euclidean distance, summed in index order with fused
+/// multiply-adds: `s = 0`, then `s = d.mul_add(d, s)` for each `d = a_i - b_i`.
+///
+/// `f32::mul_add` rounds once and is exact (IEEE fma) on every target; it is
+/// one instruction where the CPU has FMA and a (correct, slower) libm call
+/// where it has not. The relabelling kernels ([`crate::relabel::kernel`])
+/// use the same fused operations in the same order, so they reproduce this
+/// function bit for bit.
 #[inline]
 pub fn sq_dist(a: &[f32], b: &[f32]) -> f32 {
     let mut s = 0.0f32;
     for (x, y) in a.iter().zip(b) {
         let d = x - y;
-        s += d * d;
+        s = d.mul_add(d, s);
     }
     s
 }
 
 /// Index k* (0-based, first minimum on ties) and squared distance d*^2 of the
 /// plan state nearest to `g`; D = g.len().
+///
+/// On x86-64 CPUs with FMA this runs a copy compiled with the `fma` target
+/// feature, so `mul_add` is one instruction instead of a libm call; both
+/// copies compute the same fused operations, so the result is identical.
 #[inline]
 pub fn nearest(plan: &[f32], g: &[f32]) -> (usize, f32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports FMA, checked just above (std caches the answer).
+            return unsafe { nearest_fma(plan, g) };
+        }
+    }
+    nearest_generic(plan, g)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+unsafe fn nearest_fma(plan: &[f32], g: &[f32]) -> (usize, f32) {
+    nearest_generic(plan, g)
+}
+
+#[inline(always)]
+fn nearest_generic(plan: &[f32], g: &[f32]) -> (usize, f32) {
     let mut best = f32::INFINITY;
     let mut best_k = 0;
     for (k, state) in plan.chunks_exact(g.len()).enumerate() {
-        let d2 = sq_dist(state, g);
+        let mut d2 = 0.0f32;
+        for (x, y) in state.iter().zip(g) {
+            let d = x - y;
+            d2 = d.mul_add(d, d2);
+        }
         if d2 < best {
             best = d2;
             best_k = k;

@@ -30,7 +30,12 @@ pub fn bench_config(strategy: &str, capacity: usize) -> Result<RunConfig> {
             s.set("replay.n", n)?;
         }
         ["none"] => s.set("replay.strategy", "none")?,
-        _ => return Err(Error::invalid("strategy", format!("{strategy:?} is not bias:N:M, uni:N or none"))),
+        _ => {
+            return Err(Error::invalid(
+                "strategy",
+                format!("{strategy:?} is not bias:N:M, uni:N or none"),
+            ));
+        }
     }
     s.set("replay.capacity", &capacity.to_string())?;
     s.set("replay.pool_capacity", &POOL_PLANS.to_string())?;
@@ -115,7 +120,8 @@ pub fn memory_report(strategy: &str, episodes: usize, seed: u64) -> Result<Memor
             real: s.real(),
             relabelled: s.relabelled(),
             bytes_per_real_transition: m.real_bytes as f64 / s.real().max(1) as f64,
-            bytes_per_relabelled_transition: m.relabelled_bytes as f64 / s.relabelled().max(1) as f64,
+            bytes_per_relabelled_transition: m.relabelled_bytes as f64
+                / s.relabelled().max(1) as f64,
         }
     }))
 }
@@ -134,14 +140,21 @@ pub fn bytes_per_real_transition(episodes: usize, seed: u64) -> Result<f64> {
 /// server) in `batches` batches of `batch_size`, from a push-basic shard
 /// filled with `episodes` episodes of S^uni_100 (rows as the published
 /// strategy's: 100 plan copies per episode), rate limiter off.
-pub async fn grpc_sample_transitions_per_s(episodes: usize, batches: u64, batch_size: u32, seed: u64) -> Result<f64> {
+pub async fn grpc_sample_transitions_per_s(
+    episodes: usize,
+    batches: u64,
+    batch_size: u32,
+    seed: u64,
+) -> Result<f64> {
     let run = bench_config("uni:100", 1_000_000)?;
-    let shard = Arc::new(tokio::task::spawn_blocking({
-        let run = run.clone();
-        move || Shard::open(ShardConfig::new(run, 0))
-    })
-    .await
-    .map_err(|e| Error::internal(e.to_string()))??);
+    let shard = Arc::new(
+        tokio::task::spawn_blocking({
+            let run = run.clone();
+            move || Shard::open(ShardConfig::new(run, 0))
+        })
+        .await
+        .map_err(|e| Error::internal(e.to_string()))??,
+    );
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let addr = listener.local_addr()?.to_string();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();

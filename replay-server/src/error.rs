@@ -70,6 +70,17 @@ impl Error {
         }
     }
 
+    /// The text of a REJECTED ack: the canonical code name, then the message
+    /// (`INVALID_ARGUMENT: Episode.observations[3]: not a finite number`).
+    pub fn ack_message(&self) -> String {
+        let name = match self.code() {
+            Code::InvalidArgument => "INVALID_ARGUMENT",
+            Code::Unavailable => "UNAVAILABLE",
+            _ => "INTERNAL",
+        };
+        format!("{name}: {self}")
+    }
+
     /// The gRPC status code of this error (the one place codes are chosen):
     /// INVALID_ARGUMENT for bad input, the code of a failed call for client
     /// errors, INTERNAL for the rest.
@@ -139,7 +150,10 @@ mod tests {
     #[test]
     fn codes_and_messages() {
         let e = Error::invalid("Episode.observations[3]", "not a finite number");
-        assert_eq!(e.to_string(), "Episode.observations[3]: not a finite number");
+        assert_eq!(
+            e.to_string(),
+            "Episode.observations[3]: not a finite number"
+        );
         let s = tonic::Status::from(e);
         assert_eq!(s.code(), Code::InvalidArgument);
         let p = l2e_proto::Error::BadLength {

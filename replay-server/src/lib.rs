@@ -16,6 +16,7 @@ pub mod rate;
 mod server;
 pub mod service;
 pub mod shard;
+pub mod snapshot;
 pub mod stats;
 pub mod store;
 #[cfg(test)]

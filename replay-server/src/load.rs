@@ -44,17 +44,38 @@ pub async fn connect(endpoint: &str) -> Result<ReplayClient<Channel>> {
         .max_encoding_message_size(crate::MAX_MESSAGE_BYTES))
 }
 
+/// The Status of the server at `endpoint` (for `l2e status`; the replay
+/// detail is `status.detail = Some(Detail::Replay(..))`).
+pub async fn fetch_status(endpoint: &str) -> Result<pb::Status> {
+    let mut client = connect(endpoint).await?;
+    Ok(client.status(pb::StatusRequest {}).await?.into_inner())
+}
+
 /// A synthetic episode with the shapes `run` sets (scenario, plan length,
 /// encoding, `env.episode_len` steps): plan and achieved goals uniform in
 /// [-1.3, 1.3] (the relabelling benchmark's distribution), observations and
 /// actions uniform in [-1, 1].
-pub fn synthetic_episode(rng: &mut ChaCha8Rng, run: &RunConfig, actor_id: &str, sequence: u64) -> Result<pb::Episode> {
+pub fn synthetic_episode(
+    rng: &mut ChaCha8Rng,
+    run: &RunConfig,
+    actor_id: &str,
+    sequence: u64,
+) -> Result<pb::Episode> {
     let scenario = run.scenario();
-    let (d, l, t) = (scenario.state_dim(), run.plan().length, run.env().episode_len);
-    let mut uniform = |n: usize, a: f32| -> Vec<f32> { (0..n).map(|_| rng.random_range(-a..a)).collect() };
+    let (d, l, t) = (
+        scenario.state_dim(),
+        run.plan().length,
+        run.env().episode_len,
+    );
+    let mut uniform =
+        |n: usize, a: f32| -> Vec<f32> { (0..n).map(|_| rng.random_range(-a..a)).collect() };
     let states = uniform(l * d, 1.3);
-    let keyframes: Vec<[f32; 2]> = uniform(2 * run.plan().keyframes, 1.0).chunks(2).map(|c| [c[0], c[1]]).collect();
-    let plan = l2e_core::Plan::new(scenario, states.clone(), d)?.with_keyframes(keyframes.clone())?;
+    let keyframes: Vec<[f32; 2]> = uniform(2 * run.plan().keyframes, 1.0)
+        .chunks(2)
+        .map(|c| [c[0], c[1]])
+        .collect();
+    let plan =
+        l2e_core::Plan::new(scenario, states.clone(), d)?.with_keyframes(keyframes.clone())?;
     let mut encoding = Vec::new();
     run.plan_encoder().encode(&plan, &mut encoding)?;
     let achieved = uniform(t * d, 1.3);
@@ -90,12 +111,31 @@ pub fn synthetic_episode(rng: &mut ChaCha8Rng, run: &RunConfig, actor_id: &str, 
 /// Inserts `episodes` synthetic episodes of `scenario`'s published shapes
 /// over `actors` concurrent insert streams (actor ids `load-{seed}-{k}`) and
 /// reports acks, rejections and episodes per second.
-pub async fn run_load(endpoint: &str, episodes: usize, actors: usize, scenario: Scenario, seed: u64) -> Result<LoadReport> {
-    run_load_with(endpoint, episodes, actors, &RunConfig::default_for(scenario), seed).await
+pub async fn run_load(
+    endpoint: &str,
+    episodes: usize,
+    actors: usize,
+    scenario: Scenario,
+    seed: u64,
+) -> Result<LoadReport> {
+    run_load_with(
+        endpoint,
+        episodes,
+        actors,
+        &RunConfig::default_for(scenario),
+        seed,
+    )
+    .await
 }
 
 /// [`run_load`] with the shapes of a given run configuration (use the shard's own).
-pub async fn run_load_with(endpoint: &str, episodes: usize, actors: usize, run: &RunConfig, seed: u64) -> Result<LoadReport> {
+pub async fn run_load_with(
+    endpoint: &str,
+    episodes: usize,
+    actors: usize,
+    run: &RunConfig,
+    seed: u64,
+) -> Result<LoadReport> {
     if actors == 0 {
         return Err(Error::invalid("actors", "must be at least 1"));
     }
@@ -111,16 +151,24 @@ pub async fn run_load_with(endpoint: &str, episodes: usize, actors: usize, run: 
             let actor = format!("load-{seed}-{k}");
             let gen_actor = actor.clone();
             let generator = tokio::task::spawn_blocking(move || -> Result<()> {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9).wrapping_add(k as u64));
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    seed.wrapping_mul(0x9E37_79B9).wrapping_add(k as u64),
+                );
                 for seq in 0..n as u64 {
                     let ep = synthetic_episode(&mut rng, &run, &gen_actor, seq)?;
-                    if tx.blocking_send(pb::InsertEpisodesRequest { episode: Some(ep) }).is_err() {
+                    if tx
+                        .blocking_send(pb::InsertEpisodesRequest { episode: Some(ep) })
+                        .is_err()
+                    {
                         break;
                     }
                 }
                 Ok(())
             });
-            let mut acks = client.insert_episodes(ReceiverStream::new(rx)).await?.into_inner();
+            let mut acks = client
+                .insert_episodes(ReceiverStream::new(rx))
+                .await?
+                .into_inner();
             let (mut acked, mut rejected) = (0u64, 0u64);
             while let Some(ack) = acks.message().await? {
                 match pb::InsertStatus::try_from(ack.status) {
@@ -128,7 +176,9 @@ pub async fn run_load_with(endpoint: &str, episodes: usize, actors: usize, run: 
                     _ => rejected += 1,
                 }
             }
-            generator.await.map_err(|e| Error::internal(e.to_string()))??;
+            generator
+                .await
+                .map_err(|e| Error::internal(e.to_string()))??;
             tracing::debug!(actor = %actor, acked, rejected, "load client done");
             Ok::<_, Error>((acked, rejected))
         }));

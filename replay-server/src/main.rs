@@ -46,7 +46,9 @@ struct Args {
 
 fn init_telemetry(format: LogFormat) {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
     match format {
         LogFormat::Text => builder.init(),
         LogFormat::Json => builder.json().init(),
@@ -87,7 +89,9 @@ async fn shutdown_signal() {
 
 fn load_config(args: &Args) -> Result<RunConfig> {
     let mut source = match &args.config {
-        Some(path) => ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?,
+        Some(path) => {
+            ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?
+        }
         None => {
             let mut s = ConfigSource::new();
             s.set("run.scenario", Scenario::PushBasic.name())?;

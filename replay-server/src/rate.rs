@@ -118,7 +118,11 @@ impl RateLimiter {
     /// Sampled transitions per inserted transition so far.
     pub fn ratio(&self) -> f64 {
         let c = *self.counts.lock().expect("limiter lock");
-        if c.inserted > 0.0 { c.sampled / c.inserted } else { 0.0 }
+        if c.inserted > 0.0 {
+            c.sampled / c.inserted
+        } else {
+            0.0
+        }
     }
 
     /// The protocol view, given the real transitions stored now.
@@ -139,7 +143,11 @@ impl RateLimiter {
         pb::RateLimiterState {
             samples_per_insert: self.spi,
             tolerance: self.tol,
-            current_ratio: if c.inserted > 0.0 { c.sampled / c.inserted } else { 0.0 },
+            current_ratio: if c.inserted > 0.0 {
+                c.sampled / c.inserted
+            } else {
+                0.0
+            },
             throttle: throttle as i32,
         }
     }
@@ -154,18 +162,37 @@ mod tests {
         let rl = RateLimiter::new(true, 2.0, 10.0, 0);
         // inserts run ahead until diff > tol
         for _ in 0..6 {
-            tokio::time::timeout(Duration::from_millis(200), rl.acquire_insert(1)).await.unwrap();
+            tokio::time::timeout(Duration::from_millis(200), rl.acquire_insert(1))
+                .await
+                .unwrap();
         }
-        assert!(tokio::time::timeout(Duration::from_millis(120), rl.acquire_insert(1)).await.is_err());
+        assert!(
+            tokio::time::timeout(Duration::from_millis(120), rl.acquire_insert(1))
+                .await
+                .is_err()
+        );
         assert_eq!(rl.state(6).throttle, pb::Throttle::Inserts as i32);
         // sampling unblocks inserts; sampling too far runs into the lower bound
         for _ in 0..12 {
-            tokio::time::timeout(Duration::from_millis(200), rl.acquire_sample(2, 0, || 6)).await.unwrap();
+            tokio::time::timeout(Duration::from_millis(200), rl.acquire_sample(2, 0, || 6))
+                .await
+                .unwrap();
         }
-        assert!(tokio::time::timeout(Duration::from_millis(120), rl.acquire_sample(2, 0, || 6)).await.is_err());
+        assert!(
+            tokio::time::timeout(Duration::from_millis(120), rl.acquire_sample(2, 0, || 6))
+                .await
+                .is_err()
+        );
         let off = RateLimiter::new(false, 2.0, 0.0, 5);
-        assert!(tokio::time::timeout(Duration::from_millis(120), off.acquire_sample(1, 0, || 4)).await.is_err(), "warm-up");
-        tokio::time::timeout(Duration::from_millis(200), off.acquire_sample(1, 0, || 5)).await.unwrap();
+        assert!(
+            tokio::time::timeout(Duration::from_millis(120), off.acquire_sample(1, 0, || 4))
+                .await
+                .is_err(),
+            "warm-up"
+        );
+        tokio::time::timeout(Duration::from_millis(200), off.acquire_sample(1, 0, || 5))
+            .await
+            .unwrap();
         assert_eq!(off.state(4).throttle, pb::Throttle::Warmup as i32);
     }
 }

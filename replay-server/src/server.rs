@@ -28,7 +28,11 @@ pub const SERVICE_NAME: &str = <ReplayServer<ReplayService> as NamedService>::NA
 /// `""` once restored) and reflection on `listener` until `shutdown`
 /// completes; then health turns NOT_SERVING, in-flight calls finish, the log
 /// is flushed to disk and the function returns.
-pub async fn run(config: ShardConfig, listener: TcpListener, shutdown: impl Future<Output = ()> + Send) -> Result<()> {
+pub async fn run(
+    config: ShardConfig,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<()> {
     let shard = tokio::task::spawn_blocking(move || Shard::open(config))
         .await
         .map_err(|e| Error::internal(e.to_string()))??;
@@ -37,7 +41,11 @@ pub async fn run(config: ShardConfig, listener: TcpListener, shutdown: impl Futu
 
 /// Serves an already opened shard as [`run`] does (benchmarks and tests
 /// that prepare the shard in process first).
-pub async fn serve(shard: Arc<Shard>, listener: TcpListener, shutdown: impl Future<Output = ()> + Send) -> Result<()> {
+pub async fn serve(
+    shard: Arc<Shard>,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<()> {
     let addr = listener.local_addr()?;
     let workers = Arc::new(Workers::new(shard.config().workers)?);
     let fsync = shard.config().run.replay().fsync;
@@ -45,7 +53,9 @@ pub async fn serve(shard: Arc<Shard>, listener: TcpListener, shutdown: impl Futu
     let service = ReplayService::new(shard.clone(), workers);
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter.set_serving::<ReplayServer<ReplayService>>().await;
-    reporter.set_service_status("", ServingStatus::Serving).await;
+    reporter
+        .set_service_status("", ServingStatus::Serving)
+        .await;
     let reflection = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(l2e_proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
@@ -68,11 +78,32 @@ pub async fn serve(shard: Arc<Shard>, listener: TcpListener, shutdown: impl Futu
             }
         })
     });
+    let snap_every = shard.config().run.replay().snapshot_interval_s;
+    let snapshotter = (shard.is_durable() && snap_every > 0).then(|| {
+        let shard = shard.clone();
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(Duration::from_secs(snap_every));
+            tick.tick().await;
+            loop {
+                tick.tick().await;
+                let s = shard.clone();
+                match tokio::task::spawn_blocking(move || s.snapshot()).await {
+                    Ok(Ok(_)) => {}
+                    Ok(Err(e)) => warn!(error = %e, "snapshot failed"),
+                    Err(_) => break,
+                }
+            }
+        })
+    });
     let shutdown = async move {
         shutdown.await;
         info!("shutting down");
-        reporter.set_not_serving::<ReplayServer<ReplayService>>().await;
-        reporter.set_service_status("", ServingStatus::NotServing).await;
+        reporter
+            .set_not_serving::<ReplayServer<ReplayService>>()
+            .await;
+        reporter
+            .set_service_status("", ServingStatus::NotServing)
+            .await;
     };
     let (shard_id, strategy) = (shard.config().shard_id, shard.strategy().to_string());
     info!(%addr, shard = shard_id, %strategy, durable = shard.is_durable(), "replay shard serving");
@@ -86,13 +117,19 @@ pub async fn serve(shard: Arc<Shard>, listener: TcpListener, shutdown: impl Futu
         )
         .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
         .await;
-    if let Some(task) = syncer {
+    for task in [syncer, snapshotter].into_iter().flatten() {
         task.abort();
     }
+    // a final snapshot makes the next start fast; the log is complete without it
     let s = shard.clone();
-    tokio::task::spawn_blocking(move || s.sync())
-        .await
-        .map_err(|e| Error::internal(e.to_string()))??;
+    tokio::task::spawn_blocking(move || {
+        s.snapshot().map(|_| ()).or_else(|e| {
+            warn!(error = %e, "final snapshot failed; the log is flushed instead");
+            s.sync()
+        })
+    })
+    .await
+    .map_err(|e| Error::internal(e.to_string()))??;
     served?;
     info!(shard = shard_id, "replay shard stopped");
     Ok(())

@@ -48,12 +48,17 @@ impl ReplayService {
         &self.shard
     }
 
-    fn ack(shard: &Shard, actor_id: String, sequence: u64, r: crate::Result<crate::InsertResult>) -> AckResult {
+    fn ack(
+        shard: &Shard,
+        actor_id: String,
+        sequence: u64,
+        r: crate::Result<crate::InsertResult>,
+    ) -> AckResult {
         let r = r.map_err(Status::from)?;
         let (status, error) = match r.outcome {
             Outcome::Stored(_) => (pb::InsertStatus::Stored, String::new()),
             Outcome::Duplicate => (pb::InsertStatus::Duplicate, String::new()),
-            Outcome::Rejected(e) => (pb::InsertStatus::Rejected, format!("{}: {e}", e.code().description())),
+            Outcome::Rejected(e) => (pb::InsertStatus::Rejected, e.ack_message()),
         };
         Ok(pb::InsertAck {
             actor_id,
@@ -123,13 +128,19 @@ impl Replay for ReplayService {
                 let rx = match msg.episode {
                     Some(ep) => this.submit(ep).await,
                     None => {
-                        this.shard.stats.reject(&Error::invalid("InsertEpisodesRequest.episode", "is missing"));
+                        this.shard.stats.reject(&Error::invalid(
+                            "InsertEpisodesRequest.episode",
+                            "is missing",
+                        ));
                         ready(Self::ack(
                             &this.shard,
                             String::new(),
                             0,
                             Ok(crate::InsertResult {
-                                outcome: Outcome::Rejected(Error::invalid("InsertEpisodesRequest.episode", "is missing")),
+                                outcome: Outcome::Rejected(Error::invalid(
+                                    "InsertEpisodesRequest.episode",
+                                    "is missing",
+                                )),
                                 stored_episodes: this.shard.stats.stored_episodes(),
                                 stored_transitions: this.shard.stats.stored_real(),
                             }),
@@ -143,7 +154,9 @@ impl Replay for ReplayService {
         });
         tokio::spawn(async move {
             while let Some(rx) = job_rx.recv().await {
-                let ack = rx.await.unwrap_or_else(|_| Err(Status::internal("relabelling worker dropped the episode")));
+                let ack = rx.await.unwrap_or_else(|_| {
+                    Err(Status::internal("relabelling worker dropped the episode"))
+                });
                 let failed = ack.is_err();
                 if ack_tx.send(ack).await.is_err() || failed {
                     break;
@@ -157,7 +170,10 @@ impl Replay for ReplayService {
     /// shard stores `max(min_size, replay.min_size)` real transitions, paced
     /// by the rate limiter.
     #[instrument(skip_all, fields(shard = self.shard.config().shard_id, batch_size, seed))]
-    async fn sample(&self, request: Request<pb::SampleRequest>) -> Result<Response<Self::SampleStream>, Status> {
+    async fn sample(
+        &self,
+        request: Request<pb::SampleRequest>,
+    ) -> Result<Response<Self::SampleStream>, Status> {
         let req = request.into_inner();
         let rows = if req.batch_size == 0 {
             self.shard.config().run.replay().batch_size as u32
@@ -176,7 +192,8 @@ impl Replay for ReplayService {
         let shard = self.shard.clone();
         let (tx, rx) = mpsc::channel(SAMPLE_PREFETCH);
         tokio::spawn(async move {
-            let mut rng = ChaCha8Rng::seed_from_u64(req.seed ^ (u64::from(shard.config().shard_id) << 56));
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(req.seed ^ (u64::from(shard.config().shard_id) << 56));
             let mut buf = Batch::default();
             let mut index = 0u64;
             while req.num_batches == 0 || index < req.num_batches {
@@ -193,7 +210,9 @@ impl Replay for ReplayService {
                 let (r2, b2, result) = match job.await {
                     Ok(v) => v,
                     Err(e) => {
-                        let _ = tx.send(Err(Status::internal(format!("sampler failed: {e}")))).await;
+                        let _ = tx
+                            .send(Err(Status::internal(format!("sampler failed: {e}"))))
+                            .await;
                         break;
                     }
                 };
@@ -226,7 +245,10 @@ impl Replay for ReplayService {
     }
 
     #[instrument(skip_all, fields(shard = self.shard.config().shard_id))]
-    async fn status(&self, _request: Request<pb::StatusRequest>) -> Result<Response<pb::Status>, Status> {
+    async fn status(
+        &self,
+        _request: Request<pb::StatusRequest>,
+    ) -> Result<Response<pb::Status>, Status> {
         let shard = self.shard.clone();
         let uptime = self.started.elapsed().as_secs_f64();
         let status = tokio::task::spawn_blocking(move || shard.status(uptime))

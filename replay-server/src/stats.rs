@@ -84,7 +84,27 @@ impl Stats {
         }
         recent.push_back(success);
         drop(recent);
-        *self.actors.lock().expect("stats lock").entry(actor.clone()).or_default() += 1;
+        *self
+            .actors
+            .lock()
+            .expect("stats lock")
+            .entry(actor.clone())
+            .or_default() += 1;
+    }
+
+    /// Restore: per-actor insert counts and the store's contents.
+    pub fn restore(&self, counts: HashMap<Arc<str>, u64>, store: &Store) {
+        self.inserted.store(counts.values().sum(), Relaxed);
+        self.evicted.store(store.evicted(), Relaxed);
+        self.episodes.store(store.episodes_len() as u64, Relaxed);
+        self.real.store(store.real(), Relaxed);
+        self.relabelled.store(store.relabelled(), Relaxed);
+        *self.actors.lock().expect("stats lock") = counts;
+    }
+
+    /// Episodes inserted per actor.
+    pub fn actor_counts(&self) -> HashMap<Arc<str>, u64> {
+        self.actors.lock().expect("stats lock").clone()
     }
 
     /// Records a duplicate insert.
@@ -124,7 +144,13 @@ impl Stats {
     }
 
     fn quantile(&self, q: f64) -> f64 {
-        let mut v: Vec<f64> = self.relabel_ms.lock().expect("stats lock").iter().copied().collect();
+        let mut v: Vec<f64> = self
+            .relabel_ms
+            .lock()
+            .expect("stats lock")
+            .iter()
+            .copied()
+            .collect();
         if v.is_empty() {
             return 0.0;
         }
@@ -134,7 +160,14 @@ impl Stats {
     }
 
     /// The Status message.
-    pub fn status(&self, uptime_seconds: f64, store: &Store, pool_len: usize, strategy: Strategy, run: &RunConfig) -> pb::Status {
+    pub fn status(
+        &self,
+        uptime_seconds: f64,
+        store: &Store,
+        pool_len: usize,
+        strategy: Strategy,
+        run: &RunConfig,
+    ) -> pb::Status {
         let recent = self.recent.lock().expect("stats lock");
         let success = if recent.is_empty() {
             0.0
@@ -180,7 +213,10 @@ impl Stats {
             ("duplicates", replay.duplicates as f64),
             ("rejected", replay.rejected as f64),
             ("samples_served", replay.samples_served as f64),
-            ("relabelled_served", self.relabelled_served.load(Relaxed) as f64),
+            (
+                "relabelled_served",
+                self.relabelled_served.load(Relaxed) as f64,
+            ),
             ("batches_served", replay.batches_served as f64),
             ("plan_pool_size", pool_len as f64),
             ("stored_plans", store.plans().len() as f64),

@@ -222,7 +222,12 @@ pub type PlanLookup<'a> = dyn Fn(PlanId) -> Option<(&'a [f32], &'a [f32])> + 'a;
 
 impl Store {
     /// An empty store of `capacity` transitions counted as `counts`.
-    pub fn new(layout: Layout, reward: RewardFn, capacity: usize, counts: CapacityCounts) -> Result<Self> {
+    pub fn new(
+        layout: Layout,
+        reward: RewardFn,
+        capacity: usize,
+        counts: CapacityCounts,
+    ) -> Result<Self> {
         if capacity == 0 {
             return Err(Error::Config {
                 reason: "replay.capacity per shard must be at least 1".into(),
@@ -281,6 +286,13 @@ impl Store {
     /// Id the next inserted episode gets.
     pub fn next_eid(&self) -> u64 {
         self.next_eid
+    }
+    /// Restore: the id the next inserted episode gets and the evictions so far
+    /// (only on an empty store).
+    pub(crate) fn reset_counters(&mut self, next_eid: u64, evicted: u64) {
+        debug_assert!(self.episodes.is_empty());
+        self.next_eid = next_eid;
+        self.evicted = evicted;
     }
     /// Capacity in transitions.
     pub fn capacity(&self) -> u64 {
@@ -396,7 +408,13 @@ impl Store {
 
     /// Draws `rows` transitions uniformly over everything stored into `out`
     /// (cleared first); with `provenance` it records where each row came from.
-    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, rows: usize, out: &mut Batch, provenance: bool) -> Result<()> {
+    pub fn sample<R: Rng + ?Sized>(
+        &self,
+        rng: &mut R,
+        rows: usize,
+        out: &mut Batch,
+        provenance: bool,
+    ) -> Result<()> {
         let total = self.weights.total();
         if total == 0 {
             return Err(Error::internal("sampling an empty store"));
@@ -436,7 +454,9 @@ impl Store {
                         let p = pairs[r];
                         (usize::from(p.transition), Source::Goal(usize::from(p.goal)))
                     }
-                    Copies::None => return Err(Error::internal("weight beyond the real transitions")),
+                    Copies::None => {
+                        return Err(Error::internal("weight beyond the real transitions"));
+                    }
                 }
             };
             if source != Source::Real {
@@ -444,7 +464,11 @@ impl Store {
             }
             let reward = self.write_row(ep, step, source, out)?;
             extend_le_bytes(&mut out.reward, &[reward]);
-            let done = if ep.terminated && step + 1 == t { 1.0 } else { 0.0 };
+            let done = if ep.terminated && step + 1 == t {
+                1.0
+            } else {
+                0.0
+            };
             extend_le_bytes(&mut out.done, &[done]);
             if provenance {
                 out.provenance.push(Row {
@@ -458,21 +482,35 @@ impl Store {
     }
 
     /// Appends obs, action and next obs of one row; returns its reward.
-    fn write_row(&self, ep: &StoredEpisode, t: usize, source: Source, out: &mut Batch) -> Result<f32> {
+    fn write_row(
+        &self,
+        ep: &StoredEpisode,
+        t: usize,
+        source: Source,
+        out: &mut Batch,
+    ) -> Result<f32> {
         let l = &self.layout;
         let (od, ad, gd) = (l.obs_dim, l.action_dim, l.goal_dim);
         let missing = |id| Error::internal(format!("dangling reference to plan {id}"));
-        let own = self.plans.get(&ep.plan_id).ok_or_else(|| missing(ep.plan_id))?;
+        let own = self
+            .plans
+            .get(&ep.plan_id)
+            .ok_or_else(|| missing(ep.plan_id))?;
         let achieved = &ep.achieved[t * gd..(t + 1) * gd];
         let (cond, reward): (&[f32], f32) = match (l.mode, source) {
-            (InputMode::Plan, Source::Real) => (&own.encoding, self.plan_reward(&own.states, ep, t)),
+            (InputMode::Plan, Source::Real) => {
+                (&own.encoding, self.plan_reward(&own.states, ep, t))
+            }
             (InputMode::Plan, Source::Plan(id)) => {
                 let p = self.plans.get(&id).ok_or_else(|| missing(id))?;
                 (&p.encoding, self.plan_reward(&p.states, ep, t))
             }
             (InputMode::Goal, Source::Real) => {
                 let last = &own.states[(l.plan_len - 1) * gd..];
-                (last, f32::from(u8::from(is_success(l.scenario, achieved, last))))
+                (
+                    last,
+                    f32::from(u8::from(is_success(l.scenario, achieved, last))),
+                )
             }
             (InputMode::Goal, Source::Goal(g)) => {
                 let pair = GoalPair {
@@ -487,7 +525,10 @@ impl Store {
         extend_le_bytes(&mut out.obs, &ep.observations[t * od..(t + 1) * od]);
         extend_le_bytes(&mut out.obs, cond);
         extend_le_bytes(&mut out.action, &ep.actions[t * ad..(t + 1) * ad]);
-        extend_le_bytes(&mut out.next_obs, &ep.observations[(t + 1) * od..(t + 2) * od]);
+        extend_le_bytes(
+            &mut out.next_obs,
+            &ep.observations[(t + 1) * od..(t + 2) * od],
+        );
         extend_le_bytes(&mut out.next_obs, cond);
         Ok(reward)
     }
@@ -496,7 +537,8 @@ impl Store {
     pub fn plan_reward(&self, plan: &[f32], ep: &StoredEpisode, t: usize) -> f32 {
         let gd = self.layout.goal_dim;
         let prev = (t > 0).then(|| &ep.achieved[(t - 1) * gd..t * gd]);
-        self.reward.reward(plan, prev, &ep.achieved[t * gd..(t + 1) * gd])
+        self.reward
+            .reward(plan, prev, &ep.achieved[t * gd..(t + 1) * gd])
     }
 
     /// Bytes held, split between real and relabelled experience.
@@ -510,7 +552,8 @@ impl Store {
         let mut own = HashSet::new();
         for ep in &self.episodes {
             own.insert(ep.plan_id);
-            m.real_bytes += (std::mem::size_of::<StoredEpisode>() + 2 * std::mem::size_of::<u64>()) as u64
+            m.real_bytes += (std::mem::size_of::<StoredEpisode>() + 2 * std::mem::size_of::<u64>())
+                as u64
                 + (ep.observations.len() + ep.actions.len() + ep.achieved.len()) as u64 * f
                 + ep.actor_id.len() as u64;
             m.relabelled_bytes += match &ep.copies {
@@ -542,10 +585,15 @@ impl Store {
                 *refs.entry(id).or_default() += 1;
             }
             if self.weights.get(self.slot(ep.eid)) != ep.real() + ep.relabelled() {
-                return Err(Error::internal(format!("weight of episode {} is wrong", ep.eid)));
+                return Err(Error::internal(format!(
+                    "weight of episode {} is wrong",
+                    ep.eid
+                )));
             }
             if let Copies::Goals(pairs) = &ep.copies
-                && pairs.iter().any(|p| usize::from(p.transition) >= ep.steps || usize::from(p.goal) >= ep.steps)
+                && pairs.iter().any(|p| {
+                    usize::from(p.transition) >= ep.steps || usize::from(p.goal) >= ep.steps
+                })
             {
                 return Err(Error::internal("goal pair out of range"));
             }
@@ -562,7 +610,10 @@ impl Store {
             match self.plans.get(id) {
                 None => return Err(Error::internal(format!("dangling reference to plan {id}"))),
                 Some(e) if e.refs != *n => {
-                    return Err(Error::internal(format!("plan {id} has refcount {} for {n} references", e.refs)));
+                    return Err(Error::internal(format!(
+                        "plan {id} has refcount {} for {n} references",
+                        e.refs
+                    )));
                 }
                 Some(_) => {}
             }

@@ -44,7 +44,12 @@ pub(crate) fn maze_config(strategy: &str, keys: &[(&str, String)]) -> RunConfig 
 }
 
 /// A random maze episode of `steps` transitions whose achieved goals wander near its plan.
-pub(crate) fn maze_episode(rng: &mut ChaCha8Rng, actor: &str, seq: u64, steps: usize) -> pb::Episode {
+pub(crate) fn maze_episode(
+    rng: &mut ChaCha8Rng,
+    actor: &str,
+    seq: u64,
+    steps: usize,
+) -> pb::Episode {
     let d = 2;
     let states: Vec<f32> = (0..L * d).map(|_| rng.random_range(-1.0..1.0)).collect();
     let mut achieved = Vec::with_capacity(steps * d);
@@ -67,9 +72,13 @@ pub(crate) fn maze_episode(rng: &mut ChaCha8Rng, actor: &str, seq: u64, steps: u
         }),
         steps: steps as u32,
         obs_dim: 2,
-        observations: (0..(steps + 1) * 2).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        observations: (0..(steps + 1) * 2)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect(),
         action_dim: 2,
-        actions: (0..steps * 2).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        actions: (0..steps * 2)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect(),
         goal_dim: 2,
         achieved_goals: achieved,
         terminated: rng.random_bool(0.3),
@@ -79,10 +88,16 @@ pub(crate) fn maze_episode(rng: &mut ChaCha8Rng, actor: &str, seq: u64, steps: u
 }
 
 /// Checks every sampled row against the inserted episodes and plans.
-fn check_rows(shard: &Shard, inserted: &HashMap<(String, u64), pb::Episode>, plans: &[Vec<f32>], batch: &Batch) {
+fn check_rows(shard: &Shard, inserted: &Inserted, plans: &[Vec<f32>], batch: &Batch) {
     let lay = *shard.layout();
     let col = |b: &[u8]| le_bytes_to_f32s(b).unwrap();
-    let (obs, next, act, rew, done) = (col(&batch.obs), col(&batch.next_obs), col(&batch.action), col(&batch.reward), col(&batch.done));
+    let (obs, next, act, rew, done) = (
+        col(&batch.obs),
+        col(&batch.next_obs),
+        col(&batch.action),
+        col(&batch.reward),
+        col(&batch.done),
+    );
     let w = lay.row_width();
     assert_eq!(obs.len(), batch.rows * w);
     let mut relabeler = Relabeler::new(*shard.reward_fn());
@@ -94,15 +109,31 @@ fn check_rows(shard: &Shard, inserted: &HashMap<(String, u64), pb::Episode>, pla
         let ep = &inserted[&(actor, seq)];
         let t = row.t;
         let od = lay.obs_dim;
-        assert_eq!(&obs[i * w..i * w + od], &ep.observations[t * od..(t + 1) * od], "obs of row {i}");
-        assert_eq!(&next[i * w..i * w + od], &ep.observations[(t + 1) * od..(t + 2) * od], "next obs is the next step's");
+        assert_eq!(
+            &obs[i * w..i * w + od],
+            &ep.observations[t * od..(t + 1) * od],
+            "obs of row {i}"
+        );
+        assert_eq!(
+            &next[i * w..i * w + od],
+            &ep.observations[(t + 1) * od..(t + 2) * od],
+            "next obs is the next step's"
+        );
         assert_eq!(&act[i * 2..i * 2 + 2], &ep.actions[t * 2..t * 2 + 2]);
-        let want_done = if ep.terminated && t + 1 == ep.steps as usize { 1.0 } else { 0.0 };
+        let want_done = if ep.terminated && t + 1 == ep.steps as usize {
+            1.0
+        } else {
+            0.0
+        };
         assert_eq!(done[i], want_done);
         let ach = &ep.achieved_goals;
         let (cond, reward): (Vec<f32>, f32) = match (lay.mode, row.source) {
             (InputMode::Plan, Source::Real) | (InputMode::Plan, Source::Plan(_)) => {
-                let id = if let Source::Plan(id) = row.source { id } else { own };
+                let id = if let Source::Plan(id) = row.source {
+                    id
+                } else {
+                    own
+                };
                 let plan = &plans[id as usize];
                 let mut out = vec![0.0; ep.steps as usize];
                 relabeler.plan_rewards(ach, plan, &mut out).unwrap();
@@ -124,9 +155,18 @@ fn check_rows(shard: &Shard, inserted: &HashMap<(String, u64), pb::Episode>, pla
             other => panic!("unexpected row {other:?}"),
         };
         // maze encoding = none: the encoding is the flattened plan
-        assert_eq!(&obs[i * w + od..(i + 1) * w], &cond[..], "encoding of row {i}");
+        assert_eq!(
+            &obs[i * w + od..(i + 1) * w],
+            &cond[..],
+            "encoding of row {i}"
+        );
         assert_eq!(&next[i * w + od..(i + 1) * w], &cond[..]);
-        assert_eq!(rew[i].to_bits(), reward.to_bits(), "reward of row {i} ({:?})", row.source);
+        assert_eq!(
+            rew[i].to_bits(),
+            reward.to_bits(),
+            "reward of row {i} ({:?})",
+            row.source
+        );
     }
 }
 
@@ -135,6 +175,7 @@ enum Op {
     Insert { actor: u8, steps: usize },
     Repeat(usize),
     Bad(usize),
+    Snapshot,
 }
 
 fn ops() -> impl Strategy<Value = Vec<Op>> {
@@ -142,14 +183,27 @@ fn ops() -> impl Strategy<Value = Vec<Op>> {
         6 => (0u8..3, 1usize..9).prop_map(|(actor, steps)| Op::Insert { actor, steps }),
         1 => (0usize..100).prop_map(Op::Repeat),
         1 => (0usize..100).prop_map(Op::Bad),
+        1 => Just(Op::Snapshot),
     ];
     proptest::collection::vec(op, 1..30)
 }
 
-const STRATEGIES: [&str; 6] = ["none", "uniform:3", "bias:2:5", "her-future:2", "her-episode:1", "her-final"];
+/// Inserted episodes by idempotency key.
+type Inserted = HashMap<(String, u64), pb::Episode>;
+/// A way to break an episode, with the field the rejection must name.
+type Breaker = (Box<dyn Fn(&mut pb::Episode)>, &'static str);
+
+const STRATEGIES: [&str; 6] = [
+    "none",
+    "uniform:3",
+    "bias:2:5",
+    "her-future:2",
+    "her-episode:1",
+    "her-final",
+];
 
 /// Runs `ops` on `shard`, checking the invariants after each; returns the inserted episodes and plans by id.
-fn drive(shard: &Shard, ops: &[Op], seed: u64) -> (HashMap<(String, u64), pb::Episode>, Vec<Vec<f32>>) {
+fn drive(shard: &Shard, ops: &[Op], seed: u64) -> (Inserted, Vec<Vec<f32>>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut inserted = HashMap::new();
     let mut order: Vec<pb::Episode> = Vec::new();
@@ -172,7 +226,10 @@ fn drive(shard: &Shard, ops: &[Op], seed: u64) -> (HashMap<(String, u64), pb::Ep
                 let ep = order[i % order.len()].clone();
                 let r = shard.insert_blocking(ep).unwrap();
                 assert!(matches!(r.outcome, Outcome::Duplicate), "{:?}", r.outcome);
-                assert_eq!(shard.with_store(|s| (s.episodes_len(), s.real(), s.relabelled())), before);
+                assert_eq!(
+                    shard.with_store(|s| (s.episodes_len(), s.real(), s.relabelled())),
+                    before
+                );
             }
             Op::Bad(i) => {
                 let mut ep = maze_episode(&mut rng, "bad", *i as u64, 3);
@@ -183,10 +240,23 @@ fn drive(shard: &Shard, ops: &[Op], seed: u64) -> (HashMap<(String, u64), pb::Ep
                     _ => ep.plan.as_mut().unwrap().length = 7,
                 }
                 let r = shard.insert_blocking(ep).unwrap();
-                assert!(matches!(r.outcome, Outcome::Rejected(crate::Error::InvalidArgument { .. })), "{:?}", r.outcome);
-                assert_eq!(shard.with_store(|s| (s.episodes_len(), s.real(), s.relabelled())), before);
+                assert!(
+                    matches!(
+                        r.outcome,
+                        Outcome::Rejected(crate::Error::InvalidArgument { .. })
+                    ),
+                    "{:?}",
+                    r.outcome
+                );
+                assert_eq!(
+                    shard.with_store(|s| (s.episodes_len(), s.real(), s.relabelled())),
+                    before
+                );
             }
             Op::Repeat(_) => {}
+            Op::Snapshot => {
+                shard.snapshot().unwrap();
+            }
         }
         shard.with_store(|s| s.check_invariants()).unwrap();
     }
@@ -239,11 +309,11 @@ proptest! {
         let (inserted, plans) = drive(&shard, &ops, seed);
         let snapshot = |s: &Shard| s.with_store(|st| (st.episodes().cloned().collect::<Vec<_>>(), st.plans().clone(), st.real(), st.relabelled(), st.evicted(), st.next_eid()));
         let before = snapshot(&shard);
-        let pool_before = shard.pool_len();
+        let pool_before = (shard.pool_ids(), shard.stats.actor_counts());
         drop(shard);
         let again = Shard::open(cfg).unwrap();
         prop_assert_eq!(snapshot(&again), before);
-        prop_assert_eq!(again.pool_len(), pool_before);
+        prop_assert_eq!((again.pool_ids(), again.stats.actor_counts()), pool_before);
         again.with_store(|s| s.check_invariants()).unwrap();
         for ep in inserted.values() {
             let r = again.insert_blocking(ep.clone()).unwrap();
@@ -263,7 +333,9 @@ fn uniform_sampling_covers_real_and_relabelled_in_proportion() {
     let shard = Shard::open(ShardConfig::new(run, 0)).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for seq in 0..20 {
-        shard.insert_blocking(maze_episode(&mut rng, "a", seq, 10)).unwrap();
+        shard
+            .insert_blocking(maze_episode(&mut rng, "a", seq, 10))
+            .unwrap();
     }
     // the first episode has no past plans: 19 episodes with 3 copies each
     let (real, relabelled) = shard.with_store(|s| (s.real(), s.relabelled()));
@@ -271,7 +343,9 @@ fn uniform_sampling_covers_real_and_relabelled_in_proportion() {
     let mut batch = Batch::default();
     let mut n_rel = 0;
     for _ in 0..50 {
-        shard.sample_blocking(&mut rng, 256, &mut batch, false).unwrap();
+        shard
+            .sample_blocking(&mut rng, 256, &mut batch, false)
+            .unwrap();
         n_rel += batch.relabelled;
     }
     let frac = n_rel as f64 / (50.0 * 256.0);
@@ -291,9 +365,14 @@ fn torn_tail_is_cut_and_never_served() {
         shard.insert_blocking(ep.clone()).unwrap();
     }
     drop(shard);
-    let path = dir.path().join("shard-0.wal");
+    let path = crate::snapshot::wal_path(dir.path(), 0, 0);
     let len = std::fs::metadata(&path).unwrap().len();
-    std::fs::OpenOptions::new().write(true).open(&path).unwrap().set_len(len - 3).unwrap();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&path)
+        .unwrap()
+        .set_len(len - 3)
+        .unwrap();
     let again = Shard::open(cfg.clone()).unwrap();
     assert!(again.recovery().cut_bytes > 0);
     assert_eq!(again.with_store(|s| s.episodes_len()), 5);
@@ -312,16 +391,36 @@ fn bad_episodes_name_the_field() {
     let run = maze_config("none", &[]);
     let shard = Shard::open(ShardConfig::new(run, 0)).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let cases: Vec<(Box<dyn Fn(&mut pb::Episode)>, &str)> = vec![
-        (Box::new(|e| e.observations[3] = f32::NAN), "Episode.observations[3]"),
-        (Box::new(|e| e.achieved_goals[0] = f32::INFINITY), "Episode.achieved_goals[0]"),
-        (Box::new(|e| e.plan.as_mut().unwrap().states[1] = f32::NAN), "Episode.plan.states[1]"),
-        (Box::new(|e| { e.actions.pop(); }), "Episode.actions"),
+    let cases: Vec<Breaker> = vec![
+        (
+            Box::new(|e| e.observations[3] = f32::NAN),
+            "Episode.observations[3]",
+        ),
+        (
+            Box::new(|e| e.achieved_goals[0] = f32::INFINITY),
+            "Episode.achieved_goals[0]",
+        ),
+        (
+            Box::new(|e| e.plan.as_mut().unwrap().states[1] = f32::NAN),
+            "Episode.plan.states[1]",
+        ),
+        (
+            Box::new(|e| {
+                e.actions.pop();
+            }),
+            "Episode.actions",
+        ),
         (Box::new(|e| e.scenario = 99), "Episode.scenario"),
-        (Box::new(|e| e.scenario = pb::Scenario::PushObstacle as i32), "Episode.scenario"),
+        (
+            Box::new(|e| e.scenario = pb::Scenario::PushObstacle as i32),
+            "Episode.scenario",
+        ),
         (Box::new(|e| e.obs_dim = 3), "Episode.observations"),
         (Box::new(|e| e.plan = None), "Episode.plan"),
-        (Box::new(|e| e.plan.as_mut().unwrap().encoding = vec![0.0; 3]), "Episode.plan.encoding"),
+        (
+            Box::new(|e| e.plan.as_mut().unwrap().encoding = vec![0.0; 3]),
+            "Episode.plan.encoding",
+        ),
         (Box::new(|e| e.actor_id.clear()), "Episode.actor_id"),
     ];
     for (i, (mutate, field)) in cases.iter().enumerate() {
@@ -329,7 +428,9 @@ fn bad_episodes_name_the_field() {
         mutate(&mut ep);
         let r = shard.insert_blocking(ep).unwrap();
         match r.outcome {
-            Outcome::Rejected(crate::Error::InvalidArgument { field: f, .. }) => assert_eq!(f, *field, "case {i}"),
+            Outcome::Rejected(crate::Error::InvalidArgument { field: f, .. }) => {
+                assert_eq!(f, *field, "case {i}")
+            }
             other => panic!("case {i}: {other:?}"),
         }
     }
@@ -343,28 +444,172 @@ fn bad_episodes_name_the_field() {
 #[test]
 fn plans_outlive_the_pool_while_referenced() {
     // pool of 1 plan: every stored copy's plan has left the pool
-    let run = maze_config("uniform:2", &[("replay.pool_capacity", "1".into()), ("replay.capacity", "100000".into())]);
+    let run = maze_config(
+        "uniform:2",
+        &[
+            ("replay.pool_capacity", "1".into()),
+            ("replay.capacity", "100000".into()),
+        ],
+    );
     let shard = Shard::open(ShardConfig::new(run, 0)).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     for seq in 0..10 {
-        shard.insert_blocking(maze_episode(&mut rng, "a", seq, 3)).unwrap();
+        shard
+            .insert_blocking(maze_episode(&mut rng, "a", seq, 3))
+            .unwrap();
     }
     assert_eq!(shard.pool_len(), 1);
     shard.with_store(|s| {
         s.check_invariants().unwrap();
-        assert_eq!(s.plans().len(), 10, "each episode's own plan; copies reuse them");
+        assert_eq!(
+            s.plans().len(),
+            10,
+            "each episode's own plan; copies reuse them"
+        );
     });
 }
 
 #[test]
 fn the_weight_ring_grows_and_eviction_wraps_it() {
     for capacity in ["100000", "300"] {
-        let run = maze_config("bias:2:3", &[("replay.capacity", capacity.into()), ("replay.pool_capacity", "7".into())]);
+        let run = maze_config(
+            "bias:2:3",
+            &[
+                ("replay.capacity", capacity.into()),
+                ("replay.pool_capacity", "7".into()),
+            ],
+        );
         let shard = Shard::open(ShardConfig::new(run, 0)).unwrap();
-        let ops: Vec<Op> = (0..300).map(|i| Op::Insert { actor: (i % 3) as u8, steps: 1 + i % 5 }).collect();
+        let ops: Vec<Op> = (0..300)
+            .map(|i| Op::Insert {
+                actor: (i % 3) as u8,
+                steps: 1 + i % 5,
+            })
+            .collect();
         let (inserted, plans) = drive(&shard, &ops, 11);
         let mut batch = Batch::default();
-        shard.sample_blocking(&mut ChaCha8Rng::seed_from_u64(2), 512, &mut batch, true).unwrap();
+        shard
+            .sample_blocking(&mut ChaCha8Rng::seed_from_u64(2), 512, &mut batch, true)
+            .unwrap();
         check_rows(&shard, &inserted, &plans, &batch);
     }
+}
+
+#[test]
+fn snapshot_cuts_the_log_and_restores_with_later_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = maze_config(
+        "uniform:2",
+        &[
+            ("replay.pool_capacity", "3".into()),
+            ("replay.capacity", "80".into()),
+        ],
+    );
+    let cfg = ShardConfig::new(run, 0).with_data_dir(dir.path());
+    let shard = Shard::open(cfg.clone()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let eps: Vec<_> = (0..30).map(|s| maze_episode(&mut rng, "a", s, 4)).collect();
+    for ep in &eps[..20] {
+        shard.insert_blocking(ep.clone()).unwrap();
+    }
+    shard.snapshot().unwrap().unwrap();
+    assert_eq!(
+        crate::snapshot::generations(dir.path(), 0).unwrap(),
+        vec![1],
+        "older generations deleted"
+    );
+    for ep in &eps[20..] {
+        shard.insert_blocking(ep.clone()).unwrap();
+    }
+    let before = shard.with_store(|s| {
+        (
+            s.episodes().cloned().collect::<Vec<_>>(),
+            s.plans().clone(),
+            s.evicted(),
+        )
+    });
+    let ids = shard.pool_ids();
+    drop(shard);
+    let again = Shard::open(cfg).unwrap();
+    assert_eq!(
+        again.recovery().records,
+        10,
+        "only the records after the snapshot are replayed"
+    );
+    assert_eq!(
+        again.with_store(|s| (
+            s.episodes().cloned().collect::<Vec<_>>(),
+            s.plans().clone(),
+            s.evicted()
+        )),
+        before
+    );
+    assert_eq!(again.pool_ids(), ids);
+    for ep in &eps {
+        assert!(matches!(
+            again.insert_blocking(ep.clone()).unwrap().outcome,
+            Outcome::Duplicate
+        ));
+    }
+}
+
+#[test]
+fn episodes_over_the_byte_limit_are_rejected() {
+    let run = maze_config("none", &[]);
+    let mut cfg = ShardConfig::new(run, 0);
+    cfg.limits.max_episode_bytes = 200;
+    let shard = Shard::open(cfg).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    match shard
+        .insert_blocking(maze_episode(&mut rng, "a", 0, 8))
+        .unwrap()
+        .outcome
+    {
+        Outcome::Rejected(crate::Error::InvalidArgument { field, reason }) => {
+            assert_eq!(field, "Episode");
+            assert!(reason.contains("limit of 200"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        shard
+            .insert_blocking(maze_episode(&mut rng, "a", 1, 1))
+            .unwrap()
+            .outcome,
+        Outcome::Stored(_)
+    ));
+}
+
+#[test]
+fn concurrent_inserts_of_the_same_keys_store_each_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = maze_config("bias:2:4", &[("replay.fsync", "never".into())]);
+    let cfg = ShardConfig::new(run, 0).with_data_dir(dir.path());
+    let shard = Shard::open(cfg.clone()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let eps: Vec<_> = (0..25).map(|s| maze_episode(&mut rng, "a", s, 6)).collect();
+    let stored = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..4 {
+            s.spawn(|| {
+                for ep in &eps {
+                    if let Outcome::Stored(_) = shard.insert_blocking(ep.clone()).unwrap().outcome {
+                        stored.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    assert_eq!(stored.into_inner(), 25);
+    shard.with_store(|s| {
+        s.check_invariants().unwrap();
+        assert_eq!(s.episodes_len(), 25);
+    });
+    let before = shard.with_store(|s| s.episodes().cloned().collect::<Vec<_>>());
+    drop(shard);
+    let again = Shard::open(cfg).unwrap();
+    assert_eq!(
+        again.with_store(|s| s.episodes().cloned().collect::<Vec<_>>()),
+        before
+    );
 }

@@ -42,8 +42,12 @@ pub struct Validated {
 
 /// The core scenario of a protocol scenario value; unknown values are an error.
 pub fn core_scenario(value: i32) -> Result<l2e_core::Scenario> {
-    let s = pb::Scenario::try_from(value)
-        .map_err(|_| Error::invalid("Episode.scenario", format!("unknown scenario value {value}")))?;
+    let s = pb::Scenario::try_from(value).map_err(|_| {
+        Error::invalid(
+            "Episode.scenario",
+            format!("unknown scenario value {value}"),
+        )
+    })?;
     let name = s
         .name()
         .ok_or_else(|| Error::invalid("Episode.scenario", "is missing"))?;
@@ -52,7 +56,9 @@ pub fn core_scenario(value: i32) -> Result<l2e_core::Scenario> {
 
 /// The protocol value of a core scenario.
 pub fn proto_scenario(s: l2e_core::Scenario) -> pb::Scenario {
-    s.name().parse().expect("the protocol knows every core scenario")
+    s.name()
+        .parse()
+        .expect("the protocol knows every core scenario")
 }
 
 fn dim(field: &str, got: u32, want: usize) -> Result<()> {
@@ -69,17 +75,28 @@ fn dim(field: &str, got: u32, want: usize) -> Result<()> {
 fn finite(field: &str, values: &[f32]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(Error::invalid(format!("{field}[{i}]"), "not a finite number")),
+        Some(i) => Err(Error::invalid(
+            format!("{field}[{i}]"),
+            "not a finite number",
+        )),
     }
 }
 
 /// Checks `ep` against the shard's layout and limits and moves its arrays out.
-pub fn validate(ep: pb::Episode, layout: &Layout, encoder: &PlanEncoder, limits: Limits) -> Result<Validated> {
+pub fn validate(
+    ep: pb::Episode,
+    layout: &Layout,
+    encoder: &PlanEncoder,
+    limits: Limits,
+) -> Result<Validated> {
     let bytes = ep.encoded_len();
     if bytes > limits.max_episode_bytes {
         return Err(Error::invalid(
             "Episode",
-            format!("{bytes} bytes exceed the limit of {}", limits.max_episode_bytes),
+            format!(
+                "{bytes} bytes exceed the limit of {}",
+                limits.max_episode_bytes
+            ),
         ));
     }
     let scenario = core_scenario(ep.scenario)?;
@@ -104,13 +121,19 @@ pub fn validate(ep: pb::Episode, layout: &Layout, encoder: &PlanEncoder, limits:
     if plan.dim as usize != layout.goal_dim {
         return Err(Error::invalid(
             "Episode.plan.dim",
-            format!("is {}, the shard's scenario has {}", plan.dim, layout.goal_dim),
+            format!(
+                "is {}, the shard's scenario has {}",
+                plan.dim, layout.goal_dim
+            ),
         ));
     }
     if plan.length as usize != layout.plan_len {
         return Err(Error::invalid(
             "Episode.plan.length",
-            format!("is {}, the shard's plans have {} states", plan.length, layout.plan_len),
+            format!(
+                "is {}, the shard's plans have {} states",
+                plan.length, layout.plan_len
+            ),
         ));
     }
     finite("Episode.plan.states", &plan.states)?;
@@ -122,14 +145,21 @@ pub fn validate(ep: pb::Episode, layout: &Layout, encoder: &PlanEncoder, limits:
         let core = l2e_core::Plan::new(scenario, plan.states.clone(), layout.goal_dim)
             .map_err(|e| Error::invalid("Episode.plan", e.to_string()))?;
         let mut out = Vec::with_capacity(layout.enc_dim);
-        encoder
-            .encode(&core, &mut out)
-            .map_err(|e| Error::invalid("Episode.plan.encoding", format!("is empty and cannot be computed: {e}")))?;
+        encoder.encode(&core, &mut out).map_err(|e| {
+            Error::invalid(
+                "Episode.plan.encoding",
+                format!("is empty and cannot be computed: {e}"),
+            )
+        })?;
         out
     } else if plan.encoding.len() != layout.enc_dim {
         return Err(Error::invalid(
             "Episode.plan.encoding",
-            format!("has {} values, expected {}", plan.encoding.len(), layout.enc_dim),
+            format!(
+                "has {} values, expected {}",
+                plan.encoding.len(),
+                layout.enc_dim
+            ),
         ));
     } else {
         plan.encoding

@@ -121,7 +121,8 @@ impl Wal {
         let cut = (bytes.len() - good) as u64;
         if good < MAGIC.len() {
             file.set_len(0).map_err(|e| wal_err(path, e))?;
-            file.seek(SeekFrom::Start(0)).map_err(|e| wal_err(path, e))?;
+            file.seek(SeekFrom::Start(0))
+                .map_err(|e| wal_err(path, e))?;
             file.write_all(MAGIC).map_err(|e| wal_err(path, e))?;
             file.sync_all().map_err(|e| wal_err(path, e))?;
             good = MAGIC.len();
@@ -129,7 +130,8 @@ impl Wal {
             file.set_len(good as u64).map_err(|e| wal_err(path, e))?;
             file.sync_all().map_err(|e| wal_err(path, e))?;
         }
-        file.seek(SeekFrom::Start(good as u64)).map_err(|e| wal_err(path, e))?;
+        file.seek(SeekFrom::Start(good as u64))
+            .map_err(|e| wal_err(path, e))?;
         let recovery = Recovery {
             records: records.len(),
             cut_bytes: if bytes.len() < MAGIC.len() { 0 } else { cut },

@@ -23,7 +23,10 @@ impl Workers {
     }
 
     /// Queues `f` on the pool; the receiver yields its result.
-    pub fn submit<T: Send + 'static>(&self, f: impl FnOnce() -> T + Send + 'static) -> oneshot::Receiver<T> {
+    pub fn submit<T: Send + 'static>(
+        &self,
+        f: impl FnOnce() -> T + Send + 'static,
+    ) -> oneshot::Receiver<T> {
         let (tx, rx) = oneshot::channel();
         self.pool.spawn(move || {
             let _ = tx.send(f());

@@ -34,7 +34,11 @@ async fn concurrent_inserters_and_one_sampler() {
     let run = RunConfig::from_toml_str(MAZE).unwrap();
 
     // health and reflection are served
-    let channel = tonic::transport::Endpoint::from_shared(server.url()).unwrap().connect().await.unwrap();
+    let channel = tonic::transport::Endpoint::from_shared(server.url())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
     let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
     let h = health
         .check(tonic_health::pb::HealthCheckRequest {
@@ -43,7 +47,10 @@ async fn concurrent_inserters_and_one_sampler() {
         .await
         .unwrap()
         .into_inner();
-    assert_eq!(h.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
+    assert_eq!(
+        h.status,
+        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+    );
 
     let (clients, per) = (4u64, 25u64);
     let mut tasks = Vec::new();
@@ -56,7 +63,10 @@ async fn concurrent_inserters_and_one_sampler() {
             let sender = ins.tx.clone();
             let feed = tokio::spawn(async move {
                 for (i, ep) in eps.into_iter().enumerate() {
-                    sender.send(pb::InsertEpisodesRequest { episode: Some(ep) }).await.unwrap();
+                    sender
+                        .send(pb::InsertEpisodesRequest { episode: Some(ep) })
+                        .await
+                        .unwrap();
                     if i == 3 {
                         // a bad episode in the middle of the stream
                         let mut bad = pb::Episode {
@@ -64,7 +74,10 @@ async fn concurrent_inserters_and_one_sampler() {
                             ..Default::default()
                         };
                         bad.scenario = pb::Scenario::Maze as i32;
-                        sender.send(pb::InsertEpisodesRequest { episode: Some(bad) }).await.unwrap();
+                        sender
+                            .send(pb::InsertEpisodesRequest { episode: Some(bad) })
+                            .await
+                            .unwrap();
                     }
                 }
             });
@@ -100,7 +113,11 @@ async fn concurrent_inserters_and_one_sampler() {
         while let Some(b) = s.message().await.unwrap() {
             check_batch(&b);
             assert_eq!(b.batch_index, n);
-            assert_eq!(b.obs_dim, 2 + 40, "maze observation + flattened 20 x 2 plan");
+            assert_eq!(
+                b.obs_dim,
+                2 + 40,
+                "maze observation + flattened 20 x 2 plan"
+            );
             relabelled += b.relabelled;
             n += 1;
         }
@@ -110,15 +127,26 @@ async fn concurrent_inserters_and_one_sampler() {
         let (stored, rejected) = t.await.unwrap();
         assert_eq!(stored, per);
         assert_eq!(rejected.len(), 1);
-        assert!(rejected[0].contains("Episode.plan"), "{}", rejected[0]);
+        assert!(
+            rejected[0].starts_with("INVALID_ARGUMENT: Episode.plan"),
+            "{}",
+            rejected[0]
+        );
     }
-    let (batches, relabelled) = tokio::time::timeout(Duration::from_secs(60), sampler).await.unwrap().unwrap();
+    let (batches, relabelled) = tokio::time::timeout(Duration::from_secs(60), sampler)
+        .await
+        .unwrap()
+        .unwrap();
     assert_eq!(batches, 40);
     assert!(relabelled > 0);
     let st = server.status().await;
     assert_eq!(st.episodes, clients * per);
     assert_eq!(st.real_transitions, clients * per * 20);
-    assert_eq!(st.relabelled_transitions, (clients * per - 1) * 4 * 20, "the first episode has no past plans");
+    assert_eq!(
+        st.relabelled_transitions,
+        (clients * per - 1) * 4 * 20,
+        "the first episode has no past plans"
+    );
     assert_eq!(st.rejected, clients);
     assert_eq!(st.actor_episodes.len(), clients as usize);
     assert!(st.actor_episodes.values().all(|&n| n == per));
@@ -139,7 +167,11 @@ async fn sigkill_during_inserts_loses_no_acknowledged_episode() {
     let to_send = eps.clone();
     tokio::spawn(async move {
         for ep in to_send {
-            if sender.send(pb::InsertEpisodesRequest { episode: Some(ep) }).await.is_err() {
+            if sender
+                .send(pb::InsertEpisodesRequest { episode: Some(ep) })
+                .await
+                .is_err()
+            {
                 break;
             }
         }
@@ -158,7 +190,7 @@ async fn sigkill_during_inserts_loses_no_acknowledged_episode() {
         }
     }
     // and a torn record at the end of the log, as a write cut by the kill leaves
-    let wal = server.data_dir.join("shard-0.wal");
+    let wal = l2e_replay::snapshot::wal_path(&server.data_dir, 0, 0);
     let mut bytes = std::fs::read(&wal).unwrap();
     let logged = bytes.len();
     bytes.extend_from_slice(&[200, 1, 0, 0, 1, 2, 3, 4, 5, 6, 7]);
@@ -166,9 +198,18 @@ async fn sigkill_during_inserts_loses_no_acknowledged_episode() {
 
     let server = Server::start_with(server.config.clone(), server.data_dir.clone());
     let st = server.status().await;
-    assert!(st.episodes as usize >= acked.len(), "{} stored, {} acked", st.episodes, acked.len());
+    assert!(
+        st.episodes as usize >= acked.len(),
+        "{} stored, {} acked",
+        st.episodes,
+        acked.len()
+    );
     assert_eq!(st.real_transitions, st.episodes * 20);
-    assert_eq!(std::fs::metadata(&wal).unwrap().len() as usize, logged, "the torn tail is cut");
+    assert_eq!(
+        std::fs::metadata(&wal).unwrap().len() as usize,
+        logged,
+        "the torn tail is cut"
+    );
     // every acknowledged episode is there: sending it again is a duplicate
     let mut client = server.client().await;
     let mut ins = Inserter::open(&mut client).await;
@@ -177,7 +218,11 @@ async fn sigkill_during_inserts_loses_no_acknowledged_episode() {
     for &s in &seqs {
         ins.send(eps[s as usize].clone()).await;
         let ack = ins.ack().await;
-        assert_eq!(ack.status, pb::InsertStatus::Duplicate as i32, "sequence {s}");
+        assert_eq!(
+            ack.status,
+            pb::InsertStatus::Duplicate as i32,
+            "sequence {s}"
+        );
     }
     // an episode never sent is stored
     ins.send(eps[399].clone()).await;
@@ -247,7 +292,10 @@ async fn rate_limiter_keeps_the_ratio_within_tolerance() {
     }
     assert_eq!(stored, 3, "diff 0, 80, 160 <= 224 go ahead; 240 waits");
     let st = server.status().await;
-    assert_eq!(st.rate_limiter.unwrap().throttle, pb::Throttle::Inserts as i32);
+    assert_eq!(
+        st.rate_limiter.unwrap().throttle,
+        pb::Throttle::Inserts as i32
+    );
     // a sampler as fast as it can go; the inserter one episode at a time
     let mut sclient = server.client().await;
     let sampler = tokio::spawn(async move {
@@ -268,7 +316,11 @@ async fn rate_limiter_keeps_the_ratio_within_tolerance() {
     let band = tol + spi * t + b * 6.0;
     let check = |st: &pb::ReplayStatus| {
         let diff = st.real_transitions as f64 * spi - st.samples_served as f64;
-        assert!((diff - spi * min).abs() <= band, "diff {diff} outside {} +- {band}", spi * min);
+        assert!(
+            (diff - spi * min).abs() <= band,
+            "diff {diff} outside {} +- {band}",
+            spi * min
+        );
     };
     let _ = ins.ack().await; // the waiting insert goes ahead once samples come
     let mut sent = 4;
@@ -287,7 +339,63 @@ async fn rate_limiter_keeps_the_ratio_within_tolerance() {
     check(&st);
     let rl = st.rate_limiter.unwrap();
     assert_eq!(rl.throttle, pb::Throttle::Samples as i32);
-    assert!((rl.current_ratio - spi).abs() < spi * 0.5, "ratio {}", rl.current_ratio);
+    assert!(
+        (rl.current_ratio - spi).abs() < spi * 0.5,
+        "ratio {}",
+        rl.current_ratio
+    );
     assert!(started.elapsed() < Duration::from_secs(60));
     sampler.abort();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn sigterm_drains_snapshots_and_restarts_with_the_same_contents() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut server = Server::start(dir.path(), MAZE);
+    let run = RunConfig::from_toml_str(MAZE).unwrap();
+    let mut client = server.client().await;
+    let mut ins = Inserter::open(&mut client).await;
+    for ep in episodes(&run, "actor-t", 0..30, 2) {
+        ins.send(ep).await;
+        assert_eq!(ins.ack().await.status, pb::InsertStatus::Stored as i32);
+    }
+    drop(ins);
+    let before = server.status().await;
+    let pid = server.child.id().to_string();
+    assert!(
+        std::process::Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        if let Some(code) = server.child.try_wait().unwrap() {
+            assert!(code.success(), "{code:?}");
+            break;
+        }
+        assert!(Instant::now() < deadline, "no exit after SIGTERM");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(l2e_replay::snapshot::snapshot_path(&server.data_dir, 0).exists());
+    let again = Server::start_with(server.config.clone(), server.data_dir.clone());
+    let after = again.status().await;
+    assert_eq!(
+        (
+            after.episodes,
+            after.real_transitions,
+            after.relabelled_transitions,
+            after.episodes_inserted,
+            after.plan_pool_size
+        ),
+        (
+            before.episodes,
+            before.real_transitions,
+            before.relabelled_transitions,
+            before.episodes_inserted,
+            before.plan_pool_size
+        )
+    );
+    assert_eq!(after.actor_episodes, before.actor_episodes);
 }

@@ -45,6 +45,24 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         bench_strategy_ms(Strategy::Biased { n, m }, reps, args.seed).context("relabel bench")
     };
     let rrt = l2e_planner::bench::rrt_bench(plans, args.seed);
+    let memory_episodes = if args.quick { 4 } else { 40 };
+    let memory = (
+        l2e_replay::bench::bytes_per_relabelled_transition(memory_episodes, args.seed)
+            .context("replay memory bench")?,
+        l2e_replay::bench::bytes_per_real_transition(memory_episodes, args.seed)
+            .context("replay memory bench")?,
+    );
+    let sample_rate = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?
+        .block_on(l2e_replay::bench::grpc_sample_transitions_per_s(
+            memory_episodes,
+            (plans / 5) as u64 + 4,
+            256,
+            args.seed,
+        ))
+        .context("replay sampling bench")?;
     let mut rows = vec![
         Row {
             key: "relabel_bias_100_1000_ms",
@@ -121,6 +139,36 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 .context("planner gRPC bench")?,
             unit: "plans/s",
             what: "PlanBatch of 64 basic-pushing problems from one client, 1 planner worker, loopback",
+        },
+        Row {
+            key: "replay_insert_bias_episodes_per_s",
+            value: l2e_replay::bench::insert_bias_episodes_per_s(
+                100,
+                1000,
+                plans / 10 + 5,
+                args.seed,
+            )
+            .context("replay insert bench")?,
+            unit: "episodes/s",
+            what: "replay shard inserts with S^bias_{100,1000} (validate, relabel, store), one core",
+        },
+        Row {
+            key: "replay_bytes_per_relabelled_transition",
+            value: memory.0,
+            unit: "bytes",
+            what: "stored bytes per relabelled transition (S^bias_{100,1000}; a copied 14-D transition: ~130)",
+        },
+        Row {
+            key: "replay_bytes_per_real_transition",
+            value: memory.1,
+            unit: "bytes",
+            what: "stored bytes per real transition (push-basic, 10-D observations)",
+        },
+        Row {
+            key: "replay_grpc_sample_transitions_per_s",
+            value: sample_rate,
+            unit: "transitions/s",
+            what: "Sample stream, batches of 256, one client, loopback",
         },
     ];
     if let Some(python) = &args.numpy_python {

@@ -3,22 +3,41 @@
 //!
 //! Achieved goals are held structure-of-arrays ([`Soa`]: D rows of T floats,
 //! padded to a multiple of [`LANES`]), so the kernel vectorises across time
-//! steps: a block of [`LANES`] steps stays in registers while the plan states
-//! stream past, `d2 = sum_d (g_d - p_k,d)^2` (d = 0..D in order, no fused
-//! multiply-add) and `if d2 < best { best = d2; idx = k }` lane by lane. That
-//! is exactly the arithmetic of [`crate::reward::nearest`] (the first strict
-//! minimum, the same `p - g` differences, and `0 + x == x` for a square), so the
-//! results are bit-identical to the scalar reward on every path.
+//! steps: a block of steps stays in registers while the plan states stream
+//! past, `d2 = (g_0 - p_k,0)^2`, then `d2 = fma(g_d - p_k,d, g_d - p_k,d, d2)`
+//! for d = 1..D in order, and `if d2 < best { best = d2; idx = k }` lane by
+//! lane. That is exactly the arithmetic of [`crate::reward::sq_dist`] /
+//! [`crate::reward::nearest`]:
 //!
-//! Two compiled versions of one generic kernel exist: [`KernelKind::Avx2`]
-//! (the kernel inlined into a `#[target_feature(enable = "avx2")]` function,
-//! chosen at run time when the CPU has AVX2) and [`KernelKind::Portable`]
-//! (the same code for the baseline target, SSE2 on x86-64).
+//! - the reference starts from `s = 0` and adds every term with a fused
+//!   multiply-add; its first step `fma(x, x, +0)` rounds the exact square
+//!   once, just like the kernel's plain `x * x` (a square is never -0);
+//! - `g - p` is the negation of the reference's `p - g`, and negation is
+//!   exact, so the products (and fused products) are the same bit for bit;
+//! - `best = min(d2, best)` takes `d2` exactly when `d2 < best` (no NaN can
+//!   occur: inputs are finite and the sum of non-negative squares at worst
+//!   overflows to +inf), and the index moves only on a strict decrease, so
+//!   ties keep the first state.
+//!
+//! The results are therefore bit-identical to the scalar reward on every path.
+//! `f32::mul_add` is exact on every target (a single rounding, IEEE fma); it
+//! is fast where the CPU has FMA (one instruction) and a libm call where it
+//! has not, which is why the vector paths need FMA hardware.
+//!
+//! Three versions exist, each checked against the scalar reference in the
+//! tests:
+//! - [`KernelKind::Avx512`]: hand-written AVX-512F (16 lanes, two blocks of
+//!   16 steps per pass over the plan, the index moved with a masked move);
+//! - [`KernelKind::Avx2`]: hand-written AVX2 + FMA (8 lanes);
+//! - [`KernelKind::Portable`]: plain Rust for the baseline target (SSE2 on
+//!   x86-64, where `mul_add` is a libm call: correct, slow), the fallback.
+//!
+//! [`KernelKind::detect`] picks the fastest one the CPU runs, at run time.
 
 use crate::geometry::{MAZE_SUCCESS_TOL, PUSH_SUCCESS_TOL};
 use crate::scenario::Scenario;
 
-/// Time steps per vector block (two AVX2 registers of f32).
+/// Time steps per block of the padded layout (one AVX-512 register of f32).
 pub const LANES: usize = 16;
 
 /// Which compiled version of the kernel runs.
@@ -26,28 +45,45 @@ pub const LANES: usize = 16;
 pub enum KernelKind {
     /// The kernel compiled for the baseline target (SSE2 on x86-64).
     Portable,
-    /// The kernel compiled with AVX2 (x86 only, needs the CPU feature).
+    /// The kernel written with AVX2 and FMA intrinsics (x86 only, needs both CPU features).
     Avx2,
+    /// The kernel written with AVX-512F intrinsics (x86 only, needs the CPU feature).
+    Avx512,
 }
 
 impl KernelKind {
-    /// The fastest kernel this CPU runs.
+    /// Every kernel, slowest first (whether or not this CPU runs it).
+    pub const ALL: [KernelKind; 3] = [KernelKind::Portable, KernelKind::Avx2, KernelKind::Avx512];
+
+    /// The fastest kernel this CPU runs: AVX-512F, else AVX2 + FMA, else portable.
     pub fn detect() -> Self {
-        if KernelKind::Avx2.is_available() {
+        if KernelKind::Avx512.is_available() {
+            KernelKind::Avx512
+        } else if KernelKind::Avx2.is_available() {
             KernelKind::Avx2
         } else {
             KernelKind::Portable
         }
     }
 
-    /// Whether this CPU can run the kernel.
+    /// The kernels this CPU runs, slowest first (always starts with `Portable`).
+    pub fn available() -> impl Iterator<Item = KernelKind> {
+        KernelKind::ALL.into_iter().filter(|k| k.is_available())
+    }
+
+    /// Whether this CPU can run the kernel (detected at run time).
     pub fn is_available(self) -> bool {
         match self {
             KernelKind::Portable => true,
             #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
-            KernelKind::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            KernelKind::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+            KernelKind::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
             #[cfg(not(any(target_arch = "x86_64", target_arch = "x86")))]
-            KernelKind::Avx2 => false,
+            KernelKind::Avx2 | KernelKind::Avx512 => false,
         }
     }
 
@@ -56,6 +92,7 @@ impl KernelKind {
         match self {
             KernelKind::Portable => "portable",
             KernelKind::Avx2 => "avx2",
+            KernelKind::Avx512 => "avx512",
         }
     }
 }
@@ -111,13 +148,35 @@ impl Soa {
         self.data.clear();
         self.data.resize(dim * self.stride, 0.0);
     }
+
+    /// Row `d`, `stride` floats.
+    fn row(&self, d: usize) -> &[f32] {
+        &self.data[d * self.stride..(d + 1) * self.stride]
+    }
 }
 
 /// For each step j of `soa`: `best[j]` = the smallest squared distance to a
 /// state of `plan` (row-major, D = the soa's dim) and `idx[j]` its index, the
 /// first one on ties. `best` and `idx` must hold at least `soa.stride()`
 /// values; entries past `soa.steps()` are padding.
+///
+/// Panics if `kind` is not available on this CPU.
 pub fn nearest(kind: KernelKind, soa: &Soa, plan: &[f32], best: &mut [f32], idx: &mut [u32]) {
+    nearest_prefetching(kind, soa, plan, &[], best, idx)
+}
+
+/// [`nearest`], asking the CPU meanwhile to load `ahead` (the plan to be
+/// scored later) into the cache, a few lines per block of steps, so that
+/// the loads overlap the arithmetic without ever waiting for a free
+/// line-fill buffer. A hint only: the results do not depend on it.
+pub fn nearest_prefetching(
+    kind: KernelKind,
+    soa: &Soa,
+    plan: &[f32],
+    ahead: &[f32],
+    best: &mut [f32],
+    idx: &mut [u32],
+) {
     assert!(
         best.len() >= soa.stride && idx.len() >= soa.stride,
         "scratch too small"
@@ -127,29 +186,56 @@ pub fn nearest(kind: KernelKind, soa: &Soa, plan: &[f32], best: &mut [f32], idx:
         0,
         "plan is not a whole number of states"
     );
+    assert_eq!(soa.data.len(), soa.dim * soa.stride, "soa not loaded");
     let (best, idx) = (&mut best[..soa.stride], &mut idx[..soa.stride]);
     match kind {
         #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
-        KernelKind::Avx2 if KernelKind::Avx2.is_available() => {
-            // SAFETY: `nearest_avx2` only needs the CPU to support AVX2, which
-            // `is_available` has just checked at run time.
-            unsafe { nearest_avx2(soa, plan, best, idx) }
+        KernelKind::Avx512 if KernelKind::Avx512.is_available() => {
+            // SAFETY: `nearest_avx512` only needs the CPU to support
+            // AVX-512F, which `is_available` has just checked at run time.
+            unsafe { simd::nearest_avx512(soa, plan, ahead, best, idx) }
         }
-        KernelKind::Avx2 => panic!("the avx2 kernel is not available on this CPU"),
-        KernelKind::Portable => nearest_dispatch(soa, plan, best, idx),
+        #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+        KernelKind::Avx2 if KernelKind::Avx2.is_available() => {
+            // SAFETY: `nearest_avx2` only needs the CPU to support AVX2 and
+            // FMA, which `is_available` has just checked at run time.
+            unsafe { simd::nearest_avx2(soa, plan, ahead, best, idx) }
+        }
+        KernelKind::Avx2 | KernelKind::Avx512 => {
+            panic!("the {} kernel is not available on this CPU", kind.name())
+        }
+        KernelKind::Portable => {
+            prefetch(ahead);
+            nearest_portable(soa, plan, best, idx)
+        }
     }
 }
 
-/// The kernel compiled with AVX2 enabled.
-#[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
-#[target_feature(enable = "avx2")]
-fn nearest_avx2(soa: &Soa, plan: &[f32], best: &mut [f32], idx: &mut [u32]) {
-    nearest_dispatch(soa, plan, best, idx)
+/// Asks the CPU to start loading `data` into the cache (a hint; no effect on results).
+#[inline(always)]
+pub(crate) fn prefetch(data: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    for line in data.chunks(16) {
+        // SAFETY: prefetching never faults and has no observable effect.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                line.as_ptr().cast(),
+            )
+        };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = data;
 }
 
-/// Picks the kernel specialised for the state dimension (6 pushing, 2 maze).
+/// `ahead` cut into `parts` pieces of whole cache lines (the last ones may be empty).
 #[inline(always)]
-fn nearest_dispatch(soa: &Soa, plan: &[f32], best: &mut [f32], idx: &mut [u32]) {
+fn prefetch_parts(ahead: &[f32], parts: usize) -> std::slice::Chunks<'_, f32> {
+    let per = ahead.len().div_ceil(parts.max(1)).div_ceil(16).max(1) * 16;
+    ahead.chunks(per)
+}
+
+/// The portable kernel, specialised for the state dimension (6 pushing, 2 maze).
+fn nearest_portable(soa: &Soa, plan: &[f32], best: &mut [f32], idx: &mut [u32]) {
     match soa.dim {
         6 => nearest_lanes::<6>(&soa.data, soa.stride, plan, best, idx),
         2 => nearest_lanes::<2>(&soa.data, soa.stride, plan, best, idx),
@@ -158,10 +244,8 @@ fn nearest_dispatch(soa: &Soa, plan: &[f32], best: &mut [f32], idx: &mut [u32]) 
     }
 }
 
-/// The vector kernel for D = `D`: blocks of [`LANES`] steps, plan states
-/// streamed past them (`p_k,d` broadcast, the steps' coordinates read from
-/// the rows).
-#[inline(always)]
+/// The portable vector kernel for D = `D`: blocks of [`LANES`] steps, plan
+/// states streamed past them.
 fn nearest_lanes<const D: usize>(
     g: &[f32],
     stride: usize,
@@ -180,7 +264,7 @@ fn nearest_lanes<const D: usize>(
         let mut bv = [f32::INFINITY; LANES];
         let mut iv = [0u32; LANES];
         for (k, p) in plan.chunks_exact(D).enumerate() {
-            // same orientation and order as `reward::sq_dist(state, g)`
+            // the arithmetic of `reward::sq_dist(state, g)` (see the module docs)
             let mut d2 = [0.0f32; LANES];
             for l in 0..LANES {
                 let x = p[0] - gv[0][l];
@@ -189,7 +273,7 @@ fn nearest_lanes<const D: usize>(
             for d in 1..D {
                 for l in 0..LANES {
                     let x = p[d] - gv[d][l];
-                    d2[l] += x * x;
+                    d2[l] = x.mul_add(x, d2[l]);
                 }
             }
             let k = k as u32;
@@ -204,10 +288,37 @@ fn nearest_lanes<const D: usize>(
     }
 }
 
+/// Any other D: the same arithmetic, one step at a time.
+#[inline(always)]
+fn nearest_any_dim(soa: &Soa, plan: &[f32], best: &mut [f32], idx: &mut [u32]) {
+    let dim = soa.dim;
+    for j in 0..soa.steps {
+        let mut b = f32::INFINITY;
+        let mut bi = 0u32;
+        for (k, p) in plan.chunks_exact(dim).enumerate() {
+            let x = p[0] - soa.data[j];
+            let mut d2 = x * x;
+            for (d, &pd) in p.iter().enumerate().skip(1) {
+                let x = pd - soa.data[d * soa.stride + j];
+                d2 = x.mul_add(x, d2);
+            }
+            if d2 < b {
+                b = d2;
+                bi = k as u32;
+            }
+        }
+        best[j] = b;
+        idx[j] = bi;
+    }
+}
+
 /// Marks in `out` (at least `soa.steps()` long) the steps whose achieved goal
 /// succeeds against the plan's last state `last`, and returns how many do.
 /// The arithmetic mirrors [`crate::reward::is_success`] (pushing: box x, y,
-/// `sqrt(dx^2 + dy^2) < 0.1`; maze: position, `< 0.05`), vectorised.
+/// `sqrt(dx^2 + dy^2) < 0.1`; maze: position, `< 0.05`; no fused
+/// multiply-add there), vectorised.
+///
+/// Panics if `kind` is not available on this CPU.
 pub fn successes(
     kind: KernelKind,
     soa: &Soa,
@@ -225,31 +336,65 @@ pub fn successes(
         "state too short for the success test"
     );
     let n = soa.steps;
-    let (a, b) = (
-        &soa.data[i * soa.stride..][..n],
-        &soa.data[j * soa.stride..][..n],
-    );
     let out = &mut out[..n];
     match kind {
         #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
-        KernelKind::Avx2 if KernelKind::Avx2.is_available() => {
-            // SAFETY: `successes_avx2` only needs the CPU to support AVX2,
-            // which `is_available` has just checked at run time.
-            unsafe { successes_avx2(a, b, last[i], last[j], tol, out) }
+        KernelKind::Avx512 if KernelKind::Avx512.is_available() => {
+            // SAFETY: `successes_avx512` only needs the CPU to support
+            // AVX-512F, which `is_available` has just checked at run time.
+            unsafe {
+                simd::successes_avx512(soa.row(i), soa.row(j), last[i], last[j], sq_bound(tol), out)
+            }
         }
-        KernelKind::Avx2 => panic!("the avx2 kernel is not available on this CPU"),
-        KernelKind::Portable => success_lanes(a, b, last[i], last[j], tol, out),
+        #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+        KernelKind::Avx2 if KernelKind::Avx2.is_available() => {
+            // SAFETY: `successes_avx2` only needs the CPU to support AVX2
+            // (and FMA, unused here), which `is_available` has just checked.
+            unsafe {
+                simd::successes_avx2(soa.row(i), soa.row(j), last[i], last[j], sq_bound(tol), out)
+            }
+        }
+        KernelKind::Avx2 | KernelKind::Avx512 => {
+            panic!("the {} kernel is not available on this CPU", kind.name())
+        }
+        KernelKind::Portable => {
+            let (a, b) = (&soa.row(i)[..n], &soa.row(j)[..n]);
+            success_lanes(a, b, last[i], last[j], tol, out)
+        }
     }
 }
 
-/// The success test compiled with AVX2 enabled.
-#[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
-#[target_feature(enable = "avx2")]
-fn successes_avx2(a: &[f32], b: &[f32], x: f32, y: f32, tol: f32, out: &mut [bool]) -> usize {
-    success_lanes(a, b, x, y, tol, out)
+/// The smallest `s` with `s.sqrt() >= tol` (tol > 0), so that
+/// `s.sqrt() < tol` exactly when `s < sq_bound(tol)` for every f32 `s` not
+/// below zero (a sum of squares never is), NaN and +inf included: the
+/// correctly rounded square root is monotone, so the values passing the
+/// test form an interval `[-0, bound)`.
+/// The vector success tests compare with it instead of taking a square root
+/// (a slow instruction). Found by bisection on the bit patterns, once per
+/// tolerance (the scenarios' two constants are cached).
+pub fn sq_bound(tol: f32) -> f32 {
+    fn search(tol: f32) -> f32 {
+        // invariant: from_bits(lo).sqrt() < tol <= from_bits(hi).sqrt()
+        let (mut lo, mut hi) = (0u32, f32::INFINITY.to_bits());
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if f32::from_bits(mid).sqrt() < tol {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        f32::from_bits(hi)
+    }
+    static CACHE: std::sync::OnceLock<[(u32, f32); 2]> = std::sync::OnceLock::new();
+    let cache = CACHE
+        .get_or_init(|| [PUSH_SUCCESS_TOL, MAZE_SUCCESS_TOL].map(|t| (t.to_bits(), search(t))));
+    match cache.iter().find(|(t, _)| *t == tol.to_bits()) {
+        Some(&(_, bound)) => bound,
+        None => search(tol),
+    }
 }
 
-#[inline(always)]
 fn success_lanes(a: &[f32], b: &[f32], x: f32, y: f32, tol: f32, out: &mut [bool]) -> usize {
     let mut count = 0;
     for ((&ga, &gb), o) in a.iter().zip(b).zip(out.iter_mut()) {
@@ -262,26 +407,545 @@ fn success_lanes(a: &[f32], b: &[f32], x: f32, y: f32, tol: f32, out: &mut [bool
     count
 }
 
-/// Any other D: the same arithmetic, one step at a time.
-fn nearest_any_dim(soa: &Soa, plan: &[f32], best: &mut [f32], idx: &mut [u32]) {
-    let dim = soa.dim;
-    for j in 0..soa.steps {
-        let mut b = f32::INFINITY;
-        let mut bi = 0u32;
-        for (k, p) in plan.chunks_exact(dim).enumerate() {
-            let x = p[0] - soa.data[j];
-            let mut d2 = x * x;
-            for (d, &pd) in p.iter().enumerate().skip(1) {
-                let x = pd - soa.data[d * soa.stride + j];
-                d2 += x * x;
-            }
-            if d2 < b {
-                b = d2;
-                bi = k as u32;
+/// `*x = x.exp()` for every element, bit for bit as [`f32::exp`] computes it.
+///
+/// The reward's exponential is libm's `expf`. On x86-64 glibc (2.28 and
+/// later; the algorithm of ARM's optimized-routines) a CPU with FMA runs
+/// `__expf_fma`: `x` widened to f64, `k = round(x 32/ln 2)` through the
+/// 1.5 * 2^52 shift trick, `2^(k/32)` from a 32-entry table, a cubic in the
+/// remainder, then one rounding to f32, with fixed fused multiply-adds. The
+/// AVX-512F and AVX2 + FMA paths compute exactly those operations, 16 / 8
+/// lanes at a time (inputs with |x| >= 88, infinities and NaN go to
+/// [`f32::exp`]). Since the result must match whatever libm the process runs
+/// with, a vector path is used only after a one-time check that
+/// [`f32::exp`] agrees with it on fingerprint inputs (where glibc's non-FMA
+/// build and a correctly rounded `expf` round differently) and on a spread
+/// of ordinary inputs; otherwise, and for the portable kernel, every element
+/// calls [`f32::exp`]. The test `exp_matches_libm_exhaustively` (ignored by
+/// default; run it in release) compares every f32 input.
+pub fn exp_in_place(kind: KernelKind, xs: &mut [f32]) {
+    match kind {
+        #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+        KernelKind::Avx512 if KernelKind::Avx512.is_available() && simd::exp_agrees(kind) => {
+            // SAFETY: `exp_avx512` only needs the CPU to support AVX-512F,
+            // which `is_available` has just checked at run time.
+            unsafe { simd::exp_avx512(xs) }
+        }
+        #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+        KernelKind::Avx2 if KernelKind::Avx2.is_available() && simd::exp_agrees(kind) => {
+            // SAFETY: `exp_avx2` only needs the CPU to support AVX2 and FMA,
+            // which `is_available` has just checked at run time.
+            unsafe { simd::exp_avx2(xs) }
+        }
+        _ => xs.iter_mut().for_each(|x| *x = x.exp()),
+    }
+}
+
+/// Whether [`exp_in_place`] runs vectorised for `kind` in this process (the
+/// kernel is available and this libm's `expf` passed the check).
+pub fn exp_is_vectorised(kind: KernelKind) -> bool {
+    match kind {
+        KernelKind::Portable => false,
+        #[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+        _ => kind.is_available() && simd::exp_agrees(kind),
+        #[cfg(not(any(target_arch = "x86_64", target_arch = "x86")))]
+        _ => false,
+    }
+}
+
+/// The hand-written x86 kernels.
+#[cfg(any(target_arch = "x86_64", target_arch = "x86"))]
+mod simd {
+    use super::{KernelKind, LANES, Soa, nearest_any_dim, prefetch, prefetch_parts};
+    #[cfg(target_arch = "x86")]
+    use std::arch::x86::*;
+    #[cfg(target_arch = "x86_64")]
+    use std::arch::x86_64::*;
+    use std::sync::OnceLock;
+
+    /// Blocks of 16 steps handled per pass over the plan by the AVX-512 kernel.
+    const BLOCKS_512: usize = 2;
+    /// Blocks of 8 steps handled per pass over the plan by the AVX2 kernel.
+    const BLOCKS_256: usize = 1;
+
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn nearest_avx512(
+        soa: &Soa,
+        plan: &[f32],
+        ahead: &[f32],
+        best: &mut [f32],
+        idx: &mut [u32],
+    ) {
+        match soa.dim {
+            6 => nearest512::<6>(soa, plan, ahead, best, idx),
+            2 => nearest512::<2>(soa, plan, ahead, best, idx),
+            3 => nearest512::<3>(soa, plan, ahead, best, idx),
+            _ => {
+                prefetch(ahead);
+                nearest_any_dim(soa, plan, best, idx)
             }
         }
-        best[j] = b;
-        idx[j] = bi;
+    }
+
+    #[target_feature(enable = "avx512f")]
+    fn nearest512<const D: usize>(
+        soa: &Soa,
+        plan: &[f32],
+        ahead: &[f32],
+        best: &mut [f32],
+        idx: &mut [u32],
+    ) {
+        const W: usize = 16;
+        let stride = soa.stride;
+        let mut parts = prefetch_parts(ahead, stride / (BLOCKS_512 * W));
+        let mut c = 0;
+        while c + BLOCKS_512 * W <= stride {
+            prefetch(parts.next().unwrap_or(&[]));
+            block512::<D, BLOCKS_512>(soa, c, plan, best, idx);
+            c += BLOCKS_512 * W;
+        }
+        parts.for_each(prefetch);
+        while c < stride {
+            block512::<D, 1>(soa, c, plan, best, idx);
+            c += W;
+        }
+    }
+
+    /// Steps `c .. c + 16 B` against every plan state.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn block512<const D: usize, const B: usize>(
+        soa: &Soa,
+        c: usize,
+        plan: &[f32],
+        best: &mut [f32],
+        idx: &mut [u32],
+    ) {
+        const W: usize = 16;
+        let (best, idx) = (&mut best[c..c + B * W], &mut idx[c..c + B * W]);
+        let mut g = [[_mm512_setzero_ps(); D]; B];
+        for (b, gb) in g.iter_mut().enumerate() {
+            for (d, gbd) in gb.iter_mut().enumerate() {
+                let row = &soa.row(d)[c + b * W..c + (b + 1) * W];
+                // SAFETY: `row` holds 16 floats (unaligned loads are fine).
+                *gbd = unsafe { _mm512_loadu_ps(row.as_ptr()) };
+            }
+        }
+        let mut bv = [_mm512_set1_ps(f32::INFINITY); B];
+        let mut iv = [_mm512_setzero_si512(); B];
+        let mut kv = _mm512_setzero_si512();
+        let one = _mm512_set1_epi32(1);
+        for p in plan.chunks_exact(D) {
+            for b in 0..B {
+                // g - p: the negation of the reference's p - g (see the module docs)
+                let x = _mm512_sub_ps(g[b][0], _mm512_set1_ps(p[0]));
+                let mut d2 = _mm512_mul_ps(x, x);
+                for d in 1..D {
+                    let x = _mm512_sub_ps(g[b][d], _mm512_set1_ps(p[d]));
+                    d2 = _mm512_fmadd_ps(x, x, d2);
+                }
+                let closer = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(d2, bv[b]);
+                bv[b] = _mm512_min_ps(d2, bv[b]);
+                iv[b] = _mm512_mask_mov_epi32(iv[b], closer, kv);
+            }
+            kv = _mm512_add_epi32(kv, one);
+        }
+        for b in 0..B {
+            let (bo, io) = (&mut best[b * W..(b + 1) * W], &mut idx[b * W..(b + 1) * W]);
+            // SAFETY: `bo` and `io` hold 16 values each.
+            unsafe {
+                _mm512_storeu_ps(bo.as_mut_ptr(), bv[b]);
+                _mm512_storeu_epi32(io.as_mut_ptr().cast(), iv[b]);
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn nearest_avx2(
+        soa: &Soa,
+        plan: &[f32],
+        ahead: &[f32],
+        best: &mut [f32],
+        idx: &mut [u32],
+    ) {
+        match soa.dim {
+            6 => nearest256::<6>(soa, plan, ahead, best, idx),
+            2 => nearest256::<2>(soa, plan, ahead, best, idx),
+            3 => nearest256::<3>(soa, plan, ahead, best, idx),
+            _ => {
+                prefetch(ahead);
+                nearest_any_dim(soa, plan, best, idx)
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    fn nearest256<const D: usize>(
+        soa: &Soa,
+        plan: &[f32],
+        ahead: &[f32],
+        best: &mut [f32],
+        idx: &mut [u32],
+    ) {
+        const W: usize = 8;
+        let stride = soa.stride;
+        let mut parts = prefetch_parts(ahead, stride / (BLOCKS_256 * W));
+        let mut c = 0;
+        while c + BLOCKS_256 * W <= stride {
+            prefetch(parts.next().unwrap_or(&[]));
+            block256::<D, BLOCKS_256>(soa, c, plan, best, idx);
+            c += BLOCKS_256 * W;
+        }
+        parts.for_each(prefetch);
+        while c < stride {
+            block256::<D, 1>(soa, c, plan, best, idx);
+            c += W;
+        }
+    }
+
+    /// Steps `c .. c + 8 B` against every plan state.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn block256<const D: usize, const B: usize>(
+        soa: &Soa,
+        c: usize,
+        plan: &[f32],
+        best: &mut [f32],
+        idx: &mut [u32],
+    ) {
+        const W: usize = 8;
+        let (best, idx) = (&mut best[c..c + B * W], &mut idx[c..c + B * W]);
+        let mut g = [[_mm256_setzero_ps(); D]; B];
+        for (b, gb) in g.iter_mut().enumerate() {
+            for (d, gbd) in gb.iter_mut().enumerate() {
+                let row = &soa.row(d)[c + b * W..c + (b + 1) * W];
+                // SAFETY: `row` holds 8 floats (unaligned loads are fine).
+                *gbd = unsafe { _mm256_loadu_ps(row.as_ptr()) };
+            }
+        }
+        let mut bv = [_mm256_set1_ps(f32::INFINITY); B];
+        let mut iv = [_mm256_setzero_si256(); B];
+        let mut kv = _mm256_setzero_si256();
+        let one = _mm256_set1_epi32(1);
+        for p in plan.chunks_exact(D) {
+            for b in 0..B {
+                let x = _mm256_sub_ps(g[b][0], _mm256_set1_ps(p[0]));
+                let mut d2 = _mm256_mul_ps(x, x);
+                for d in 1..D {
+                    let x = _mm256_sub_ps(g[b][d], _mm256_set1_ps(p[d]));
+                    d2 = _mm256_fmadd_ps(x, x, d2);
+                }
+                let closer = _mm256_cmp_ps::<_CMP_LT_OQ>(d2, bv[b]);
+                bv[b] = _mm256_min_ps(d2, bv[b]);
+                // the state index only grows, so "k where closer" is
+                // max(idx, closer & k): one and + one max instead of a blend
+                let kc = _mm256_castps_si256(_mm256_and_ps(closer, _mm256_castsi256_ps(kv)));
+                iv[b] = _mm256_max_epu32(iv[b], kc);
+            }
+            kv = _mm256_add_epi32(kv, one);
+        }
+        for b in 0..B {
+            let (bo, io) = (&mut best[b * W..(b + 1) * W], &mut idx[b * W..(b + 1) * W]);
+            // SAFETY: `bo` and `io` hold 8 values each.
+            unsafe {
+                _mm256_storeu_ps(bo.as_mut_ptr(), bv[b]);
+                _mm256_storeu_si256(io.as_mut_ptr().cast(), iv[b]);
+            }
+        }
+    }
+
+    /// Writes the 16 (or fewer, at the end) flags of `bits` to `out`.
+    #[inline(always)]
+    fn write_flags(bits: u32, out: &mut [bool]) {
+        if bits == 0 {
+            out.fill(false);
+        } else {
+            for (l, o) in out.iter_mut().enumerate() {
+                *o = bits >> l & 1 == 1;
+            }
+        }
+    }
+
+    /// The success test on rows `a`, `b` (padded to a multiple of 16) for the
+    /// `out.len()` real steps; `tol` is the squared bound of [`super::sq_bound`].
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn successes_avx512(
+        a: &[f32],
+        b: &[f32],
+        x: f32,
+        y: f32,
+        tol: f32,
+        out: &mut [bool],
+    ) -> usize {
+        let n = out.len();
+        let (xv, yv, tv) = (_mm512_set1_ps(x), _mm512_set1_ps(y), _mm512_set1_ps(tol));
+        let mut count = 0;
+        for ((ca, cb), o) in a
+            .chunks_exact(LANES)
+            .zip(b.chunks_exact(LANES))
+            .zip(out.chunks_mut(LANES))
+        {
+            // SAFETY: `ca` and `cb` hold 16 floats each.
+            let (ga, gb) = unsafe { (_mm512_loadu_ps(ca.as_ptr()), _mm512_loadu_ps(cb.as_ptr())) };
+            let dx = _mm512_sub_ps(ga, xv);
+            let dy = _mm512_sub_ps(gb, yv);
+            // dx * dx + dy * dy, rounded twice as in the scalar test (no fma)
+            let s = _mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy));
+            let hit = _mm512_cmp_ps_mask::<_CMP_LT_OQ>(s, tv);
+            let bits = u32::from(hit) & (u32::MAX >> (32 - o.len()));
+            count += bits.count_ones() as usize;
+            write_flags(bits, o);
+        }
+        debug_assert!(n <= a.len());
+        count
+    }
+
+    /// The success test on rows `a`, `b` (padded to a multiple of 16) for the
+    /// `out.len()` real steps; `tol` is the squared bound of [`super::sq_bound`].
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn successes_avx2(
+        a: &[f32],
+        b: &[f32],
+        x: f32,
+        y: f32,
+        tol: f32,
+        out: &mut [bool],
+    ) -> usize {
+        let (xv, yv, tv) = (_mm256_set1_ps(x), _mm256_set1_ps(y), _mm256_set1_ps(tol));
+        let mut count = 0;
+        for ((ca, cb), o) in a
+            .chunks_exact(LANES)
+            .zip(b.chunks_exact(LANES))
+            .zip(out.chunks_mut(LANES))
+        {
+            let mut bits = 0u32;
+            for h in 0..2 {
+                let (pa, pb) = (&ca[h * 8..(h + 1) * 8], &cb[h * 8..(h + 1) * 8]);
+                // SAFETY: `pa` and `pb` hold 8 floats each.
+                let (ga, gb) =
+                    unsafe { (_mm256_loadu_ps(pa.as_ptr()), _mm256_loadu_ps(pb.as_ptr())) };
+                let dx = _mm256_sub_ps(ga, xv);
+                let dy = _mm256_sub_ps(gb, yv);
+                let s = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+                let hit = _mm256_cmp_ps::<_CMP_LT_OQ>(s, tv);
+                bits |= (_mm256_movemask_ps(hit) as u32) << (8 * h);
+            }
+            bits &= u32::MAX >> (32 - o.len());
+            count += bits.count_ones() as usize;
+            write_flags(bits, o);
+        }
+        count
+    }
+
+    // ---- expf, as glibc's __expf_fma computes it (see `exp_in_place`) ----
+
+    /// glibc's `__exp2f_data.tab`: `asuint64(2^(i/32)) - (i << 47)`.
+    static EXP_TAB: [u64; 32] = [
+        0x3ff0000000000000,
+        0x3fefd9b0d3158574,
+        0x3fefb5586cf9890f,
+        0x3fef9301d0125b51,
+        0x3fef72b83c7d517b,
+        0x3fef54873168b9aa,
+        0x3fef387a6e756238,
+        0x3fef1e9df51fdee1,
+        0x3fef06fe0a31b715,
+        0x3feef1a7373aa9cb,
+        0x3feedea64c123422,
+        0x3feece086061892d,
+        0x3feebfdad5362a27,
+        0x3feeb42b569d4f82,
+        0x3feeab07dd485429,
+        0x3feea47eb03a5585,
+        0x3feea09e667f3bcd,
+        0x3fee9f75e8ec5f74,
+        0x3feea11473eb0187,
+        0x3feea589994cce13,
+        0x3feeace5422aa0db,
+        0x3feeb737b0cdc5e5,
+        0x3feec49182a3f090,
+        0x3feed503b23e255d,
+        0x3feee89f995ad3ad,
+        0x3feeff76f2fb5e47,
+        0x3fef199bdd85529c,
+        0x3fef3720dcef9069,
+        0x3fef5818dcfba487,
+        0x3fef7c97337b9b5f,
+        0x3fefa4afa2a490da,
+        0x3fefd0765b6e4540,
+    ];
+    /// `32 / ln 2`.
+    const EXP_INVLN2N: f64 = f64::from_bits(0x40471547652b82fe);
+    /// The cubic's coefficients, scaled by 32^-3, 32^-2, 32^-1.
+    const EXP_C: [f64; 3] = [
+        f64::from_bits(0x3ebc6af84b912394),
+        f64::from_bits(0x3f2ebfce50fac4f3),
+        f64::from_bits(0x3f962e42ff0c52d6),
+    ];
+    /// `1.5 * 2^52`: adding it rounds to an integer (ties to even).
+    const EXP_SHIFT: f64 = f64::from_bits(0x4338000000000000);
+    /// `top12(88.0f)`: inputs whose top 12 bits (sign masked) exceed this go to libm.
+    const EXP_TOP_MAX: i32 = 0x42a;
+
+    /// Negative inputs on which `__expf_fma` differs from glibc's non-FMA
+    /// build (the first; it is the only one in [-88, 0]) and from a correctly
+    /// rounded `expf` (the others, spread over the 97,017 such inputs).
+    static EXP_FINGERPRINT: [u32; 25] = [
+        0xc27c65d9, 0xb8ca127e, 0xbb59499d, 0xbba06e20, 0xbbcceff8, 0xbbf3793d, 0xbc2ecb39,
+        0xbc6d062d, 0xbcc5fff8, 0xbcfa5912, 0xbd4af9d0, 0xbd9175dd, 0xbdd559e2, 0xbe29919f,
+        0xbe82101c, 0xbeea5079, 0xbf50ee5d, 0xbfb382bb, 0xc010f999, 0xc074f330, 0xc0db9815,
+        0xc13ebc5d, 0xc1a2ab08, 0xc20704f0, 0xc26c3d65,
+    ];
+
+    /// Whether `f32::exp` agrees with the vector exp of `kind` (checked once per process).
+    pub(super) fn exp_agrees(kind: KernelKind) -> bool {
+        static AVX512: OnceLock<bool> = OnceLock::new();
+        static AVX2: OnceLock<bool> = OnceLock::new();
+        let (cell, run): (_, fn(&mut [f32])) = match kind {
+            // SAFETY (both): only reached when the kernel is available.
+            KernelKind::Avx512 => (&AVX512, |x| unsafe { exp_avx512(x) }),
+            KernelKind::Avx2 => (&AVX2, |x| unsafe { exp_avx2(x) }),
+            KernelKind::Portable => return false,
+        };
+        *cell.get_or_init(|| {
+            let mut xs: Vec<f32> = EXP_FINGERPRINT.iter().map(|&b| f32::from_bits(b)).collect();
+            // a spread over the bit patterns of [-88, 88], and a few round numbers
+            let top = (EXP_TOP_MAX as u32 + 1) << 20;
+            xs.extend((0..4096u32).map(|i| f32::from_bits(0x8000_0000 | (i * (top / 4096)))));
+            xs.extend((0..4096u32).map(|i| f32::from_bits(i * (top / 4096) + 12345)));
+            xs.extend((0..=176).map(|i| i as f32 * 0.5 - 88.0));
+            xs.extend([
+                -0.0,
+                f32::MIN_POSITIVE,
+                -1e-30,
+                -87.99,
+                -88.0,
+                -103.5,
+                f32::NEG_INFINITY,
+            ]);
+            let mut got = xs.clone();
+            run(&mut got);
+            xs.iter()
+                .zip(&got)
+                .all(|(x, y)| x.exp().to_bits() == y.to_bits())
+        })
+    }
+
+    /// 8 lanes of the f64 part of `__expf_fma`, rounded to f32.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    fn exp8_512(xd: __m512d, tab: &[__m512i; 4]) -> __m256 {
+        let kd0 = _mm512_fmadd_pd(_mm512_set1_pd(EXP_INVLN2N), xd, _mm512_set1_pd(EXP_SHIFT));
+        let ki = _mm512_castpd_si512(kd0);
+        let kd = _mm512_sub_pd(kd0, _mm512_set1_pd(EXP_SHIFT));
+        let r = _mm512_fmsub_pd(_mm512_set1_pd(EXP_INVLN2N), xd, kd);
+        // tab[ki % 32]: bits 0-3 pick within a pair of registers, bit 4 the pair
+        let lo = _mm512_permutex2var_epi64(tab[0], ki, tab[1]);
+        let hi = _mm512_permutex2var_epi64(tab[2], ki, tab[3]);
+        let upper = _mm512_test_epi64_mask(ki, _mm512_set1_epi64(16));
+        let t = _mm512_mask_blend_epi64(upper, lo, hi);
+        let s = _mm512_castsi512_pd(_mm512_add_epi64(t, _mm512_slli_epi64::<47>(ki)));
+        let z = _mm512_fmadd_pd(_mm512_set1_pd(EXP_C[0]), r, _mm512_set1_pd(EXP_C[1]));
+        let r2 = _mm512_mul_pd(r, r);
+        let y = _mm512_fmadd_pd(_mm512_set1_pd(EXP_C[2]), r, _mm512_set1_pd(1.0));
+        let y = _mm512_fmadd_pd(z, r2, y);
+        _mm512_cvtpd_ps(_mm512_mul_pd(y, s))
+    }
+
+    /// `*x = x.exp()` for every element (see `exp_in_place`), AVX-512F.
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn exp_avx512(xs: &mut [f32]) {
+        let mut tab = [_mm512_setzero_si512(); 4];
+        for (t, part) in tab.iter_mut().zip(EXP_TAB.chunks_exact(8)) {
+            // SAFETY: `part` holds 8 u64.
+            *t = unsafe { _mm512_loadu_si512(part.as_ptr().cast()) };
+        }
+        let mut chunks = xs.chunks_exact_mut(16);
+        for c in &mut chunks {
+            // SAFETY: `c` holds 16 floats.
+            let x = unsafe { _mm512_loadu_ps(c.as_ptr()) };
+            let top = _mm512_and_si512(
+                _mm512_srli_epi32::<20>(_mm512_castps_si512(x)),
+                _mm512_set1_epi32(0x7ff),
+            );
+            let special = _mm512_cmpgt_epi32_mask(top, _mm512_set1_epi32(EXP_TOP_MAX));
+            let xlo = _mm512_castps512_ps256(x);
+            let xhi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(x)));
+            let ylo = exp8_512(_mm512_cvtps_pd(xlo), &tab);
+            let yhi = exp8_512(_mm512_cvtps_pd(xhi), &tab);
+            let y = _mm512_castpd_ps(_mm512_insertf64x4::<1>(
+                _mm512_castpd256_pd512(_mm256_castps_pd(ylo)),
+                _mm256_castps_pd(yhi),
+            ));
+            if special == 0 {
+                // SAFETY: `c` holds 16 floats.
+                unsafe { _mm512_storeu_ps(c.as_mut_ptr(), y) };
+            } else {
+                let mut v = [0.0f32; 16];
+                // SAFETY: `v` holds 16 floats.
+                unsafe { _mm512_storeu_ps(v.as_mut_ptr(), y) };
+                for (l, (o, &e)) in c.iter_mut().zip(&v).enumerate() {
+                    *o = if special >> l & 1 == 1 { o.exp() } else { e };
+                }
+            }
+        }
+        for x in chunks.into_remainder() {
+            *x = x.exp();
+        }
+    }
+
+    /// 4 lanes of the f64 part of `__expf_fma`, rounded to f32.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn exp4_256(xd: __m256d) -> __m128 {
+        let kd0 = _mm256_fmadd_pd(_mm256_set1_pd(EXP_INVLN2N), xd, _mm256_set1_pd(EXP_SHIFT));
+        let ki = _mm256_castpd_si256(kd0);
+        let kd = _mm256_sub_pd(kd0, _mm256_set1_pd(EXP_SHIFT));
+        let r = _mm256_fmsub_pd(_mm256_set1_pd(EXP_INVLN2N), xd, kd);
+        let i = _mm256_and_si256(ki, _mm256_set1_epi64x(31));
+        // SAFETY: every index is in 0..32, inside `EXP_TAB`.
+        let t = unsafe { _mm256_i64gather_epi64::<8>(EXP_TAB.as_ptr().cast(), i) };
+        let s = _mm256_castsi256_pd(_mm256_add_epi64(t, _mm256_slli_epi64::<47>(ki)));
+        let z = _mm256_fmadd_pd(_mm256_set1_pd(EXP_C[0]), r, _mm256_set1_pd(EXP_C[1]));
+        let r2 = _mm256_mul_pd(r, r);
+        let y = _mm256_fmadd_pd(_mm256_set1_pd(EXP_C[2]), r, _mm256_set1_pd(1.0));
+        let y = _mm256_fmadd_pd(z, r2, y);
+        _mm256_cvtpd_ps(_mm256_mul_pd(y, s))
+    }
+
+    /// `*x = x.exp()` for every element (see `exp_in_place`), AVX2 + FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn exp_avx2(xs: &mut [f32]) {
+        let mut chunks = xs.chunks_exact_mut(8);
+        for c in &mut chunks {
+            // SAFETY: `c` holds 8 floats.
+            let x = unsafe { _mm256_loadu_ps(c.as_ptr()) };
+            let top = _mm256_and_si256(
+                _mm256_srli_epi32::<20>(_mm256_castps_si256(x)),
+                _mm256_set1_epi32(0x7ff),
+            );
+            let special = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(
+                top,
+                _mm256_set1_epi32(EXP_TOP_MAX),
+            )));
+            let ylo = exp4_256(_mm256_cvtps_pd(_mm256_castps256_ps128(x)));
+            let yhi = exp4_256(_mm256_cvtps_pd(_mm256_extractf128_ps::<1>(x)));
+            let y = _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(ylo), yhi);
+            if special == 0 {
+                // SAFETY: `c` holds 8 floats.
+                unsafe { _mm256_storeu_ps(c.as_mut_ptr(), y) };
+            } else {
+                let mut v = [0.0f32; 8];
+                // SAFETY: `v` holds 8 floats.
+                unsafe { _mm256_storeu_ps(v.as_mut_ptr(), y) };
+                for (l, (o, &e)) in c.iter_mut().zip(&v).enumerate() {
+                    *o = if special >> l & 1 == 1 { o.exp() } else { e };
+                }
+            }
+        }
+        for x in chunks.into_remainder() {
+            *x = x.exp();
+        }
     }
 }
 
@@ -326,8 +990,7 @@ mod tests {
 
     #[test]
     fn every_kernel_matches_the_scalar_nearest() {
-        let kinds = [KernelKind::Portable, KernelKind::Avx2];
-        for kind in kinds.into_iter().filter(|k| k.is_available()) {
+        for kind in KernelKind::available() {
             for (dim, steps, len) in [(6, 250, 50), (2, 17, 20), (3, 9, 4), (5, 13, 7), (6, 1, 2)] {
                 check(kind, dim, steps, len, dim as u64 * 1000 + steps as u64);
             }
@@ -345,7 +1008,7 @@ mod tests {
                 .collect();
             let mut soa = Soa::default();
             soa.load(&ach, d);
-            for kind in [KernelKind::Portable, KernelKind::detect()] {
+            for kind in KernelKind::available() {
                 let mut out = vec![false; soa.stride()];
                 let n = successes(kind, &soa, scenario, &last, &mut out);
                 let want: Vec<bool> = ach
@@ -359,6 +1022,88 @@ mod tests {
         }
     }
 
+    /// Compares `exp_in_place` with `f32::exp` on the inputs `bits` yields, in
+    /// chunks of 4099 (not a multiple of a vector, so the tails run too).
+    fn check_exp(kind: KernelKind, bits: impl Iterator<Item = u32>) -> u64 {
+        let mut xs: Vec<f32> = Vec::with_capacity(4099);
+        let mut checked = 0;
+        let mut run = |xs: &mut Vec<f32>| {
+            let mut got = xs.clone();
+            exp_in_place(kind, &mut got);
+            for (x, y) in xs.iter().zip(&got) {
+                let want = x.exp();
+                // NaN inputs: any NaN is fine (the payload is libm's business)
+                assert!(
+                    want.to_bits() == y.to_bits() || (want.is_nan() && y.is_nan()),
+                    "{kind:?}: exp({x:e} = {:#x}) = {want:e}, got {y:e}",
+                    x.to_bits()
+                );
+            }
+            checked += xs.len() as u64;
+            xs.clear();
+        };
+        for b in bits {
+            xs.push(f32::from_bits(b));
+            if xs.len() == 4099 {
+                run(&mut xs);
+            }
+        }
+        run(&mut xs);
+        checked
+    }
+
+    #[test]
+    fn exp_matches_libm_on_a_sample() {
+        for kind in KernelKind::available() {
+            // every 997th bit pattern (all signs, exponents, specials), and
+            // every 251st in the range the reward uses ([-88, 0])
+            let n = check_exp(kind, (0..=u32::MAX).step_by(997));
+            assert!(n > 4_000_000);
+            check_exp(kind, (0x8000_0000..0xc2b0_0000).step_by(251));
+            check_exp(kind, [0xc27c_65d9, 0xb8ca_127e, 0x8000_0000, 0].into_iter());
+        }
+    }
+
+    #[test]
+    #[ignore = "every f32 input, 2^32 per kernel: run in release (about 2 minutes)"]
+    fn exp_matches_libm_exhaustively() {
+        for kind in KernelKind::available() {
+            assert_eq!(check_exp(kind, 0..=u32::MAX), 1 << 32);
+        }
+    }
+
+    #[test]
+    fn exp_is_vectorised_where_it_can_be() {
+        assert!(!exp_is_vectorised(KernelKind::Portable));
+        for kind in KernelKind::available() {
+            // informational: a libm other than glibc's x86-64 FMA expf keeps the scalar path
+            eprintln!("{}: vector exp {}", kind.name(), exp_is_vectorised(kind));
+        }
+    }
+
+    #[test]
+    fn sq_bound_is_the_exact_threshold() {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for tol in [PUSH_SUCCESS_TOL, MAZE_SUCCESS_TOL, 0.3, 1.0, 1e-20] {
+            let bound = sq_bound(tol);
+            let b = bound.to_bits();
+            let near = (b - 5000..b + 5000).map(f32::from_bits);
+            let random = (0..20000).map(|_| f32::from_bits(rng.random::<u32>() & 0x7fff_ffff));
+            let special = [
+                0.0,
+                -0.0,
+                f32::INFINITY,
+                f32::NAN,
+                f32::MIN_POSITIVE,
+                f32::MAX,
+            ];
+            for s in near.chain(random).chain(special) {
+                assert_eq!(s.sqrt() < tol, s < bound, "tol {tol}, s {s:e}");
+            }
+        }
+    }
+
     #[test]
     fn ties_take_the_first_state() {
         // states 0 and 2 equal, 1 and 3 equal: the first of each pair wins.
@@ -366,7 +1111,7 @@ mod tests {
         let ach = [0.9, 0.0, 0.0, 0.0, 0.5, 0.0];
         let mut soa = Soa::default();
         soa.load(&ach, 2);
-        for kind in [KernelKind::Portable, KernelKind::detect()] {
+        for kind in KernelKind::available() {
             let (mut best, mut idx) = (vec![0.0; LANES], vec![9; LANES]);
             nearest(kind, &soa, &plan, &mut best, &mut idx);
             assert_eq!(&idx[..3], &[1, 0, 0]);

@@ -55,10 +55,7 @@ proptest! {
         let pool = PlanPool::from_plans(scenario, l, &plans).unwrap();
         let ids: Vec<PlanId> = pool.ids().collect();
         let d = scenario.state_dim();
-        for kind in [KernelKind::Portable, KernelKind::Avx2] {
-            if !kind.is_available() {
-                continue;
-            }
+        for kind in KernelKind::available() {
             let mut rl = Relabeler::with_kernel(rf, kind).unwrap();
             let returns = rl.candidate_returns(&ach, &pool, &ids).unwrap().to_vec();
             for (i, plan) in plans.iter().enumerate() {

@@ -243,16 +243,32 @@ impl Relabeler {
             .ok_or_else(|| Error::invalid("replay.m", "too many candidates"))?;
         self.returns.clear();
         self.rewards.resize(total, 0.0);
-        for (&id, out) in ids.iter().zip(self.rewards.chunks_exact_mut(steps)) {
+        for (i, (&id, out)) in ids
+            .iter()
+            .zip(self.rewards.chunks_exact_mut(steps))
+            .enumerate()
+        {
+            // the plan after next: its lines arrive while this one and the next are scored
+            let ahead = ids.get(i + PREFETCH_AHEAD).and_then(|&n| pool.get(n));
             let plan = pool.get(id).expect("id is in the pool");
-            let ret = self
-                .scorer
-                .score(&self.reward, self.kernel, achieved, plan, out);
-            self.returns.push(ret);
+            self.scorer.rewards(
+                &self.reward,
+                self.kernel,
+                achieved,
+                plan,
+                ahead.unwrap_or(&[]),
+                out,
+            );
         }
+        sums(&self.rewards[..total], steps, &mut self.returns);
         Ok(())
     }
 }
+
+/// How many candidates ahead [`Relabeler::score_all`] prefetches plans (the
+/// pool is far larger than the caches; 2 measured best, 1 close, 0 about 10%
+/// slower on S^bias_{100,1000}).
+const PREFETCH_AHEAD: usize = 2;
 
 /// Scratch for scoring plans against one prepared episode.
 #[derive(Debug, Clone, Default)]
@@ -267,6 +283,8 @@ struct Scorer {
     success: Vec<bool>,
     best: Vec<f32>,
     idx: Vec<u32>,
+    /// Bonuses of the scored steps (padded like `best`).
+    tmp: Vec<f32>,
     /// `offset + k / L` for k = 0..L, as [`RewardFn::gauss_bonus`] computes it.
     ramp: Vec<f32>,
     ramp_key: Option<(usize, u32)>,
@@ -282,6 +300,7 @@ impl Scorer {
             self.best.resize(n, 0.0);
             self.idx.resize(n, 0);
             self.success.resize(n, false);
+            self.tmp.resize(n, 0.0);
         }
     }
 
@@ -294,12 +313,28 @@ impl Scorer {
         plan: &[f32],
         out: &mut [f32],
     ) -> f64 {
+        self.rewards(rf, kind, achieved, plan, &[], out);
+        sum(out)
+    }
+
+    /// Rewards of the loaded episode under `plan` into `out` (length T),
+    /// prefetching `ahead` (a plan scored later) meanwhile.
+    fn rewards(
+        &mut self,
+        rf: &RewardFn,
+        kind: KernelKind,
+        achieved: &[f32],
+        plan: &[f32],
+        ahead: &[f32],
+        out: &mut [f32],
+    ) {
         let (dim, steps) = (self.dim, self.steps);
         let len = plan.len() / dim;
         let p = rf.params();
         if !matches!(p.shaping, Shaping::Relaxed | Shaping::CutOff) {
+            kernel::prefetch(ahead);
             rf.episode_rewards(plan, None, achieved, out);
-            return sum(out);
+            return;
         }
         let key = (len, p.offset.to_bits());
         if self.ramp_key != Some(key) {
@@ -308,28 +343,31 @@ impl Scorer {
                 .extend((0..len).map(|k| p.offset + k as f32 / len as f32));
             self.ramp_key = Some(key);
         }
-        // `RewardFn::gauss_bonus` with its division looked up (same operations, same order)
-        let (scale, neg, ramp) = (p.scale, rf.neg_inv_two_w2(), &self.ramp[..]);
-        let cutoff = (p.shaping == Shaping::CutOff).then_some(p.cutoff);
-        let bonus = |k: u32, d2: f32| match cutoff {
-            Some(c) if d2.sqrt() > c => 0.0,
-            _ => scale * (d2 * neg).exp() * ramp[k as usize],
+        let bonus = Bonus {
+            kind,
+            scale: p.scale,
+            neg: rf.neg_inv_two_w2(),
+            ramp: &self.ramp,
+            cutoff: (p.shaping == Shaping::CutOff).then_some(p.cutoff),
         };
         let last = &plan[(len - 1) * dim..];
         let hits = kernel::successes(kind, &self.all, rf.scenario(), last, &mut self.success);
         if hits == steps {
+            kernel::prefetch(ahead);
             out.fill(1.0);
         } else if hits * 8 <= steps {
             // few successes: score every step, then set the successes to 1
-            kernel::nearest(kind, &self.all, plan, &mut self.best, &mut self.idx);
-            let scored = out.iter_mut().zip(&self.idx).zip(&self.best);
-            if hits == 0 {
-                for ((r, &k), &d2) in scored {
-                    *r = bonus(k, d2);
-                }
-            } else {
-                for (((r, &k), &d2), &hit) in scored.zip(&self.success) {
-                    *r = if hit { 1.0 } else { bonus(k, d2) };
+            let (best, idx) = (&mut self.best, &mut self.idx);
+            kernel::nearest_prefetching(kind, &self.all, plan, ahead, best, idx);
+            let padded = self.all.stride();
+            let buf = &mut self.tmp[..padded];
+            bonus.apply(&self.best[..padded], &self.idx[..padded], buf);
+            out.copy_from_slice(&buf[..steps]);
+            if hits > 0 {
+                for (r, &hit) in out.iter_mut().zip(&self.success) {
+                    if hit {
+                        *r = 1.0;
+                    }
                 }
             }
         } else {
@@ -343,18 +381,75 @@ impl Scorer {
                 }
             }
             self.live_soa.gather(achieved, dim, &self.live);
-            kernel::nearest(kind, &self.live_soa, plan, &mut self.best, &mut self.idx);
-            for ((&t, &k), &d2) in self.live.iter().zip(&self.idx).zip(&self.best) {
-                out[t as usize] = bonus(k, d2);
+            let (best, idx) = (&mut self.best, &mut self.idx);
+            kernel::nearest_prefetching(kind, &self.live_soa, plan, ahead, best, idx);
+            let padded = self.live_soa.stride();
+            let buf = &mut self.tmp[..padded];
+            bonus.apply(&self.best[..padded], &self.idx[..padded], buf);
+            for (&t, &r) in self.live.iter().zip(buf.iter()) {
+                out[t as usize] = r;
             }
         }
-        sum(out)
+    }
+}
+
+/// [`RewardFn::gauss_bonus`] (and the cut-off variant of [`RewardFn::reward`])
+/// with the division looked up: the same operations in the same order.
+struct Bonus<'a> {
+    kind: KernelKind,
+    scale: f32,
+    neg: f32,
+    ramp: &'a [f32],
+    cutoff: Option<f32>,
+}
+
+impl Bonus<'_> {
+    /// `buf[j]` = the bonus of nearest index `idx[j]` at squared distance
+    /// `best[j]`, for every j of the padded block (padding lanes hold finite
+    /// distances too; their bonuses are computed and ignored, so that the exp
+    /// runs on whole vectors). In passes: exponent, exp (vectorised where it
+    /// is exact, [`kernel::exp_in_place`]), products, cut-off.
+    #[inline]
+    fn apply(&self, best: &[f32], idx: &[u32], buf: &mut [f32]) {
+        for (o, &d2) in buf.iter_mut().zip(best) {
+            *o = d2 * self.neg;
+        }
+        kernel::exp_in_place(self.kind, buf);
+        for (o, &k) in buf.iter_mut().zip(idx) {
+            *o = self.scale * *o * self.ramp[k as usize];
+        }
+        if let Some(c) = self.cutoff {
+            for (o, &d2) in buf.iter_mut().zip(best) {
+                if d2.sqrt() > c {
+                    *o = 0.0;
+                }
+            }
+        }
     }
 }
 
 /// Sum in step order, in f64.
 fn sum(rewards: &[f32]) -> f64 {
     rewards.iter().fold(0.0, |s, &r| s + f64::from(r))
+}
+
+/// [`sum`] of every `steps`-long chunk of `rewards`, appended to `out`. Eight
+/// chunks at a time, so that eight independent add chains overlap (each one
+/// still in step order: the same numbers as [`sum`]).
+fn sums(rewards: &[f32], steps: usize, out: &mut Vec<f64>) {
+    const G: usize = 8;
+    let mut groups = rewards.chunks_exact(G * steps);
+    for group in &mut groups {
+        let rows: [&[f32]; G] = std::array::from_fn(|c| &group[c * steps..(c + 1) * steps]);
+        let mut acc = [0.0f64; G];
+        for t in 0..steps {
+            for (a, row) in acc.iter_mut().zip(&rows) {
+                *a += f64::from(row[t]);
+            }
+        }
+        out.extend_from_slice(&acc);
+    }
+    out.extend(groups.remainder().chunks_exact(steps).map(sum));
 }
 
 #[cfg(test)]
@@ -411,27 +506,44 @@ mod tests {
                     for &t in pattern {
                         ach[t * d..(t + 1) * d].copy_from_slice(&plan0[(l - 1) * d..]);
                     }
-                    let mut rl = Relabeler::new(rf);
-                    let ids: Vec<PlanId> = pool.ids().collect();
-                    let returns = rl.candidate_returns(&ach, &pool, &ids).unwrap().to_vec();
-                    for (i, &id) in ids.iter().enumerate() {
-                        let mut want = vec![0.0; 40];
-                        rf.episode_rewards(pool.get(id).unwrap(), None, &ach, &mut want);
-                        let got = rl.candidate_rewards(i);
-                        assert_eq!(
-                            got.iter().map(|r| r.to_bits()).collect::<Vec<_>>(),
-                            want.iter().map(|r| r.to_bits()).collect::<Vec<_>>(),
-                            "{shaping:?} {scenario} pattern {pi} plan {id}"
-                        );
-                        assert_eq!(returns[i], sum(&want));
-                    }
-                    if shaping != Shaping::Potential {
-                        for &t in pattern {
-                            assert_eq!(rl.candidate_rewards(0)[t], 1.0, "{shaping:?} success");
+                    for kind in KernelKind::available() {
+                        let mut rl = Relabeler::with_kernel(rf, kind).unwrap();
+                        let ids: Vec<PlanId> = pool.ids().collect();
+                        let returns = rl.candidate_returns(&ach, &pool, &ids).unwrap().to_vec();
+                        for (i, &id) in ids.iter().enumerate() {
+                            let mut want = vec![0.0; 40];
+                            rf.episode_rewards(pool.get(id).unwrap(), None, &ach, &mut want);
+                            let got = rl.candidate_rewards(i);
+                            assert_eq!(
+                                got.iter().map(|r| r.to_bits()).collect::<Vec<_>>(),
+                                want.iter().map(|r| r.to_bits()).collect::<Vec<_>>(),
+                                "{kind:?} {shaping:?} {scenario} pattern {pi} plan {id}"
+                            );
+                            assert_eq!(returns[i].to_bits(), sum(&want).to_bits());
+                        }
+                        if shaping != Shaping::Potential {
+                            for &t in pattern {
+                                assert_eq!(rl.candidate_rewards(0)[t], 1.0, "{shaping:?} success");
+                            }
                         }
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn grouped_sums_equal_the_sequential_sum() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for (chunks, steps) in [(19, 37), (8, 1), (3, 250), (0, 5)] {
+            // magnitudes far apart, so that the order of the additions matters
+            let r: Vec<f32> = (0..chunks * steps)
+                .map(|_| rng.random_range(0.0f32..1.0).powi(rng.random_range(1..40)))
+                .collect();
+            let mut got = Vec::new();
+            sums(&r, steps, &mut got);
+            let want: Vec<u64> = r.chunks_exact(steps).map(|c| sum(c).to_bits()).collect();
+            assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want);
         }
     }
 

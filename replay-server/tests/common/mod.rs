@@ -45,7 +45,9 @@ impl Server {
             .spawn()
             .expect("start l2e-replay");
         let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
         let addr = line
             .trim()
             .strip_prefix("listening on ")
@@ -79,7 +81,13 @@ impl Server {
     }
 
     pub async fn status(&self) -> pb::ReplayStatus {
-        let s = self.client().await.status(pb::StatusRequest {}).await.unwrap().into_inner();
+        let s = self
+            .client()
+            .await
+            .status(pb::StatusRequest {})
+            .await
+            .unwrap()
+            .into_inner();
         assert_eq!(s.role, pb::Role::Replay as i32);
         match s.detail {
             Some(pb::status::Detail::Replay(r)) => r,
@@ -108,12 +116,19 @@ pub struct Inserter {
 impl Inserter {
     pub async fn open(client: &mut ReplayClient<Channel>) -> Inserter {
         let (tx, rx) = mpsc::channel(64);
-        let acks = client.insert_episodes(ReceiverStream::new(rx)).await.unwrap().into_inner();
+        let acks = client
+            .insert_episodes(ReceiverStream::new(rx))
+            .await
+            .unwrap()
+            .into_inner();
         Inserter { tx, acks }
     }
 
     pub async fn send(&self, ep: pb::Episode) {
-        self.tx.send(pb::InsertEpisodesRequest { episode: Some(ep) }).await.unwrap();
+        self.tx
+            .send(pb::InsertEpisodesRequest { episode: Some(ep) })
+            .await
+            .unwrap();
     }
 
     pub async fn ack(&mut self) -> pb::InsertAck {
@@ -122,7 +137,12 @@ impl Inserter {
 }
 
 /// Episodes of the run's shapes for `actor`.
-pub fn episodes(run: &RunConfig, actor: &str, seqs: std::ops::Range<u64>, seed: u64) -> Vec<pb::Episode> {
+pub fn episodes(
+    run: &RunConfig,
+    actor: &str,
+    seqs: std::ops::Range<u64>,
+    seed: u64,
+) -> Vec<pb::Episode> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     seqs.map(|s| l2e_replay::load::synthetic_episode(&mut rng, run, actor, s).unwrap())
         .collect()

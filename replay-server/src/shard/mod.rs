@@ -10,20 +10,25 @@
 use crate::config::ShardConfig;
 use crate::error::{Error, Result};
 use crate::stats::Stats;
-use crate::store::{Batch, Copies, InputMode, Layout, Store, StoredEpisode};
+use crate::store::{Batch, InputMode, Layout, Store};
 use crate::validate::{Validated, validate};
 use crate::wal::{Recovery, Wal, WalRecord, kind};
 use l2e_core::encoder::PlanEncoder;
-use l2e_core::relabel::{GoalPair, PlanId, PlanPool, Relabeler, Relabelling, Strategy};
+use l2e_core::relabel::{PlanId, PlanPool, Relabeler, Relabelling, Strategy};
 use l2e_core::{RewardFn, Scenario};
 use l2e_proto::v1 as pb;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::cell::RefCell;
-use std::collections::{BTreeSet, HashMap};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Mutex, RwLock};
 use std::time::Instant;
-use tracing::{info, warn};
+
+mod dedup;
+mod pool;
+mod restore;
+
+use dedup::Dedup;
+pub(crate) use pool::Pool;
 
 thread_local! {
     /// One relabeler per worker thread, reused across episodes.
@@ -52,78 +57,10 @@ pub struct InsertResult {
     pub stored_transitions: u64,
 }
 
-/// The candidate plan pool with each plan's encoding beside it.
-#[derive(Debug)]
-struct Pool {
-    plans: PlanPool,
-    enc: Vec<f32>,
-    enc_dim: usize,
-}
-
-impl Pool {
-    fn next_id(&self) -> PlanId {
-        self.plans.ids().end
-    }
-    fn slot(&self, id: PlanId) -> usize {
-        (id % self.plans.capacity() as u64) as usize
-    }
-    fn get(&self, id: PlanId) -> Option<(&[f32], &[f32])> {
-        let states = self.plans.get(id)?;
-        let s = self.slot(id) * self.enc_dim;
-        Some((states, &self.enc[s..s + self.enc_dim]))
-    }
-    /// Whether `id` is still in the pool after one more push.
-    fn survives_push(&self, id: PlanId) -> bool {
-        let full = self.plans.len() == self.plans.capacity();
-        self.plans.contains(id) && !(full && id == self.plans.ids().start)
-    }
-    fn push(&mut self, states: &[f32], enc: &[f32]) -> Result<PlanId> {
-        if enc.len() != self.enc_dim {
-            return Err(Error::internal("encoding width"));
-        }
-        let id = self.plans.push(states)?;
-        let s = self.slot(id) * self.enc_dim;
-        if s == self.enc.len() {
-            self.enc.extend_from_slice(enc);
-        } else {
-            self.enc[s..s + self.enc_dim].copy_from_slice(enc);
-        }
-        Ok(id)
-    }
-}
-
-/// Idempotency keys seen, per actor: every sequence below `below`, plus those in `above`.
-#[derive(Debug, Default)]
-struct Dedup {
-    actors: HashMap<Arc<str>, (u64, BTreeSet<u64>)>,
-}
-
-impl Dedup {
-    fn contains(&self, actor: &str, seq: u64) -> bool {
-        self.actors
-            .get(actor)
-            .is_some_and(|(below, above)| seq < *below || above.contains(&seq))
-    }
-    /// Records a key; returns the actor's interned id.
-    fn insert(&mut self, actor: &str, seq: u64) -> Arc<str> {
-        let key: Arc<str> = match self.actors.get_key_value(actor) {
-            Some((k, _)) => k.clone(),
-            None => Arc::from(actor),
-        };
-        let (below, above) = self.actors.entry(key.clone()).or_default();
-        if seq >= *below {
-            above.insert(seq);
-            while above.remove(below) {
-                *below += 1;
-            }
-        }
-        key
-    }
-}
-
 #[derive(Debug)]
 struct Commit {
     wal: Option<Wal>,
+    generation: u64,
     dedup: Dedup,
 }
 
@@ -180,12 +117,17 @@ impl Shard {
             },
         };
         let reward = run.reward_fn();
-        let store = Store::new(layout, reward, config.shard_capacity(), replay.capacity_counts)?;
-        let pool = Pool {
-            plans: PlanPool::new(scenario, layout.plan_len, replay.pool_capacity)?,
-            enc: Vec::new(),
-            enc_dim: layout.enc_dim,
-        };
+        let store = Store::new(
+            layout,
+            reward,
+            config.shard_capacity(),
+            replay.capacity_counts,
+        )?;
+        let pool = Pool::new(
+            PlanPool::new(scenario, layout.plan_len, replay.pool_capacity)?,
+            layout.enc_dim,
+            0,
+        );
         let mut shard = Shard {
             encoder: run.plan_encoder(),
             layout,
@@ -193,6 +135,7 @@ impl Shard {
             reward,
             commit: Mutex::new(Commit {
                 wal: None,
+                generation: 0,
                 dedup: Dedup::default(),
             }),
             pool: RwLock::new(pool),
@@ -202,34 +145,7 @@ impl Shard {
             config,
         };
         if let Some(dir) = shard.config.data_dir.clone() {
-            std::fs::create_dir_all(&dir)?;
-            let path = dir.join(format!("shard-{}.wal", shard.config.shard_id));
-            let (wal, records, recovery) = Wal::open(&path, replay.fsync)?;
-            if recovery.cut_bytes > 0 {
-                warn!(path = %path.display(), cut_bytes = recovery.cut_bytes, "cut a torn or corrupt log tail");
-            }
-            let started = Instant::now();
-            {
-                let commit = shard.commit.get_mut().expect("commit lock");
-                let pool = shard.pool.get_mut().expect("pool lock");
-                let store = shard.store.get_mut().expect("store lock");
-                for rec in records {
-                    Self::apply(&shard.stats, rec, pool, store, &mut commit.dedup)?;
-                }
-                commit.wal = Some(wal);
-            }
-            shard.recovery = recovery;
-            let store = shard.store.read().expect("store lock");
-            shard.stats.limiter.restore(store.real());
-            info!(
-                path = %path.display(),
-                records = recovery.records,
-                episodes = store.episodes_len(),
-                real = store.real(),
-                relabelled = store.relabelled(),
-                took_ms = started.elapsed().as_secs_f64() * 1e3,
-                "restored"
-            );
+            shard.restore(&dir)?;
         }
         Ok(shard)
     }
@@ -262,6 +178,10 @@ impl Shard {
     pub fn pool_len(&self) -> usize {
         self.pool.read().expect("pool lock").plans.len()
     }
+    /// Ids of the plans in the candidate pool, oldest first.
+    pub fn pool_ids(&self) -> std::ops::Range<PlanId> {
+        self.pool.read().expect("pool lock").ids()
+    }
     /// Real transitions stored now.
     pub fn stored_real(&self) -> u64 {
         self.stats.stored_real()
@@ -269,7 +189,10 @@ impl Shard {
 
     /// Adds plans (states, encoding) to the candidate pool without episodes,
     /// for benchmarks; refused on a durable shard (the log could not replay it).
-    pub fn push_pool_plans<'a>(&self, plans: impl IntoIterator<Item = (&'a [f32], &'a [f32])>) -> Result<()> {
+    pub fn push_pool_plans<'a>(
+        &self,
+        plans: impl IntoIterator<Item = (&'a [f32], &'a [f32])>,
+    ) -> Result<()> {
         let commit = self.commit.lock().expect("commit lock");
         if commit.wal.is_some() {
             return Err(Error::Config {
@@ -295,7 +218,13 @@ impl Shard {
     /// `Err` only for failures of the shard itself (the log); bad episodes
     /// are `Outcome::Rejected`.
     pub fn insert_blocking(&self, ep: pb::Episode) -> Result<InsertResult> {
-        if self.commit.lock().expect("commit lock").dedup.contains(&ep.actor_id, ep.sequence) {
+        if self
+            .commit
+            .lock()
+            .expect("commit lock")
+            .dedup
+            .contains(&ep.actor_id, ep.sequence)
+        {
             self.stats.duplicate();
             return Ok(self.result(Outcome::Duplicate));
         }
@@ -339,7 +268,11 @@ impl Shard {
                 Some(rl) if rl.reward_fn() == &self.reward => rl,
                 _ => cell.insert(Relabeler::new(self.reward)),
             };
-            Ok(rl.relabel(self.strategy, &v.achieved, &pool.plans, &mut rng)?)
+            let mut r = rl.relabel(self.strategy, &v.achieved, &pool.plans, &mut rng)?;
+            if let Relabelling::Plans(p) = &mut r {
+                p.plan_ids.iter_mut().for_each(|id| *id += pool.offset);
+            }
+            Ok(r)
         })
     }
 
@@ -363,7 +296,7 @@ impl Shard {
                     let ids = p
                         .plan_ids
                         .into_iter()
-                        .filter(|&id| store.has_plan(id) || pool.survives_push(id))
+                        .filter(|&id| store.has_plan(id) || pool.contains(id))
                         .collect();
                     (plan_id, kind::PLANS, ids, vec![])
                 }
@@ -418,53 +351,55 @@ impl Shard {
     }
 
     /// Applies one logged episode to pool, store and keys (commit and restore).
-    fn apply(stats: &Stats, rec: WalRecord, pool: &mut Pool, store: &mut Store, dedup: &mut Dedup) -> Result<u64> {
+    fn apply(
+        stats: &Stats,
+        mut rec: WalRecord,
+        pool: &mut Pool,
+        store: &mut Store,
+        dedup: &mut Dedup,
+    ) -> Result<u64> {
         let bad = |what: &str| Error::Wal {
             path: "record".into(),
             reason: what.into(),
         };
-        let ep = rec.episode.ok_or_else(|| bad("record without an episode"))?;
-        let plan = ep.plan.ok_or_else(|| bad("record without a plan"))?;
-        let plan_id = pool.push(&plan.states, &plan.encoding)?;
+        let ep = rec
+            .episode
+            .as_mut()
+            .ok_or_else(|| bad("record without an episode"))?;
+        let plan = ep.plan.take().ok_or_else(|| bad("record without a plan"))?;
+        let plan_id = pool.next_id();
         if plan_id != rec.plan_id {
             return Err(bad("plan ids out of order"));
         }
-        let copies = match rec.kind {
-            kind::PLANS => Copies::Plans(rec.copy_plans.into_boxed_slice()),
-            kind::GOALS => Copies::Goals(
-                rec.goal_pairs
-                    .iter()
-                    .map(|&p| GoalPair {
-                        transition: (p >> 16) as u16,
-                        goal: (p & 0xffff) as u16,
-                    })
-                    .collect(),
-            ),
-            _ => Copies::None,
-        };
-        let actor_id = dedup.insert(&ep.actor_id, ep.sequence);
-        let stored = StoredEpisode {
-            eid: 0,
-            actor_id: actor_id.clone(),
-            sequence: ep.sequence,
-            steps: ep.steps as usize,
-            plan_id,
-            observations: ep.observations.into(),
-            actions: ep.actions.into(),
-            achieved: ep.achieved_goals.into(),
-            terminated: ep.terminated,
-            success: ep.success,
-            copies,
-        };
+        let (actor, success) = (dedup.insert(&ep.actor_id, ep.sequence), ep.success);
+        let stored = Self::stored_episode(rec, actor.clone(), plan_id)?;
         let evicted_before = store.evicted();
-        let eid = store.insert(stored, &|id| pool.get(id))?;
-        stats.stored(&actor_id, ep.success, store, store.evicted() - evicted_before);
+        // the store takes its plans before the own plan's push can evict one from the pool
+        let own = (&plan.states[..], &plan.encoding[..]);
+        let eid = store.insert(stored, &|id| {
+            if id == plan_id {
+                Some(own)
+            } else {
+                pool.get(id)
+            }
+        })?;
+        pool.push(&plan.states, &plan.encoding)?;
+        stats.stored(&actor, success, store, store.evicted() - evicted_before);
         Ok(eid)
     }
 
     /// Draws one batch of `rows` transitions (blocking; off the runtime).
-    pub fn sample_blocking(&self, rng: &mut ChaCha8Rng, rows: usize, out: &mut Batch, provenance: bool) -> Result<()> {
-        self.store.read().expect("store lock").sample(rng, rows, out, provenance)?;
+    pub fn sample_blocking(
+        &self,
+        rng: &mut ChaCha8Rng,
+        rows: usize,
+        out: &mut Batch,
+        provenance: bool,
+    ) -> Result<()> {
+        self.store
+            .read()
+            .expect("store lock")
+            .sample(rng, rows, out, provenance)?;
         self.stats.sampled(rows as u64, out.relabelled as u64);
         Ok(())
     }
@@ -486,6 +421,12 @@ impl Shard {
     pub fn status(&self, uptime_seconds: f64) -> pb::Status {
         let pool_len = self.pool_len();
         let store = self.store.read().expect("store lock");
-        self.stats.status(uptime_seconds, &store, pool_len, self.strategy, &self.config.run)
+        self.stats.status(
+            uptime_seconds,
+            &store,
+            pool_len,
+            self.strategy,
+            &self.config.run,
+        )
     }
 }

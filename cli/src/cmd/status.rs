@@ -1,0 +1,171 @@
+//! `l2e status`: one row per service (role, address, health, version, key counters), as a table or JSON.
+
+use anyhow::Result;
+use l2e_proto::v1 as pb;
+use std::time::Duration;
+use tonic::transport::{Channel, Endpoint};
+
+/// Flags of `l2e status`.
+#[derive(clap::Args)]
+pub struct StatusArgs {
+    /// A service address (host:port or http://host:port); repeat for several.
+    #[arg(long = "endpoint", required = true)]
+    endpoints: Vec<String>,
+    /// Print a JSON array with one object per service.
+    #[arg(long)]
+    json: bool,
+    /// Seconds to wait for each service.
+    #[arg(long, default_value_t = 5.0)]
+    timeout_s: f64,
+}
+
+/// Queries every endpoint and prints the rows; exits non-zero when one is unreachable.
+pub fn run(args: &StatusArgs) -> Result<bool> {
+    let timeout = Duration::from_secs_f64(args.timeout_s.max(0.1));
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let rows: Vec<serde_json::Value> = rt.block_on(async {
+        let mut rows = Vec::with_capacity(args.endpoints.len());
+        for e in &args.endpoints {
+            rows.push(query(e, timeout).await);
+        }
+        rows
+    });
+    let all_up = rows.iter().all(|r| r["health"] == "SERVING");
+    if args.json {
+        println!("{}", serde_json::Value::Array(rows));
+    } else {
+        print_table(&rows);
+    }
+    Ok(all_up)
+}
+
+fn url(endpoint: &str) -> String {
+    if endpoint.contains("://") {
+        endpoint.to_owned()
+    } else {
+        format!("http://{endpoint}")
+    }
+}
+
+/// One service's row: its Status (from whichever l2e.v1 service answers there) and its gRPC health.
+async fn query(endpoint: &str, timeout: Duration) -> serde_json::Value {
+    let unreachable = |why: String| serde_json::json!({"role": "unknown", "address": endpoint, "health": "UNREACHABLE", "error": why});
+    let channel = match Endpoint::from_shared(url(endpoint)) {
+        Ok(e) => match e.connect_timeout(timeout).timeout(timeout).connect().await {
+            Ok(c) => c,
+            Err(e) => return unreachable(e.to_string()),
+        },
+        Err(e) => return unreachable(e.to_string()),
+    };
+    let status = match fetch_status(channel.clone()).await {
+        Ok(s) => s,
+        Err(e) => return unreachable(e),
+    };
+    let health = health(channel).await;
+    row(endpoint, &status, &health)
+}
+
+/// Asks the services in turn; the first that implements Status answers.
+async fn fetch_status(channel: Channel) -> Result<pb::Status, String> {
+    let req = || pb::StatusRequest {};
+    macro_rules! ask {
+        ($client:ty) => {
+            match <$client>::new(channel.clone()).status(req()).await {
+                Ok(r) => return Ok(r.into_inner()),
+                Err(s) if s.code() == tonic::Code::Unimplemented => {}
+                Err(s) => return Err(format!("{:?}: {}", s.code(), s.message())),
+            }
+        };
+    }
+    ask!(pb::replay_client::ReplayClient<Channel>);
+    ask!(pb::planner_client::PlannerClient<Channel>);
+    ask!(pb::learner_client::LearnerClient<Channel>);
+    ask!(pb::agent_client::AgentClient<Channel>);
+    Err("no l2e.v1 service (replay, planner, learner, agent) answers Status there".to_owned())
+}
+
+async fn health(channel: Channel) -> String {
+    use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
+    match HealthClient::new(channel)
+        .check(HealthCheckRequest {
+            service: String::new(),
+        })
+        .await
+    {
+        Ok(r) => r.into_inner().status().as_str_name().to_owned(),
+        Err(s) => format!("UNKNOWN ({:?})", s.code()),
+    }
+}
+
+fn row(endpoint: &str, s: &pb::Status, health: &str) -> serde_json::Value {
+    let role = s.role().name().unwrap_or("unknown");
+    let mut obj = serde_json::json!({
+        "role": role,
+        "address": endpoint,
+        "health": health,
+        "version": s.version,
+        "instance": s.instance,
+        "uptime_seconds": s.uptime_seconds,
+        "config_digest": s.config_digest,
+    });
+    let map = obj.as_object_mut().expect("an object");
+    let mut counters: Vec<_> = s.counters.iter().collect();
+    counters.sort_by(|a, b| a.0.cmp(b.0));
+    for (k, v) in counters {
+        map.entry(k.clone()).or_insert_with(|| number(*v));
+    }
+    obj
+}
+
+/// Counters are doubles on the wire; whole numbers print as integers.
+fn number(v: f64) -> serde_json::Value {
+    if v.fract() == 0.0 && v.abs() < 9.0e15 {
+        serde_json::json!(v as i64)
+    } else {
+        serde_json::json!(v)
+    }
+}
+
+fn print_table(rows: &[serde_json::Value]) {
+    println!(
+        "{:<10} {:<22} {:<12} {:<8} {:>10}  counters",
+        "role", "address", "health", "version", "uptime_s"
+    );
+    for r in rows {
+        let fixed = [
+            "role",
+            "address",
+            "health",
+            "version",
+            "instance",
+            "uptime_seconds",
+            "config_digest",
+            "error",
+        ];
+        let counters: Vec<String> = r
+            .as_object()
+            .into_iter()
+            .flatten()
+            .filter(|(k, _)| !fixed.contains(&k.as_str()))
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        let uptime = r["uptime_seconds"]
+            .as_f64()
+            .map_or("-".into(), |u| format!("{u:.0}"));
+        println!(
+            "{:<10} {:<22} {:<12} {:<8} {:>10}  {}",
+            r["role"].as_str().unwrap_or("?"),
+            r["address"].as_str().unwrap_or("?"),
+            r["health"].as_str().unwrap_or("?"),
+            r["version"].as_str().unwrap_or("-"),
+            uptime,
+            if let Some(e) = r["error"].as_str() {
+                e.to_owned()
+            } else {
+                counters.join(" ")
+            }
+        );
+    }
+}
