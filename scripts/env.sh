@@ -25,3 +25,14 @@ for component in rustfmt clippy; do
         rustup component add "$component"
     fi
 done
+
+# libtorch 2.13.0 for tch (crate l2e-learner): fetched from PyPI into the cache
+# once, then reused. The learner's build.rs sets an rpath to it, so binaries run
+# without LD_LIBRARY_PATH. Do not set LIBTORCH_BYPASS_VERSION_CHECK (torch-sys
+# skips its check whenever the variable exists).
+if [ -z "${LIBTORCH:-}" ]; then
+    LIBTORCH="$(bash "$(dirname "${BASH_SOURCE[0]}")/libtorch.sh" | tail -n 1)"
+fi
+export LIBTORCH
+# libgomp's spinning worker threads starve everything else on a small machine.
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"

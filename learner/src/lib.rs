@@ -1,1 +1,45 @@
-//! l2e-learner: the SAC learner on libtorch. Not built yet: SAC, gSDE, weight publication and checkpoints are issue 5.
+//! l2e-learner: Soft Actor-Critic with gSDE on libtorch (tch), checkpoints and policy weight export.
+//!
+//! Modules: [`nets`] (MLPs, actor, twin critics), [`gsde`] (state-dependent
+//! exploration as Stable-Baselines3 does it), [`adam`] (an Adam whose state is
+//! checkpointable), [`sac`] (the update), [`batch`] (tensors from flat column
+//! bytes), [`weights`] (the policy as safetensors bytes), [`checkpoint`] and
+//! [`bench`]. The service (gRPC, shared-memory publication) is not built yet.
+
+pub mod adam;
+pub mod batch;
+pub mod bench;
+pub mod checkpoint;
+pub mod error;
+pub mod gsde;
+pub mod nets;
+pub mod rng;
+pub mod sac;
+pub mod weights;
+
+pub use batch::{Batch, BatchColumns};
+pub use error::{Error, Result};
+pub use sac::{Losses, Sac, SacSettings};
+
+/// The compute device for a configured device: CUDA when asked for or, for
+/// `auto`, when available; otherwise CPU.
+pub fn select_device(device: l2e_core::config::Device) -> Result<tch::Device> {
+    use l2e_core::config::Device as D;
+    match device {
+        D::Cpu => Ok(tch::Device::Cpu),
+        D::Auto => Ok(tch::Device::cuda_if_available()),
+        D::Cuda if tch::Cuda::is_available() => Ok(tch::Device::Cuda(0)),
+        D::Cuda => Err(Error::CudaUnavailable),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The learner moves onto its own compute thread (never a tokio worker).
+    #[test]
+    fn sac_can_move_to_a_dedicated_thread() {
+        fn send<T: Send>() {}
+        send::<crate::Sac>();
+        send::<crate::Batch>();
+    }
+}

@@ -1,19 +1,13 @@
 //! `l2e-replay`: one replay shard (flags, config, telemetry, signals; the rest is the library).
 
 use anyhow::{Context, Result, bail};
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 use l2e_core::Scenario;
 use l2e_core::config::{ConfigSource, RunConfig};
+use l2e_core::telemetry::LogFormat;
 use l2e_replay::ShardConfig;
 use std::io::Write;
 use std::path::PathBuf;
-use tracing_subscriber::EnvFilter;
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum LogFormat {
-    Text,
-    Json,
-}
 
 /// Serves one replay shard over gRPC (l2e.v1.Replay): stores episodes,
 /// relabels them with other plans on insert and streams sampled batches.
@@ -40,51 +34,8 @@ struct Args {
     #[arg(long, default_value_t = l2e_replay::config::DEFAULT_WORKERS)]
     workers: usize,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
-    #[arg(long, value_enum, default_value = "text")]
+    #[arg(long, default_value = "text")]
     log_format: LogFormat,
-}
-
-fn init_telemetry(format: LogFormat) {
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr);
-    match format {
-        LogFormat::Text => builder.init(),
-        LogFormat::Json => builder.json().init(),
-    }
-}
-
-/// Completes on the first ctrl-c or SIGTERM; a second one exits at once.
-async fn shutdown_signal() {
-    async fn any_signal() {
-        let ctrl_c = tokio::signal::ctrl_c();
-        #[cfg(unix)]
-        {
-            use tokio::signal::unix::{SignalKind, signal};
-            match signal(SignalKind::terminate()) {
-                Ok(mut term) => {
-                    tokio::select! {
-                        _ = ctrl_c => {}
-                        _ = term.recv() => {}
-                    }
-                }
-                Err(_) => {
-                    let _ = ctrl_c.await;
-                }
-            }
-        }
-        #[cfg(not(unix))]
-        {
-            let _ = ctrl_c.await;
-        }
-    }
-    any_signal().await;
-    tracing::info!("signal received, draining (a second signal exits at once)");
-    tokio::spawn(async {
-        any_signal().await;
-        std::process::exit(130);
-    });
 }
 
 fn load_config(args: &Args) -> Result<RunConfig> {
@@ -111,7 +62,7 @@ fn load_config(args: &Args) -> Result<RunConfig> {
 #[tokio::main]
 async fn main() -> Result<()> {
     let args = Args::parse();
-    init_telemetry(args.log_format);
+    l2e_core::telemetry::init(args.log_format);
     let run = load_config(&args)?;
     let mut config = ShardConfig::new(run, args.shard);
     config.workers = args.workers;
@@ -126,6 +77,6 @@ async fn main() -> Result<()> {
     writeln!(stdout, "listening on {addr}")?;
     stdout.flush()?;
     drop(stdout);
-    l2e_replay::run(config, listener, shutdown_signal()).await?;
+    l2e_replay::run(config, listener, l2e_core::shutdown::signal()).await?;
     Ok(())
 }

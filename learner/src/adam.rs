@@ -1,0 +1,176 @@
+//! Adam (PyTorch's update rule) over an ordered list of parameter tensors, with its
+//! moments and step count exposed so a checkpoint can save and restore them exactly.
+//! tch's `nn::Optimizer` keeps its state inside libtorch where it cannot be saved.
+//!
+//! On the CPU the update is one fused pass over each parameter's memory (the
+//! tensor-op form below makes about seven passes and was a quarter of a step);
+//! on other devices it is the tensor-op form.
+
+use tch::{Device, Kind, Tensor};
+
+/// Whether the fused CPU pass can update `p` with `g`, `m`, `v`.
+fn fusable(tensors: [&Tensor; 4]) -> bool {
+    let numel = tensors[0].numel();
+    tensors.iter().all(|t| {
+        t.device() == Device::Cpu
+            && t.kind() == Kind::Float
+            && t.is_contiguous()
+            && t.numel() == numel
+    })
+}
+
+/// Scalars of one Adam step.
+#[derive(Clone, Copy)]
+struct StepConsts {
+    one_minus_b1: f32,
+    b2: f32,
+    one_minus_b2: f32,
+    inv_bc2_sqrt: f32,
+    eps: f32,
+    step_size: f32,
+}
+
+/// The fused update over raw f32 memory.
+///
+/// # Safety
+/// `p`, `g`, `m`, `v` are distinct contiguous CPU f32 tensors of equal length that
+/// no other thread touches during the call, and no autograd graph still to be
+/// differentiated saved `p` (the update bypasses the version counter).
+unsafe fn fused_step(p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, c: StepConsts) {
+    let n = p.numel();
+    // SAFETY: per the contract, four distinct live buffers of n f32 values each.
+    let (p, g, m, v) = unsafe {
+        (
+            std::slice::from_raw_parts_mut(p.data_ptr() as *mut f32, n),
+            std::slice::from_raw_parts(g.data_ptr() as *const f32, n),
+            std::slice::from_raw_parts_mut(m.data_ptr() as *mut f32, n),
+            std::slice::from_raw_parts_mut(v.data_ptr() as *mut f32, n),
+        )
+    };
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let mm = *m + c.one_minus_b1 * (g - *m);
+        let vv = c.b2 * *v + c.one_minus_b2 * (g * g);
+        *m = mm;
+        *v = vv;
+        *p -= c.step_size * mm / (vv.sqrt() * c.inv_bc2_sqrt + c.eps);
+    }
+}
+
+/// Adam hyper-parameters and state for one parameter group.
+#[derive(Debug)]
+pub struct Adam {
+    /// Learning rate.
+    pub lr: f64,
+    /// First-moment decay (0.9).
+    pub beta1: f64,
+    /// Second-moment decay (0.999).
+    pub beta2: f64,
+    /// Denominator epsilon (1e-8).
+    pub eps: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// First moments, one per parameter.
+    pub m: Vec<Tensor>,
+    /// Second moments, one per parameter.
+    pub v: Vec<Tensor>,
+    /// Whether CPU float tensors take the fused pass (true; false forces tensor ops).
+    pub fused: bool,
+}
+
+impl Adam {
+    /// Zero state for parameters of these tensors' shapes (PyTorch defaults for betas and eps).
+    pub fn new(params: &[&Tensor], lr: f64) -> Self {
+        let zeros = || {
+            params
+                .iter()
+                .map(|p| Tensor::zeros_like(p).set_requires_grad(false))
+                .collect()
+        };
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            step: 0,
+            m: zeros(),
+            v: zeros(),
+            fused: true,
+        }
+    }
+
+    /// One update of `params` (in place) with `grads` (same order).
+    ///
+    /// PyTorch's single-tensor Adam: `m = lerp(m, g, 1 - b1)`, `v = b2 v + (1 - b2)
+    /// g^2`, `p -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`.
+    pub fn step(&mut self, params: &[&Tensor], grads: &[Tensor]) {
+        assert_eq!(params.len(), grads.len(), "one gradient per parameter");
+        assert_eq!(params.len(), self.m.len(), "parameters of the optimiser");
+        let _guard = tch::no_grad_guard();
+        self.step += 1;
+        let t = self.step as i32;
+        let bc1 = 1.0 - self.beta1.powi(t);
+        let bc2_sqrt = (1.0 - self.beta2.powi(t)).sqrt();
+        let neg_step = -self.lr / bc1;
+        let consts = StepConsts {
+            one_minus_b1: (1.0 - self.beta1) as f32,
+            b2: self.beta2 as f32,
+            one_minus_b2: (1.0 - self.beta2) as f32,
+            inv_bc2_sqrt: (1.0 / bc2_sqrt) as f32,
+            eps: self.eps as f32,
+            step_size: (self.lr / bc1) as f32,
+        };
+        for ((p, g), (m, v)) in params
+            .iter()
+            .zip(grads)
+            .zip(self.m.iter_mut().zip(self.v.iter_mut()))
+        {
+            let g = if g.is_contiguous() {
+                g.shallow_clone()
+            } else {
+                g.contiguous()
+            };
+            if self.fused && fusable([p, &g, m, v]) {
+                // SAFETY: layout checked; m and v are this optimiser's own buffers, g a
+                // fresh gradient, p a parameter whose graphs backward has consumed.
+                unsafe { fused_step(p, &g, m, v, consts) };
+                continue;
+            }
+            let _ = m.lerp_(&g, 1.0 - self.beta1);
+            let _ = v.g_mul_scalar_(self.beta2);
+            let _ = v.addcmul_(&g, &(&g * (1.0 - self.beta2)));
+            let mut denom = v.sqrt();
+            let _ = denom.g_div_scalar_(bc2_sqrt);
+            let _ = denom.g_add_scalar_(self.eps);
+            let _ = denom.g_div_scalar_(neg_step);
+            let mut p = p.shallow_clone();
+            let _ = p.addcdiv_(m, &denom);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fused CPU pass and the tensor-op form agree to float rounding over steps.
+    #[test]
+    fn fused_pass_matches_tensor_ops() {
+        tch::manual_seed(3);
+        let p0 = Tensor::randn([37, 5], (Kind::Float, Device::Cpu));
+        let (pa, pb) = (p0.copy(), p0.copy());
+        let mut a = Adam::new(&[&pa], 1e-2);
+        let mut b = Adam::new(&[&pb], 1e-2);
+        b.fused = false;
+        for _ in 0..20 {
+            let g = Tensor::randn([37, 5], (Kind::Float, Device::Cpu));
+            a.step(&[&pa], std::slice::from_ref(&g));
+            b.step(&[&pb], &[g]);
+        }
+        let diff = (&pa - &pb).abs().max().double_value(&[]);
+        assert!(diff < 1e-5, "fused and tensor-op Adam differ by {diff}");
+        assert!(
+            (&pa - &p0).abs().max().double_value(&[]) > 1e-2,
+            "parameters moved"
+        );
+    }
+}

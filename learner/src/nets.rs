@@ -1,0 +1,262 @@
+//! Networks: ReLU MLPs, the SAC actor (tanh-squashed Gaussian, gSDE or diagonal) and the twin critics.
+//!
+//! Parameters are plain leaf tensors (not a `VarStore`) so that the optimiser,
+//! the polyak update, checkpoints and the weight export all walk one ordered,
+//! named list. Initialisation is PyTorch's `nn.Linear` default (uniform in
+//! ±1/sqrt(fan_in) for weights and biases), as Stable-Baselines3's SAC uses.
+
+use tch::{Device, Kind, Tensor};
+
+/// Mean clipping of the gSDE actor (SB3's `clip_mean` 2.0 for SAC with gSDE).
+pub const CLIP_MEAN: f64 = 2.0;
+/// Bounds of the diagonal actor's log standard deviation (SB3's LOG_STD_MIN/MAX).
+pub const LOG_STD_BOUNDS: (f64, f64) = (-20.0, 2.0);
+
+/// Arithmetic of the hidden layers' matrix products.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// float32 throughout (Stable-Baselines3's arithmetic).
+    #[default]
+    F32,
+    /// bfloat16 matrix products and activations inside the MLPs (AMX / tensor cores),
+    /// float32 master weights, heads, losses and optimiser state (autocast-style
+    /// mixed precision; gradients pass through bf16).
+    Bf16,
+}
+
+/// A fully connected layer `y = x W^T + b`, `W: [out, in]`.
+#[derive(Debug)]
+pub struct Linear {
+    /// `[out, in]`.
+    pub weight: Tensor,
+    /// `[out]`.
+    pub bias: Tensor,
+}
+
+impl Linear {
+    fn new(input: usize, output: usize, device: Device) -> Self {
+        let bound = 1.0 / (input as f64).sqrt();
+        let init = |shape: &[i64]| {
+            let mut t = Tensor::empty(shape, (Kind::Float, device));
+            let _ = t.uniform_(-bound, bound);
+            t.set_requires_grad(true)
+        };
+        Linear {
+            weight: init(&[output as i64, input as i64]),
+            bias: init(&[output as i64]),
+        }
+    }
+
+    /// Applies the layer.
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        x.linear(&self.weight, Some(&self.bias))
+    }
+}
+
+/// Linear layers with ReLU after each but (optionally) the last.
+#[derive(Debug)]
+pub struct Mlp {
+    /// The layers in order.
+    pub layers: Vec<Linear>,
+    relu_last: bool,
+    precision: Precision,
+}
+
+impl Mlp {
+    fn new(sizes: &[usize], relu_last: bool, precision: Precision, device: Device) -> Self {
+        let layers = sizes
+            .windows(2)
+            .map(|w| Linear::new(w[0], w[1], device))
+            .collect();
+        Mlp {
+            layers,
+            relu_last,
+            precision,
+        }
+    }
+
+    /// Applies the layers (float32 in and out, whatever the precision inside).
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        let n = self.layers.len();
+        let mut h = match self.precision {
+            Precision::F32 => x.shallow_clone(),
+            Precision::Bf16 => x.to_kind(Kind::BFloat16),
+        };
+        for (i, layer) in self.layers.iter().enumerate() {
+            let y = match self.precision {
+                Precision::F32 => layer.forward(&h),
+                Precision::Bf16 => h.linear(
+                    &layer.weight.to_kind(Kind::BFloat16),
+                    Some(layer.bias.to_kind(Kind::BFloat16)),
+                ),
+            };
+            h = if i + 1 < n || self.relu_last {
+                y.relu()
+            } else {
+                y
+            };
+        }
+        match self.precision {
+            Precision::F32 => h,
+            Precision::Bf16 => h.to_kind(Kind::Float),
+        }
+    }
+
+    fn push_params<'a>(&'a self, prefix: &str, out: &mut Vec<(String, &'a Tensor)>) {
+        for (i, l) in self.layers.iter().enumerate() {
+            out.push((format!("{prefix}.{i}.weight"), &l.weight));
+            out.push((format!("{prefix}.{i}.bias"), &l.bias));
+        }
+    }
+}
+
+/// How the actor's standard deviation is parameterised.
+#[derive(Debug)]
+pub enum LogStd {
+    /// gSDE with `full_std`: one log std per (latent feature, action) pair, `[latent, action]`.
+    Sde(Tensor),
+    /// Diagonal Gaussian: a linear head on the latent features, clamped to [`LOG_STD_BOUNDS`].
+    Head(Linear),
+}
+
+/// The policy: latent MLP, mean head, log std.
+#[derive(Debug)]
+pub struct Actor {
+    /// ReLU MLP from the input to the last hidden layer (the gSDE features).
+    pub latent: Mlp,
+    /// Mean of the pre-squash Gaussian.
+    pub mu: Linear,
+    /// Standard deviation parameters.
+    pub log_std: LogStd,
+}
+
+/// What the actor computes for a batch of inputs.
+pub struct ActorOut {
+    /// Pre-squash mean `[B, A]` (clipped to ±[`CLIP_MEAN`] with gSDE).
+    pub mean: Tensor,
+    /// Last hidden layer `[B, L]`.
+    pub latent: Tensor,
+}
+
+impl Actor {
+    /// A freshly initialised actor.
+    pub fn new(
+        input: usize,
+        net_arch: &[usize],
+        action: usize,
+        use_sde: bool,
+        log_std_init: f64,
+        precision: Precision,
+        device: Device,
+    ) -> Self {
+        let mut sizes = vec![input];
+        sizes.extend_from_slice(net_arch);
+        let last = *sizes.last().expect("non-empty");
+        let latent = Mlp::new(&sizes, true, precision, device);
+        let mu = Linear::new(last, action, device);
+        let log_std = if use_sde {
+            let t = Tensor::full(
+                [last as i64, action as i64],
+                log_std_init,
+                (Kind::Float, device),
+            );
+            LogStd::Sde(t.set_requires_grad(true))
+        } else {
+            LogStd::Head(Linear::new(last, action, device))
+        };
+        Actor {
+            latent,
+            mu,
+            log_std,
+        }
+    }
+
+    /// Latent features and (clipped) mean.
+    pub fn forward(&self, x: &Tensor) -> ActorOut {
+        let latent = self.latent.forward(x);
+        let mut mean = self.mu.forward(&latent);
+        if matches!(self.log_std, LogStd::Sde(_)) {
+            mean = mean.clamp(-CLIP_MEAN, CLIP_MEAN);
+        }
+        ActorOut { mean, latent }
+    }
+
+    /// Named parameters in a fixed order (the names of the weight export).
+    pub fn params(&self) -> Vec<(String, &Tensor)> {
+        let mut out = Vec::new();
+        self.latent.push_params("latent", &mut out);
+        out.push(("mu.weight".into(), &self.mu.weight));
+        out.push(("mu.bias".into(), &self.mu.bias));
+        match &self.log_std {
+            LogStd::Sde(t) => out.push(("log_std".into(), t)),
+            LogStd::Head(l) => {
+                out.push(("log_std.weight".into(), &l.weight));
+                out.push(("log_std.bias".into(), &l.bias));
+            }
+        }
+        out
+    }
+}
+
+/// Two Q networks `Q_k(s, a)`, each a ReLU MLP ending in one output.
+#[derive(Debug)]
+pub struct TwinCritic {
+    /// The two networks.
+    pub q: [Mlp; 2],
+}
+
+impl TwinCritic {
+    /// Freshly initialised critics.
+    pub fn new(
+        input: usize,
+        net_arch: &[usize],
+        action: usize,
+        precision: Precision,
+        device: Device,
+    ) -> Self {
+        let mut sizes = vec![input + action];
+        sizes.extend_from_slice(net_arch);
+        sizes.push(1);
+        let mlp = || Mlp::new(&sizes, false, precision, device);
+        TwinCritic { q: [mlp(), mlp()] }
+    }
+
+    /// `(Q_1, Q_2)`, each `[B, 1]`.
+    pub fn forward(&self, obs: &Tensor, action: &Tensor) -> (Tensor, Tensor) {
+        let x = Tensor::cat(&[obs, action], 1);
+        (self.q[0].forward(&x), self.q[1].forward(&x))
+    }
+
+    /// `min(Q_1, Q_2)`.
+    pub fn min_q(&self, obs: &Tensor, action: &Tensor) -> Tensor {
+        let (a, b) = self.forward(obs, action);
+        a.minimum(&b)
+    }
+
+    /// Named parameters in a fixed order.
+    pub fn params(&self) -> Vec<(String, &Tensor)> {
+        let mut out = Vec::new();
+        self.q[0].push_params("q0", &mut out);
+        self.q[1].push_params("q1", &mut out);
+        out
+    }
+
+    /// A copy that does not require grad (the target networks).
+    pub fn detached_copy(&self) -> Self {
+        let copy = |m: &Mlp| Mlp {
+            layers: m
+                .layers
+                .iter()
+                .map(|l| Linear {
+                    weight: l.weight.detach().copy(),
+                    bias: l.bias.detach().copy(),
+                })
+                .collect(),
+            relu_last: m.relu_last,
+            precision: m.precision,
+        };
+        TwinCritic {
+            q: [copy(&self.q[0]), copy(&self.q[1])],
+        }
+    }
+}
