@@ -8,8 +8,6 @@ use std::future::Future;
 use tokio::net::TcpListener;
 use tokio::sync::oneshot;
 use tonic::server::NamedService;
-use tonic::transport::server::TcpIncoming;
-use tonic_health::ServingStatus;
 use tracing::{info, warn};
 
 /// Largest request the server decodes (a full batch of maze problems with many obstacles).
@@ -35,35 +33,17 @@ pub async fn run(
     let addr = listener.local_addr()?;
     let service = PlannerService::new(config.clone())?;
     let drain_timeout = config.drain_timeout;
-    let (reporter, health) = tonic_health::server::health_reporter();
-    reporter
-        .set_serving::<PlannerServer<PlannerService>>()
-        .await;
-    reporter
-        .set_service_status("", ServingStatus::Serving)
-        .await;
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(l2e_proto::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .with_service_name(SERVICE_NAME)
-        .with_service_name("grpc.health.v1.Health")
-        .with_service_name("grpc.reflection.v1.ServerReflection")
-        .build_v1()?;
+    let (reporter, health, reflection) =
+        l2e_proto::serve::health_and_reflection(SERVICE_NAME).await?;
     let (began, shutdown_began) = oneshot::channel::<()>();
     let shutdown = async move {
         shutdown.await;
         info!("shutting down");
         let _ = began.send(());
-        reporter
-            .set_not_serving::<PlannerServer<PlannerService>>()
-            .await;
-        reporter
-            .set_service_status("", ServingStatus::NotServing)
-            .await;
+        l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
     };
     info!(%addr, workers = config.workers, digest = %config.run.digest(), "planner serving");
-    // Without TCP_NODELAY a response's frames wait on delayed ACKs (about 40 ms a call).
-    let incoming = TcpIncoming::from(listener).with_nodelay(Some(true));
+    let incoming = l2e_proto::serve::incoming(listener);
     let serve = tonic::transport::Server::builder()
         .add_service(health)
         .add_service(reflection)

@@ -7,6 +7,7 @@
 
 pub mod conv;
 pub mod error;
+pub mod serve;
 pub mod shape;
 
 pub use error::{Error, Result};

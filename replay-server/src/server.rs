@@ -12,8 +12,6 @@ use std::sync::Arc;
 use std::time::Duration;
 use tokio::net::TcpListener;
 use tonic::server::NamedService;
-use tonic::transport::server::TcpIncoming;
-use tonic_health::ServingStatus;
 use tracing::{info, warn};
 
 /// Largest message the server decodes; larger than the episode limit so that
@@ -51,18 +49,8 @@ pub async fn serve(
     let fsync = shard.config().run.replay().fsync;
     let interval = Duration::from_millis(shard.config().run.replay().fsync_interval_ms.max(1));
     let service = ReplayService::new(shard.clone(), workers);
-    let (reporter, health) = tonic_health::server::health_reporter();
-    reporter.set_serving::<ReplayServer<ReplayService>>().await;
-    reporter
-        .set_service_status("", ServingStatus::Serving)
-        .await;
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(l2e_proto::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .with_service_name(SERVICE_NAME)
-        .with_service_name("grpc.health.v1.Health")
-        .with_service_name("grpc.reflection.v1.ServerReflection")
-        .build_v1()?;
+    let (reporter, health, reflection) =
+        l2e_proto::serve::health_and_reflection(SERVICE_NAME).await?;
     let syncer = (shard.is_durable() && fsync == Fsync::Interval).then(|| {
         let shard = shard.clone();
         tokio::spawn(async move {
@@ -98,12 +86,7 @@ pub async fn serve(
     let shutdown = async move {
         shutdown.await;
         info!("shutting down");
-        reporter
-            .set_not_serving::<ReplayServer<ReplayService>>()
-            .await;
-        reporter
-            .set_service_status("", ServingStatus::NotServing)
-            .await;
+        l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
     };
     let (shard_id, strategy) = (shard.config().shard_id, shard.strategy().to_string());
     info!(%addr, shard = shard_id, %strategy, durable = shard.is_durable(), "replay shard serving");
@@ -115,11 +98,7 @@ pub async fn serve(
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
         )
-        // Without TCP_NODELAY a response's frames wait on delayed ACKs (about 40 ms a call).
-        .serve_with_incoming_shutdown(
-            TcpIncoming::from(listener).with_nodelay(Some(true)),
-            shutdown,
-        )
+        .serve_with_incoming_shutdown(l2e_proto::serve::incoming(listener), shutdown)
         .await;
     for task in [syncer, snapshotter].into_iter().flatten() {
         task.abort();

@@ -1,0 +1,52 @@
+//! Serving plumbing shared by every l2e gRPC server: health, reflection, TCP_NODELAY incoming connections.
+
+use tokio::net::TcpListener;
+use tonic::transport::server::TcpIncoming;
+use tonic_health::ServingStatus;
+use tonic_health::pb::health_server::{Health, HealthServer};
+use tonic_health::server::HealthReporter;
+use tonic_reflection::server::v1::{ServerReflection, ServerReflectionServer};
+
+/// The standard companions of an l2e service: gRPC health (SERVING for
+/// `service` and for `""`) and reflection (v1) over the l2e.v1 and health
+/// descriptor sets. Turn health off at shutdown with [`set_not_serving`].
+pub async fn health_and_reflection(
+    service: &'static str,
+) -> Result<
+    (
+        HealthReporter,
+        HealthServer<impl Health>,
+        ServerReflectionServer<impl ServerReflection>,
+    ),
+    tonic_reflection::server::Error,
+> {
+    let (reporter, health) = tonic_health::server::health_reporter();
+    for name in [service, ""] {
+        reporter
+            .set_service_status(name, ServingStatus::Serving)
+            .await;
+    }
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(crate::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .with_service_name(service)
+        .with_service_name("grpc.health.v1.Health")
+        .with_service_name("grpc.reflection.v1.ServerReflection")
+        .build_v1()?;
+    Ok((reporter, health, reflection))
+}
+
+/// Marks `service` and `""` NOT_SERVING (the first step of a drain).
+pub async fn set_not_serving(reporter: &HealthReporter, service: &'static str) {
+    for name in [service, ""] {
+        reporter
+            .set_service_status(name, ServingStatus::NotServing)
+            .await;
+    }
+}
+
+/// The listener's connections with TCP_NODELAY: without it a response's frames
+/// wait on delayed ACKs (about 40 ms a call on loopback).
+pub fn incoming(listener: TcpListener) -> TcpIncoming {
+    TcpIncoming::from(listener).with_nodelay(Some(true))
+}
