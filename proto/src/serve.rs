@@ -1,4 +1,4 @@
-//! Serving plumbing shared by every l2e gRPC server: health, reflection, TCP_NODELAY incoming connections.
+//! Serving plumbing shared by every l2e gRPC server and client: health, reflection, TCP_NODELAY incoming connections, endpoint URLs.
 
 use tokio::net::TcpListener;
 use tonic::transport::server::TcpIncoming;
@@ -49,4 +49,22 @@ pub async fn set_not_serving(reporter: &HealthReporter, service: &'static str) {
 /// wait on delayed ACKs (about 40 ms a call on loopback).
 pub fn incoming(listener: TcpListener) -> TcpIncoming {
     TcpIncoming::from(listener).with_nodelay(Some(true))
+}
+
+/// `http://` in front of an endpoint given as `host:port`; a URL is kept as it is.
+pub fn endpoint_url(endpoint: &str) -> String {
+    if endpoint.contains("://") {
+        endpoint.to_owned()
+    } else {
+        format!("http://{endpoint}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn endpoints_become_urls() {
+        assert_eq!(super::endpoint_url("127.0.0.1:5"), "http://127.0.0.1:5");
+        assert_eq!(super::endpoint_url("https://h:5"), "https://h:5");
+    }
 }

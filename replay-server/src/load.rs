@@ -24,14 +24,7 @@ pub struct LoadReport {
     pub episodes_per_s: f64,
 }
 
-/// `http://` in front of an endpoint given as `host:port`.
-pub fn endpoint_url(endpoint: &str) -> String {
-    if endpoint.contains("://") {
-        endpoint.to_owned()
-    } else {
-        format!("http://{endpoint}")
-    }
-}
+pub use l2e_proto::serve::endpoint_url;
 
 /// Connects a Replay client to `endpoint` (`host:port` or a URL).
 pub async fn connect(endpoint: &str) -> Result<ReplayClient<Channel>> {

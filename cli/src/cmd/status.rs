@@ -41,18 +41,10 @@ pub fn run(args: &StatusArgs) -> Result<bool> {
     Ok(all_up)
 }
 
-fn url(endpoint: &str) -> String {
-    if endpoint.contains("://") {
-        endpoint.to_owned()
-    } else {
-        format!("http://{endpoint}")
-    }
-}
-
 /// One service's row: its Status (from whichever l2e.v1 service answers there) and its gRPC health.
 async fn query(endpoint: &str, timeout: Duration) -> serde_json::Value {
     let unreachable = |why: String| serde_json::json!({"role": "unknown", "address": endpoint, "health": "UNREACHABLE", "error": why});
-    let channel = match Endpoint::from_shared(url(endpoint)) {
+    let channel = match Endpoint::from_shared(l2e_proto::serve::endpoint_url(endpoint)) {
         Ok(e) => match e.connect_timeout(timeout).timeout(timeout).connect().await {
             Ok(c) => c,
             Err(e) => return unreachable(e.to_string()),
