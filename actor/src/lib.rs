@@ -6,6 +6,7 @@ pub mod baseline;
 pub mod bench;
 pub mod env;
 pub mod error;
+pub mod policy;
 
 pub use env::{Env, EnvBatch, EpisodeStart, MazeConfig, MazeEnv, PushConfig, PushEnv, PushStats};
 pub use error::{Error, Result};

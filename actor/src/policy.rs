@@ -1,0 +1,573 @@
+//! The policy MLP in pure Rust (nalgebra, f32): loads the learner's safetensors
+//! export and computes deterministic and gSDE-exploring actions without libtorch.
+//!
+//! The format is the learner's `l2e-policy-v1` (see `l2e_learner::weights`):
+//! ReLU hidden layers `latent.{i}`, the mean head `mu` (clamped to ±`clip_mean`
+//! with gSDE), and either the gSDE `log_std` `[L, A]` or the diagonal head
+//! `log_std.{weight,bias}`. The deterministic action is `tanh(mu)`; the gSDE
+//! action is `tanh(mu + z E)` with `z` the last hidden layer and
+//! `E = exp(log_std) * eps`, `eps ~ N(0, 1)^{L x A}` drawn once per episode
+//! ([`ExplorationMatrix`], SB3's `full_std` gSDE).
+//! A forward pass allocates nothing: every layer writes into a scratch vector.
+
+use nalgebra::{DMatrix, DVector};
+use rand::RngCore;
+use safetensors::{Dtype, SafeTensors};
+
+use crate::{Error, Result};
+
+/// The `format` metadata value this reader accepts.
+pub const POLICY_FORMAT: &str = "l2e-policy-v1";
+/// Bounds of the diagonal head's log standard deviation (SB3's LOG_STD_MIN/MAX).
+pub const LOG_STD_BOUNDS: (f32, f32) = (-20.0, 2.0);
+
+/// A dense layer `y = W x + b`, `W` stored transposed (`[in, out]` column-major,
+/// which is the row-major `[out, in]` of `nn.Linear` as it is on disk).
+#[derive(Debug, Clone)]
+struct Dense {
+    wt: DMatrix<f32>,
+    b: DVector<f32>,
+}
+
+impl Dense {
+    /// `y = W x + b` into `y`.
+    fn apply(&self, x: &DVector<f32>, y: &mut DVector<f32>) {
+        y.copy_from(&self.b);
+        y.gemv_tr(1.0, &self.wt, x, 1.0);
+    }
+}
+
+/// How exploration noise is parameterised.
+#[derive(Debug, Clone)]
+enum Std {
+    /// gSDE: `log_std` `[L, A]`, column-major.
+    Sde(DMatrix<f32>),
+    /// Diagonal Gaussian: a linear head on the latent features.
+    Head(Dense),
+}
+
+/// The policy network with its scratch buffers.
+#[derive(Debug, Clone)]
+pub struct Policy {
+    version: u64,
+    input_dim: usize,
+    action_dim: usize,
+    net_arch: Vec<usize>,
+    clip_mean: f32,
+    latent: Vec<Dense>,
+    mu: Dense,
+    std: Std,
+    /// `h[0]` the input, `h[i + 1]` the output of hidden layer `i`.
+    h: Vec<DVector<f32>>,
+    mean: DVector<f32>,
+    extra: DVector<f32>,
+}
+
+/// A gSDE exploration matrix `E = exp(log_std) * eps` (`[L, A]`), drawn once per episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExplorationMatrix {
+    e: DMatrix<f32>,
+}
+
+fn invalid(field: &str, reason: impl Into<String>) -> Error {
+    Error::invalid(field, reason)
+}
+
+/// The F32 values of tensor `name` with shape `shape`, all finite.
+fn read_tensor(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+    let view = st
+        .tensor(name)
+        .map_err(|e| invalid(name, format!("missing tensor: {e}")))?;
+    if view.dtype() != Dtype::F32 {
+        return Err(invalid(
+            name,
+            format!("dtype {:?}, expected F32", view.dtype()),
+        ));
+    }
+    if view.shape() != shape {
+        return Err(invalid(
+            name,
+            format!("shape {:?}, expected {shape:?}", view.shape()),
+        ));
+    }
+    let values: Vec<f32> = view
+        .data()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(invalid(
+            name,
+            format!("non-finite value {} at index {i}", values[i]),
+        ));
+    }
+    Ok(values)
+}
+
+fn read_dense(st: &SafeTensors<'_>, prefix: &str, input: usize, output: usize) -> Result<Dense> {
+    let w = read_tensor(st, &format!("{prefix}.weight"), &[output, input])?;
+    let b = read_tensor(st, &format!("{prefix}.bias"), &[output])?;
+    Ok(Dense {
+        wt: DMatrix::from_column_slice(input, output, &w),
+        b: DVector::from_vec(b),
+    })
+}
+
+fn meta<'m>(metadata: &'m std::collections::HashMap<String, String>, key: &str) -> Result<&'m str> {
+    metadata
+        .get(key)
+        .map(String::as_str)
+        .ok_or_else(|| invalid(&format!("metadata.{key}"), "missing"))
+}
+
+fn parse<T: std::str::FromStr>(value: &str, key: &str) -> Result<T> {
+    value.trim().parse().map_err(|_| {
+        invalid(
+            &format!("metadata.{key}"),
+            format!("cannot parse {value:?}"),
+        )
+    })
+}
+
+impl Policy {
+    /// Reads and validates a policy export: metadata, tensor names, dtypes, shapes
+    /// and finite values; an error names the tensor or `metadata.<key>` at fault.
+    pub fn from_safetensors(bytes: &[u8]) -> Result<Policy> {
+        let (_, header) = SafeTensors::read_metadata(bytes)
+            .map_err(|e| invalid("policy", format!("not a safetensors file: {e}")))?;
+        let metadata = header
+            .metadata()
+            .clone()
+            .ok_or_else(|| invalid("metadata", "missing"))?;
+        let format = meta(&metadata, "format")?;
+        if format != POLICY_FORMAT {
+            return Err(invalid(
+                "metadata.format",
+                format!("{format:?}, expected {POLICY_FORMAT:?}"),
+            ));
+        }
+        let activation = meta(&metadata, "activation")?;
+        if activation != "relu" {
+            return Err(invalid(
+                "metadata.activation",
+                format!("{activation:?} is not supported (only relu)"),
+            ));
+        }
+        let version: u64 = parse(meta(&metadata, "version")?, "version")?;
+        let input_dim: usize = parse(meta(&metadata, "input_dim")?, "input_dim")?;
+        let action_dim: usize = parse(meta(&metadata, "action_dim")?, "action_dim")?;
+        let use_sde: bool = parse(meta(&metadata, "use_sde")?, "use_sde")?;
+        let clip_mean: f32 = parse(meta(&metadata, "clip_mean")?, "clip_mean")?;
+        let net_arch = meta(&metadata, "net_arch")?
+            .split(',')
+            .map(|s| parse::<usize>(s, "net_arch"))
+            .collect::<Result<Vec<usize>>>()?;
+        if input_dim == 0 || action_dim == 0 {
+            return Err(invalid(
+                "metadata.input_dim",
+                "input and action widths must be positive",
+            ));
+        }
+        if net_arch.is_empty() || net_arch.contains(&0) {
+            return Err(invalid("metadata.net_arch", "empty layer"));
+        }
+        if !(clip_mean.is_finite() && clip_mean > 0.0) {
+            return Err(invalid(
+                "metadata.clip_mean",
+                format!("must be positive, got {clip_mean}"),
+            ));
+        }
+
+        let st = SafeTensors::deserialize(bytes)
+            .map_err(|e| invalid("policy", format!("not a safetensors file: {e}")))?;
+        let mut expected = Vec::new();
+        let mut latent = Vec::with_capacity(net_arch.len());
+        let mut width = input_dim;
+        for (i, &out) in net_arch.iter().enumerate() {
+            let prefix = format!("latent.{i}");
+            latent.push(read_dense(&st, &prefix, width, out)?);
+            expected.push(format!("{prefix}.weight"));
+            expected.push(format!("{prefix}.bias"));
+            width = out;
+        }
+        let last = width;
+        let mu = read_dense(&st, "mu", last, action_dim)?;
+        expected.extend(["mu.weight".to_string(), "mu.bias".to_string()]);
+        let std = if use_sde {
+            let v = read_tensor(&st, "log_std", &[last, action_dim])?;
+            expected.push("log_std".into());
+            // Row-major [L, A] on disk: the column-major [A, L] transposed.
+            Std::Sde(DMatrix::from_column_slice(action_dim, last, &v).transpose())
+        } else {
+            expected.extend(["log_std.weight".to_string(), "log_std.bias".to_string()]);
+            Std::Head(read_dense(&st, "log_std", last, action_dim)?)
+        };
+        if let Some(extra) = st
+            .names()
+            .into_iter()
+            .find(|n| !expected.iter().any(|e| e == *n))
+        {
+            return Err(invalid(extra, "unexpected tensor"));
+        }
+
+        let mut h = vec![DVector::zeros(input_dim)];
+        h.extend(net_arch.iter().map(|&n| DVector::zeros(n)));
+        Ok(Policy {
+            version,
+            input_dim,
+            action_dim,
+            net_arch,
+            clip_mean,
+            latent,
+            mu,
+            std,
+            h,
+            mean: DVector::zeros(action_dim),
+            extra: DVector::zeros(action_dim),
+        })
+    }
+
+    /// The learner step count the weights were exported at.
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// Input width (observation plus plan encoding).
+    pub fn input_dim(&self) -> usize {
+        self.input_dim
+    }
+
+    /// Action width.
+    pub fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+
+    /// Hidden layer widths.
+    pub fn net_arch(&self) -> &[usize] {
+        &self.net_arch
+    }
+
+    /// Width of the last hidden layer (the gSDE features).
+    pub fn latent_dim(&self) -> usize {
+        *self.net_arch.last().expect("validated non-empty")
+    }
+
+    /// Whether the policy explores with gSDE (else a diagonal Gaussian).
+    pub fn use_sde(&self) -> bool {
+        matches!(self.std, Std::Sde(_))
+    }
+
+    fn check(&self, obs: &[f32], out: &[f32]) -> Result<()> {
+        if obs.len() != self.input_dim {
+            return Err(Error::BadLength {
+                what: "observation",
+                expected: self.input_dim,
+                got: obs.len(),
+            });
+        }
+        if out.len() != self.action_dim {
+            return Err(Error::BadLength {
+                what: "action",
+                expected: self.action_dim,
+                got: out.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Latent features into `h[last]` and the (clipped with gSDE) mean into `mean`.
+    fn forward(&mut self, obs: &[f32]) {
+        self.h[0].as_mut_slice().copy_from_slice(obs);
+        for (i, layer) in self.latent.iter().enumerate() {
+            let (before, after) = self.h.split_at_mut(i + 1);
+            let y = &mut after[0];
+            layer.apply(&before[i], y);
+            y.apply(|v| *v = v.max(0.0));
+        }
+        let z = self.h.last().expect("input buffer");
+        self.mu.apply(z, &mut self.mean);
+        if let Std::Sde(_) = self.std {
+            let c = self.clip_mean;
+            self.mean.apply(|v| *v = v.clamp(-c, c));
+        }
+    }
+
+    /// The deterministic action `tanh(mu(obs))` into `out` (SB3's `deterministic=True`).
+    pub fn deterministic_action(&mut self, obs: &[f32], out: &mut [f32]) -> Result<()> {
+        self.check(obs, out)?;
+        self.forward(obs);
+        for (o, m) in out.iter_mut().zip(self.mean.iter()) {
+            *o = m.tanh();
+        }
+        Ok(())
+    }
+
+    /// The gSDE action `tanh(mu(obs) + z(obs) E)` into `out` for the episode's matrix `E`.
+    pub fn explore_action(
+        &mut self,
+        obs: &[f32],
+        matrix: &ExplorationMatrix,
+        out: &mut [f32],
+    ) -> Result<()> {
+        self.check(obs, out)?;
+        let (l, a) = (self.latent_dim(), self.action_dim);
+        if !self.use_sde() || matrix.e.shape() != (l, a) {
+            return Err(invalid(
+                "exploration_matrix",
+                format!(
+                    "shape {:?} does not fit a gSDE policy with {l} features and {a} actions",
+                    matrix.e.shape()
+                ),
+            ));
+        }
+        self.forward(obs);
+        let z = self.h.last().expect("input buffer");
+        self.extra.gemv_tr(1.0, &matrix.e, z, 0.0);
+        for ((o, m), n) in out.iter_mut().zip(self.mean.iter()).zip(self.extra.iter()) {
+            *o = (m + n).tanh();
+        }
+        Ok(())
+    }
+
+    /// The diagonal-Gaussian action `tanh(mu + exp(clamp(log_std(z), -20, 2)) * eps)`
+    /// for a policy exported without gSDE; `eps` are `action_dim` standard normals.
+    pub fn explore_action_diag(&mut self, obs: &[f32], eps: &[f32], out: &mut [f32]) -> Result<()> {
+        self.check(obs, out)?;
+        if eps.len() != self.action_dim {
+            return Err(Error::BadLength {
+                what: "eps",
+                expected: self.action_dim,
+                got: eps.len(),
+            });
+        }
+        if self.use_sde() {
+            return Err(invalid("eps", "the policy explores with gSDE"));
+        }
+        self.forward(obs);
+        let z = self.h.last().expect("input buffer");
+        if let Std::Head(head) = &self.std {
+            head.apply(z, &mut self.extra);
+        }
+        let (lo, hi) = LOG_STD_BOUNDS;
+        for (((o, m), s), e) in out
+            .iter_mut()
+            .zip(self.mean.iter())
+            .zip(self.extra.iter())
+            .zip(eps)
+        {
+            *o = (m + s.clamp(lo, hi).exp() * e).tanh();
+        }
+        Ok(())
+    }
+}
+
+/// A standard normal from two uniform draws (Box-Muller; f64 inside).
+fn normal_pair(rng: &mut impl RngCore) -> (f32, f32) {
+    let mut uniform = || ((rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64);
+    let r = (-2.0 * uniform().ln()).sqrt();
+    let theta = std::f64::consts::TAU * uniform();
+    ((r * theta.cos()) as f32, (r * theta.sin()) as f32)
+}
+
+impl ExplorationMatrix {
+    /// `E = exp(log_std) * eps` for given standard normals `eps`, row-major `[L, A]`
+    /// (the layout of the learner's noise tensor).
+    pub fn from_normals(policy: &Policy, eps: &[f32]) -> Result<Self> {
+        let Std::Sde(log_std) = &policy.std else {
+            return Err(invalid(
+                "exploration_matrix",
+                "the policy does not use gSDE",
+            ));
+        };
+        let (l, a) = log_std.shape();
+        if eps.len() != l * a {
+            return Err(Error::BadLength {
+                what: "eps",
+                expected: l * a,
+                got: eps.len(),
+            });
+        }
+        let e = DMatrix::from_fn(l, a, |i, j| log_std[(i, j)].exp() * eps[i * a + j]);
+        Ok(ExplorationMatrix { e })
+    }
+
+    /// A fresh matrix for a new episode, `eps` drawn from `rng` (row-major order).
+    pub fn sample(policy: &Policy, rng: &mut impl RngCore) -> Result<Self> {
+        let Std::Sde(log_std) = &policy.std else {
+            return Err(invalid(
+                "exploration_matrix",
+                "the policy does not use gSDE",
+            ));
+        };
+        let mut m = ExplorationMatrix {
+            e: DMatrix::zeros(log_std.nrows(), log_std.ncols()),
+        };
+        m.resample(policy, rng)?;
+        Ok(m)
+    }
+
+    /// Redraws this matrix in place (no allocation) for the next episode.
+    pub fn resample(&mut self, policy: &Policy, rng: &mut impl RngCore) -> Result<()> {
+        let Std::Sde(log_std) = &policy.std else {
+            return Err(invalid(
+                "exploration_matrix",
+                "the policy does not use gSDE",
+            ));
+        };
+        if self.e.shape() != log_std.shape() {
+            self.e = DMatrix::zeros(log_std.nrows(), log_std.ncols());
+        }
+        let (l, a) = log_std.shape();
+        let mut pending = None;
+        for i in 0..l {
+            for j in 0..a {
+                let n = match pending.take() {
+                    Some(n) => n,
+                    None => {
+                        let (x, y) = normal_pair(rng);
+                        pending = Some(y);
+                        x
+                    }
+                };
+                self.e[(i, j)] = log_std[(i, j)].exp() * n;
+            }
+        }
+        Ok(())
+    }
+
+    /// `(L, A)`.
+    pub fn shape(&self) -> (usize, usize) {
+        self.e.shape()
+    }
+
+    /// Entry `E[l, a]`.
+    pub fn get(&self, l: usize, a: usize) -> f32 {
+        self.e[(l, a)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use std::collections::HashMap;
+
+    /// A tiny gSDE policy export written by hand: 2 inputs, one hidden layer of 3, 2 actions.
+    fn tiny(metadata_edit: impl FnOnce(&mut HashMap<String, String>)) -> Vec<u8> {
+        let f = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let tensors = [
+            (
+                "latent.0.weight",
+                vec![3, 2],
+                f(&[1.0, 0.0, 0.0, 1.0, 1.0, 1.0]),
+            ),
+            ("latent.0.bias", vec![3], f(&[0.0, 0.0, -1.0])),
+            ("mu.weight", vec![2, 3], f(&[0.5, 0.0, 0.0, 0.0, 0.5, 1.0])),
+            ("mu.bias", vec![2], f(&[0.1, -0.1])),
+            (
+                "log_std",
+                vec![3, 2],
+                f(&[-1.0, -2.0, -0.5, -1.5, -3.0, -0.7]),
+            ),
+        ];
+        let views: Vec<_> = tensors
+            .iter()
+            .map(|(n, s, b)| {
+                (
+                    *n,
+                    safetensors::tensor::TensorView::new(Dtype::F32, s.clone(), b).unwrap(),
+                )
+            })
+            .collect();
+        let mut metadata: HashMap<String, String> = [
+            ("format", POLICY_FORMAT),
+            ("version", "7"),
+            ("input_dim", "2"),
+            ("action_dim", "2"),
+            ("net_arch", "3"),
+            ("use_sde", "true"),
+            ("clip_mean", "2"),
+            ("activation", "relu"),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+        metadata_edit(&mut metadata);
+        safetensors::serialize(views, Some(metadata)).unwrap()
+    }
+
+    #[test]
+    fn hand_computed_actions() {
+        let mut p = Policy::from_safetensors(&tiny(|_| {})).unwrap();
+        assert_eq!(p.version(), 7);
+        let obs = [2.0f32, -1.0];
+        // h = relu([2, -1, 0]) = [2, 0, 0]; mu = [0.5 * 2 + 0.1, -0.1] = [1.1, -0.1].
+        let mut out = [0.0f32; 2];
+        p.deterministic_action(&obs, &mut out).unwrap();
+        assert!((out[0] - 1.1f32.tanh()).abs() < 1e-7 && (out[1] + 0.1f32.tanh()).abs() < 1e-7);
+        let eps = [0.3f32, -1.1, 0.8, 0.2, -0.4, 1.7];
+        let m = ExplorationMatrix::from_normals(&p, &eps).unwrap();
+        p.explore_action(&obs, &m, &mut out).unwrap();
+        // noise = z E = 2 * E[0, :] = 2 * [exp(-1) * 0.3, exp(-2) * -1.1].
+        let want = [
+            (1.1 + 2.0 * (-1.0f32).exp() * 0.3).tanh(),
+            (-0.1 + 2.0 * (-2.0f32).exp() * -1.1).tanh(),
+        ];
+        assert!((out[0] - want[0]).abs() < 1e-6 && (out[1] - want[1]).abs() < 1e-6);
+    }
+
+    #[test]
+    fn sampled_matrices_are_seeded_and_scaled() {
+        let p = Policy::from_safetensors(&tiny(|_| {})).unwrap();
+        let mut r1 = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut r2 = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let a = ExplorationMatrix::sample(&p, &mut r1).unwrap();
+        let b = ExplorationMatrix::sample(&p, &mut r2).unwrap();
+        assert_eq!(a, b);
+        let mut c = a.clone();
+        c.resample(&p, &mut r1).unwrap();
+        assert_ne!(a, c);
+        assert_eq!(a.shape(), (3, 2));
+    }
+
+    #[test]
+    fn bad_metadata_is_rejected_by_key() {
+        let err = |edit: fn(&mut HashMap<String, String>)| {
+            Policy::from_safetensors(&tiny(edit))
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(
+            err(|m| {
+                m.insert("format".into(), "x".into());
+            })
+            .contains("metadata.format")
+        );
+        assert!(
+            err(|m| {
+                m.remove("version");
+            })
+            .contains("metadata.version")
+        );
+        assert!(
+            err(|m| {
+                m.insert("net_arch".into(), "4".into());
+            })
+            .contains("latent.0.weight")
+        );
+        assert!(
+            err(|m| {
+                m.insert("activation".into(), "tanh".into());
+            })
+            .contains("activation")
+        );
+    }
+
+    #[test]
+    fn wrong_lengths_are_errors() {
+        let mut p = Policy::from_safetensors(&tiny(|_| {})).unwrap();
+        let mut out = [0.0f32; 2];
+        assert!(p.deterministic_action(&[1.0], &mut out).is_err());
+        assert!(p.deterministic_action(&[1.0, 2.0], &mut out[..1]).is_err());
+    }
+}
