@@ -107,7 +107,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 args.seed,
             ),
             unit: "steps/s",
-            what: "basic pushing, scripted pusher in contact with the box (worst case), one core",
+            what: "basic pushing, scripted pusher that keeps driving the box to its goal, one core",
         },
         Row {
             key: "maze_env_steps_per_s",

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use l2e_actor::baseline::{EvalReport, PlanExecution, evaluate};
-use l2e_actor::env::{Env, EpisodeStart, MazeConfig, MazeEnv, PushConfig, PushEnv};
+use l2e_actor::env::{EpisodeStart, MazeConfig, MazeEnv, PushConfig, PushEnv};
 use l2e_core::{Plan, RewardFn, Scenario};
 use l2e_planner::{manhattan, rrt};
 use rand::SeedableRng;
@@ -50,19 +50,24 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
     if !noise.is_finite() || noise < 0.0 {
         bail!("invalid --noise: must be a finite number >= 0, got {noise}");
     }
+    let obstacle = scenario == Scenario::PushObstacle;
+    let plan_for = |start: &EpisodeStart, seed: u64| match start {
+        EpisodeStart::Push { .. } => push_plan(start, seed, len, keyframes, obstacle),
+        EpisodeStart::Maze { .. } => maze_plan(start, seed, len),
+    };
+    let (episodes, steps, seed) = (args.episodes, args.steps, args.seed);
     let report = if scenario.is_push() {
         let mut cfg = PushConfig::published(scenario);
         cfg.action_noise = noise;
         let mut env = PushEnv::new(cfg).context("building the pushing environment")?;
-        let obstacle = scenario == Scenario::PushObstacle;
         evaluate(
             &mut env,
             &mut PlanExecution,
             &reward,
-            args.episodes,
-            args.steps,
-            args.seed,
-            |start, seed| push_plan(start, seed, len, keyframes, obstacle),
+            episodes,
+            steps,
+            seed,
+            plan_for,
         )?
     } else {
         let cfg = MazeConfig {
@@ -70,15 +75,14 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
             ..MazeConfig::published()
         };
         let mut env = MazeEnv::new(cfg).context("building the maze")?;
-        debug_assert_eq!(env.scenario(), Scenario::Maze);
         evaluate(
             &mut env,
             &mut PlanExecution,
             &reward,
-            args.episodes,
-            args.steps,
-            args.seed,
-            |start, seed| maze_plan(start, seed, len),
+            episodes,
+            steps,
+            seed,
+            plan_for,
         )?
     };
     Ok(report)
