@@ -45,6 +45,61 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+    /// The run configuration failed to load or does not fit the actor.
+    #[error("config: {message}")]
+    Config {
+        /// What is wrong (the core error names the key).
+        message: String,
+    },
+    /// A gRPC call failed.
+    #[error("{service} rpc failed ({code}): {message}")]
+    Rpc {
+        /// The service called (`planner`, `replay`, `learner`).
+        service: &'static str,
+        /// The gRPC status code.
+        code: String,
+        /// The status message.
+        message: String,
+    },
+    /// Connecting to or serving on an endpoint failed.
+    #[error("transport to {endpoint}: {message}")]
+    Transport {
+        /// The endpoint (`host:port` or URL).
+        endpoint: String,
+        /// What happened.
+        message: String,
+    },
+    /// A file or socket operation failed.
+    #[error("io on {what}: {message}")]
+    Io {
+        /// The file or socket (for example the curve path).
+        what: String,
+        /// The OS error.
+        message: String,
+    },
+    /// Published weights could not be read or do not fit the run.
+    #[error("weights: {reason}")]
+    Weights {
+        /// What is wrong.
+        reason: String,
+    },
+    /// The actor was told to stop while waiting (shutdown signal or step limit).
+    #[error("stopped")]
+    Stopped,
+    /// A bug or an invariant that does not hold (a worker thread died).
+    #[error("internal: {reason}")]
+    Internal {
+        /// What happened.
+        reason: String,
+    },
+}
+
+impl From<l2e_core::Error> for Error {
+    fn from(e: l2e_core::Error) -> Self {
+        Error::Config {
+            message: e.to_string(),
+        }
+    }
 }
 
 impl Error {
@@ -52,6 +107,32 @@ impl Error {
     pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::Invalid {
             field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl Error {
+    /// A failed call to `service`.
+    pub fn rpc(service: &'static str, status: &tonic::Status) -> Self {
+        Error::Rpc {
+            service,
+            code: format!("{:?}", status.code()),
+            message: status.message().to_owned(),
+        }
+    }
+
+    /// An IO error on `what`.
+    pub fn io(what: impl Into<String>, e: &std::io::Error) -> Self {
+        Error::Io {
+            what: what.into(),
+            message: e.to_string(),
+        }
+    }
+
+    /// Shorthand for [`Error::Internal`].
+    pub fn internal(reason: impl Into<String>) -> Self {
+        Error::Internal {
             reason: reason.into(),
         }
     }

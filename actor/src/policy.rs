@@ -361,8 +361,8 @@ impl Policy {
     }
 }
 
-/// A standard normal from two uniform draws (Box-Muller; f64 inside).
-fn normal_pair(rng: &mut impl RngCore) -> (f32, f32) {
+/// Two standard normals from two uniform draws (Box-Muller; f64 inside).
+pub(crate) fn normal_pair(rng: &mut impl RngCore) -> (f32, f32) {
     let mut uniform = || ((rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64);
     let r = (-2.0 * uniform().ln()).sqrt();
     let theta = std::f64::consts::TAU * uniform();
@@ -446,10 +446,83 @@ impl ExplorationMatrix {
     }
 }
 
+/// A policy export in the learner's format with random weights (uniform in
+/// ±1/sqrt(fan_in), as `nn.Linear` initialises them; gSDE `log_std` filled with
+/// `log_std_init`), for benchmarks and tests that need the paper's network sizes
+/// without a learner.
+pub fn synthetic_export(
+    input_dim: usize,
+    action_dim: usize,
+    net_arch: &[usize],
+    log_std_init: f32,
+    version: u64,
+    seed: u64,
+) -> Result<Vec<u8>> {
+    use rand::{Rng, SeedableRng};
+    use safetensors::tensor::TensorView;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut tensors: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+    let mut dense = |name: &str, input: usize, output: usize, rng: &mut rand_chacha::ChaCha8Rng| {
+        let bound = 1.0 / (input as f32).sqrt();
+        let mut values = |n: usize| -> Vec<u8> {
+            (0..n)
+                .flat_map(|_| rng.random_range(-bound..bound).to_le_bytes())
+                .collect()
+        };
+        let w = values(output * input);
+        let b = values(output);
+        tensors.push((format!("{name}.weight"), vec![output, input], w));
+        tensors.push((format!("{name}.bias"), vec![output], b));
+    };
+    let mut width = input_dim;
+    for (i, &n) in net_arch.iter().enumerate() {
+        dense(&format!("latent.{i}"), width, n, &mut rng);
+        width = n;
+    }
+    dense("mu", width, action_dim, &mut rng);
+    let log_std: Vec<u8> = (0..width * action_dim)
+        .flat_map(|_| log_std_init.to_le_bytes())
+        .collect();
+    tensors.push(("log_std".into(), vec![width, action_dim], log_std));
+    let views = tensors
+        .iter()
+        .map(|(n, s, b)| {
+            TensorView::new(Dtype::F32, s.clone(), b)
+                .map(|v| (n.as_str(), v))
+                .map_err(|e| invalid("policy", e.to_string()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let arch: Vec<String> = net_arch.iter().map(|n| n.to_string()).collect();
+    let metadata: std::collections::HashMap<String, String> = [
+        ("format", POLICY_FORMAT.to_string()),
+        ("version", version.to_string()),
+        ("input_dim", input_dim.to_string()),
+        ("action_dim", action_dim.to_string()),
+        ("net_arch", arch.join(",")),
+        ("use_sde", "true".to_string()),
+        ("clip_mean", "2".to_string()),
+        ("activation", "relu".to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    safetensors::serialize(views, Some(metadata)).map_err(|e| invalid("policy", e.to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn synthetic_exports_load() {
+        let bytes = synthetic_export(14, 3, &[64, 32], -3.0, 5, 1).unwrap();
+        let mut p = Policy::from_safetensors(&bytes).unwrap();
+        assert_eq!((p.version(), p.input_dim(), p.latent_dim()), (5, 14, 32));
+        let mut out = [0.0f32; 3];
+        p.deterministic_action(&[0.1; 14], &mut out).unwrap();
+        assert!(out.iter().all(|a| a.abs() <= 1.0));
+    }
     use std::collections::HashMap;
 
     /// A tiny gSDE policy export written by hand: 2 inputs, one hidden layer of 3, 2 actions.

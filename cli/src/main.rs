@@ -4,6 +4,7 @@
 
 mod cmd;
 mod input;
+mod plot;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -42,8 +43,15 @@ enum Command {
     Load(cmd::load::LoadArgs),
     /// One row per service: role, address, health, version, key counters.
     Status(cmd::status::StatusArgs),
+    /// Starts a training cluster as local processes (planner, replay shards,
+    /// learner, actors, evaluator) and shows its progress.
+    Up(cmd::up::UpArgs),
     /// Micro-benchmarks: relabelling, environments and planners on one core.
     Bench(cmd::bench::BenchArgs),
+    /// Random-action rollouts as inverse-dynamics training data (safetensors); prints JSON.
+    CollectIdm(cmd::collect::CollectArgs),
+    /// Learning curves of runs (directories with curve.csv, or CSV files) as a PNG; prints its path.
+    Plot(cmd::plot::PlotArgs),
 }
 
 fn main() -> ExitCode {
@@ -101,12 +109,45 @@ fn main() -> ExitCode {
                 }
             };
         }
+        Command::Up(args) => {
+            return match cmd::up::run(&args) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("l2e up: {e:#}");
+                    ExitCode::from(2)
+                }
+            };
+        }
         Command::Bench(args) => {
             return match cmd::bench::run(&args) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("l2e bench: {e:#}");
                     ExitCode::FAILURE
+                }
+            };
+        }
+        Command::CollectIdm(args) => {
+            return match cmd::collect::run(&args) {
+                Ok(report) => {
+                    print_json(&report);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("l2e collect-idm: {e:#}");
+                    ExitCode::FAILURE
+                }
+            };
+        }
+        Command::Plot(args) => {
+            return match cmd::plot::run(&args) {
+                Ok(out) => {
+                    println!("{}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("l2e plot: {e}");
+                    ExitCode::from(if e.is_input() { 2 } else { 1 })
                 }
             };
         }

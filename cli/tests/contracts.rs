@@ -265,6 +265,9 @@ fn bench_json_has_the_contract_keys() {
         "relabel_bias_100_1000_ms",
         "push_env_steps_per_s",
         "maze_env_steps_per_s",
+        "sac_updates_per_s_paper_nets",
+        "weights_shm_latency_us",
+        "weights_grpc_latency_ms",
     ] {
         let v = out[key]
             .as_f64()

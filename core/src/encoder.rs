@@ -12,15 +12,20 @@
 //!   obstacles are redrawn every episode, so start and goal do not determine
 //!   the RRT* plan; use [`Encoding::None`] there.
 //! - [`Encoding::None`]: the flattened plan, L * D numbers.
-//! - [`Encoding::Vae`]: the learned encoder (a VAE with a 4-D latent). It needs
-//!   trained weights, which the actor loads; until that exists every encode
-//!   call fails rather than producing something else.
+//! - [`Encoding::Vae`]: the learned encoder (a VAE with a 4-D latent, the
+//!   latent mean is the encoding). It needs trained weights (`l2e-train vae`,
+//!   format in [`crate::vae`]): build the encoder with [`PlanEncoder::with_vae`]
+//!   or [`PlanEncoder::with_vae_file`]; the weightless [`encode`] and
+//!   [`PlanEncoder::new`] refuse it rather than producing something else.
 
 use crate::error::{Error, Result};
 use crate::plan::Plan;
 use crate::scenario::Scenario;
+use crate::vae::VaeEncoder;
 use std::fmt;
+use std::path::Path;
 use std::str::FromStr;
+use std::sync::Arc;
 
 /// Latent dimension of the learned (VAE) encoding.
 pub const VAE_LATENT_DIM: usize = 4;
@@ -92,8 +97,8 @@ fn maze_has_no_analytical() -> Error {
 fn vae_needs_weights() -> Error {
     Error::invalid(
         "plan.encoding",
-        "the learned (vae) encoding needs trained encoder weights, which are not \
-         available yet; use \"analytical\" or \"none\"",
+        "the learned (vae) encoding needs trained encoder weights (build the encoder \
+         with PlanEncoder::with_vae); without them use \"analytical\" or \"none\"",
     )
 }
 
@@ -170,7 +175,8 @@ pub fn encode(
 /// A validated encoder for the plans of one run: it checks that every plan has
 /// the configured scenario, length (where the dimension depends on it) and
 /// number of keyframes, so every encoding it writes has [`PlanEncoder::dim`] values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A VAE encoder shares its weights between clones.
+#[derive(Debug, Clone, PartialEq)]
 pub struct PlanEncoder {
     encoding: Encoding,
     scenario: Scenario,
@@ -178,10 +184,12 @@ pub struct PlanEncoder {
     keyframes: usize,
     random_finger_start: bool,
     dim: usize,
+    vae: Option<Arc<VaeEncoder>>,
 }
 
 impl PlanEncoder {
-    /// Validates the combination; the VAE is rejected (it cannot encode yet).
+    /// Validates the combination; the VAE is rejected here (it needs weights:
+    /// use [`PlanEncoder::with_vae`]).
     pub fn new(
         encoding: Encoding,
         scenario: Scenario,
@@ -200,7 +208,55 @@ impl PlanEncoder {
             keyframes,
             random_finger_start,
             dim,
+            vae: None,
         })
+    }
+
+    /// The learned encoder for plans of `scenario` with `plan_len` states, from a
+    /// VAE file's bytes (format in [`crate::vae`]). Errors name the tensor or
+    /// metadata key at fault, or `plan.length` / `plan` when the file was trained
+    /// for another plan length or scenario.
+    pub fn with_vae(scenario: Scenario, plan_len: usize, bytes: &[u8]) -> Result<Self> {
+        let vae = VaeEncoder::from_safetensors(bytes)?;
+        if vae.scenario() != scenario {
+            return Err(Error::invalid(
+                "plan",
+                format!(
+                    "the vae weights encode {} plans, not {scenario}",
+                    vae.scenario()
+                ),
+            ));
+        }
+        if vae.plan_len() != plan_len {
+            return Err(Error::invalid(
+                "plan.length",
+                format!(
+                    "the vae weights encode plans of {} states, not {plan_len}",
+                    vae.plan_len()
+                ),
+            ));
+        }
+        Ok(PlanEncoder {
+            encoding: Encoding::Vae,
+            scenario,
+            plan_len,
+            keyframes: 0,
+            random_finger_start: false,
+            dim: vae.latent_dim(),
+            vae: Some(Arc::new(vae)),
+        })
+    }
+
+    /// [`PlanEncoder::with_vae`] from a file; IO errors name the path.
+    pub fn with_vae_file(scenario: Scenario, plan_len: usize, path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| Error::invalid("plan.vae_weights", format!("{}: {e}", path.display())))?;
+        Self::with_vae(scenario, plan_len, &bytes)
+    }
+
+    /// The VAE encoder, when this is a learned encoding.
+    pub fn vae(&self) -> Option<&VaeEncoder> {
+        self.vae.as_deref()
     }
 
     /// The encoding.
@@ -225,7 +281,8 @@ impl PlanEncoder {
                 ),
             ));
         }
-        if self.encoding == Encoding::None && plan.len() != self.plan_len {
+        let needs_len = matches!(self.encoding, Encoding::None | Encoding::Vae);
+        if needs_len && plan.len() != self.plan_len {
             return Err(Error::invalid(
                 "plan.length",
                 format!(
@@ -246,7 +303,10 @@ impl PlanEncoder {
             ));
         }
         let before = out.len();
-        encode(self.encoding, plan, self.random_finger_start, out)?;
+        match &self.vae {
+            Some(vae) => vae.encode_into(plan.as_slice(), out),
+            None => encode(self.encoding, plan, self.random_finger_start, out)?,
+        }
         debug_assert_eq!(out.len() - before, self.dim);
         Ok(())
     }

@@ -23,6 +23,25 @@ pub enum Error {
         /// The parser's or validator's message, naming the key.
         message: String,
     },
+    /// Trained network weights (a safetensors file) that cannot be used; `tensor`
+    /// names the tensor or `metadata.<key>` at fault.
+    #[error("weights tensor {tensor}: {reason}")]
+    Weights {
+        /// The tensor name (or `metadata.<key>`).
+        tensor: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The shared-memory weights channel (iceoryx2) failed; `service` names the iceoryx2 service.
+    #[error("weights service {service:?}: {op} failed: {reason}")]
+    WeightsBus {
+        /// The iceoryx2 service name (for example `l2e/run-1/weights`).
+        service: String,
+        /// What was being done (for example `open service`, `publish`, `receive`).
+        op: &'static str,
+        /// iceoryx2's error, with a hint where one helps.
+        reason: String,
+    },
 }
 
 impl Error {

@@ -4,12 +4,16 @@ pub mod config;
 pub mod encoder;
 pub mod error;
 pub mod geometry;
+pub mod nn;
 pub mod plan;
 pub mod relabel;
 pub mod reward;
 pub mod scenario;
 pub mod shutdown;
 pub mod telemetry;
+pub mod vae;
+#[cfg(feature = "shm")]
+pub mod weights_bus;
 
 pub use error::{Error, Result};
 pub use plan::Plan;

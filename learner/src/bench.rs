@@ -9,6 +9,9 @@ use crate::batch::Batch;
 use crate::nets::Precision;
 use crate::sac::{Sac, SacSettings};
 
+/// The paper's basic-pushing networks (policy and each critic).
+pub const PAPER_NET_ARCH: [usize; 6] = [1024, 512, 256, 128, 64, 32];
+
 /// Input width of the benchmark (10-D pushing state plus a 4-D plan encoding).
 pub const BENCH_INPUT_DIM: usize = 14;
 /// Action width of the benchmark.
@@ -71,4 +74,91 @@ pub fn sac_updates_per_s_with(
         sac.update(&pool[i % pool.len()]).expect("benchmark update");
     }
     steps as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Bytes of the paper's pushing policy (`[1024, 512, 256, 128, 64, 32]`, gSDE)
+/// as published: the payload of the weight-latency benchmarks.
+pub fn paper_policy_bytes() -> Vec<u8> {
+    let sac = Sac::new(bench_settings(&PAPER_NET_ARCH, 1)).expect("paper settings");
+    sac.policy_safetensors().expect("policy export")
+}
+
+/// Median publish→received latency in milliseconds of `data` over the
+/// `SubscribeWeights` stream of a real Learner service on loopback (the
+/// publish hands the bytes to the stream; the client decodes the message),
+/// over `iters` publications after 2 warm-up ones.
+pub fn grpc_weights_latency_ms(data: &[u8], iters: usize) -> crate::Result<f64> {
+    use crate::service::{Identity, LearnerService};
+    use crate::train::Shared;
+    use l2e_proto::v1 as pb;
+    use prost::bytes::Bytes;
+
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| crate::Error::Grpc(e.to_string()))?;
+    let data = Bytes::copy_from_slice(data);
+    rt.block_on(async move {
+        let grpc = |e: String| crate::Error::Grpc(e);
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .map_err(|e| grpc(e.to_string()))?;
+        let addr = listener.local_addr().map_err(|e| grpc(e.to_string()))?;
+        let shared = Shared::new();
+        let service = LearnerService::new(
+            shared.clone(),
+            Default::default(),
+            Identity {
+                instance: "bench".into(),
+                config_digest: String::new(),
+                device: "cpu".into(),
+                batch_size: 0,
+                shards: vec![],
+                shm_service: None,
+            },
+        );
+        let server = tokio::spawn(
+            tonic::transport::Server::builder()
+                .add_service(
+                    pb::learner_server::LearnerServer::new(service)
+                        .max_encoding_message_size(crate::server::MAX_MESSAGE_BYTES),
+                )
+                .serve_with_incoming(l2e_proto::serve::incoming(listener)),
+        );
+        let channel = tonic::transport::Endpoint::from_shared(format!("http://{addr}"))
+            .map_err(|e| grpc(e.to_string()))?
+            .tcp_nodelay(true)
+            .connect()
+            .await
+            .map_err(|e| grpc(e.to_string()))?;
+        let mut client = pb::learner_client::LearnerClient::new(channel)
+            .max_decoding_message_size(crate::server::MAX_MESSAGE_BYTES);
+        let mut stream = client
+            .subscribe_weights(pb::SubscribeWeightsRequest { after_version: 0 })
+            .await
+            .map_err(|e| grpc(e.to_string()))?
+            .into_inner();
+        let mut ms = Vec::new();
+        for v in 1..=(iters + 2) as u64 {
+            let t = Instant::now();
+            shared.publish_grpc(v, data.clone());
+            loop {
+                let w = stream
+                    .message()
+                    .await
+                    .map_err(|e| grpc(e.to_string()))?
+                    .ok_or_else(|| grpc("stream ended".into()))?;
+                if w.version == v {
+                    break;
+                }
+            }
+            if v > 2 {
+                ms.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        server.abort();
+        ms.sort_by(f64::total_cmp);
+        Ok(ms[ms.len() / 2])
+    })
 }

@@ -165,8 +165,17 @@ impl Sac {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let path = dir.join(CHECKPOINT_FILE);
         let tmp = dir.join(format!("{CHECKPOINT_FILE}.tmp"));
-        std::fs::write(&tmp, self.checkpoint_bytes()?).map_err(io(&tmp))?;
+        {
+            use std::io::Write;
+            let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+            f.write_all(&self.checkpoint_bytes()?).map_err(io(&tmp))?;
+            // durable before it replaces the previous checkpoint
+            f.sync_all().map_err(io(&tmp))?;
+        }
         std::fs::rename(&tmp, &path).map_err(io(&path))?;
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
         Ok(path)
     }
 

@@ -52,12 +52,37 @@ pub enum Error {
         /// The IO error.
         source: std::io::Error,
     },
+    /// Publishing weights failed.
+    #[error("publishing weights over {transport}: {reason}")]
+    Publish {
+        /// `shm` or `grpc`.
+        transport: &'static str,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The gRPC server or a client failed.
+    #[error("grpc: {0}")]
+    Grpc(String),
     /// An invalid setting.
     #[error("invalid setting {name}: {reason}")]
     Invalid {
         /// Setting.
         name: &'static str,
         /// Why.
+        reason: String,
+    },
+    /// A supervised training data file that cannot be used; `tensor` names the tensor at fault.
+    #[error("dataset tensor {tensor}: {reason}")]
+    Dataset {
+        /// Tensor name (or `file`).
+        tensor: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The planner could not produce the training plans.
+    #[error("planner: {reason}")]
+    Planner {
+        /// The planner's message.
         reason: String,
     },
 }

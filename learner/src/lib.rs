@@ -4,7 +4,9 @@
 //! exploration as Stable-Baselines3 does it), [`adam`] (an Adam whose state is
 //! checkpointable), [`sac`] (the update), [`batch`] (tensors from flat column
 //! bytes), [`weights`] (the policy as safetensors bytes), [`checkpoint`] and
-//! [`bench`]. The service (gRPC, shared-memory publication) is not built yet.
+//! [`bench`]; the service: [`pipeline`] (batches from every shard), [`train`] (the
+//! compute thread, publication, checkpoints), [`service`] (l2e.v1.Learner) and
+//! [`server`] (`run`).
 
 pub mod adam;
 pub mod batch;
@@ -13,8 +15,13 @@ pub mod checkpoint;
 pub mod error;
 pub mod gsde;
 pub mod nets;
+pub mod pipeline;
 pub mod rng;
 pub mod sac;
+pub mod supervised;
+pub mod server;
+pub mod service;
+pub mod train;
 pub mod weights;
 
 pub use batch::{Batch, BatchColumns};

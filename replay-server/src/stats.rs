@@ -27,6 +27,9 @@ pub struct Stats {
     real: AtomicU64,
     relabelled: AtomicU64,
     inserted: AtomicU64,
+    /// Real transitions inserted since start (restored as the stored real
+    /// transitions: what eviction removed before a restart is not counted).
+    env_steps: AtomicU64,
     evicted: AtomicU64,
     duplicates: AtomicU64,
     rejected: AtomicU64,
@@ -58,6 +61,7 @@ impl Stats {
             real: AtomicU64::new(0),
             relabelled: AtomicU64::new(0),
             inserted: AtomicU64::new(0),
+            env_steps: AtomicU64::new(0),
             evicted: AtomicU64::new(0),
             duplicates: AtomicU64::new(0),
             rejected: AtomicU64::new(0),
@@ -72,8 +76,16 @@ impl Stats {
     }
 
     /// Records a stored episode and the store's contents after it.
-    pub fn stored(&self, actor: &Arc<str>, success: bool, store: &Store, evicted: u64) {
+    pub fn stored(
+        &self,
+        actor: &Arc<str>,
+        steps: u64,
+        success: bool,
+        store: &Store,
+        evicted: u64,
+    ) {
         self.inserted.fetch_add(1, Relaxed);
+        self.env_steps.fetch_add(steps, Relaxed);
         self.evicted.fetch_add(evicted, Relaxed);
         self.episodes.store(store.episodes_len() as u64, Relaxed);
         self.real.store(store.real(), Relaxed);
@@ -95,6 +107,7 @@ impl Stats {
     /// Restore: per-actor insert counts and the store's contents.
     pub fn restore(&self, counts: HashMap<Arc<str>, u64>, store: &Store) {
         self.inserted.store(counts.values().sum(), Relaxed);
+        self.env_steps.store(store.real(), Relaxed);
         self.evicted.store(store.evicted(), Relaxed);
         self.episodes.store(store.episodes_len() as u64, Relaxed);
         self.real.store(store.real(), Relaxed);
@@ -209,6 +222,7 @@ impl Stats {
             ("transitions", replay.real_transitions as f64),
             ("relabelled", replay.relabelled_transitions as f64),
             ("episodes_inserted", replay.episodes_inserted as f64),
+            ("env_steps", self.env_steps.load(Relaxed) as f64),
             ("episodes_evicted", replay.episodes_evicted as f64),
             ("duplicates", replay.duplicates as f64),
             ("rejected", replay.rejected as f64),

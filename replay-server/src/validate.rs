@@ -38,6 +38,8 @@ pub struct Validated {
     pub terminated: bool,
     /// Whether the goal was reached.
     pub success: bool,
+    /// Version of the weights the actor ran (kept in the log for staleness analysis).
+    pub weights_version: u64,
 }
 
 /// The core scenario of a protocol scenario value; unknown values are an error.
@@ -175,5 +177,6 @@ pub fn validate(
         achieved: ep.achieved_goals,
         terminated: ep.terminated,
         success: ep.success,
+        weights_version: ep.weights_version,
     })
 }

@@ -53,6 +53,7 @@ where
     let dim = env.state_dim();
     let mut achieved = vec![0.0f32; dim];
     let mut prev = vec![0.0f32; dim];
+    let mut observation = vec![0.0f32; env.obs_dim()];
     let mut action = vec![0.0f32; env.action_dim()];
     let (mut successes, mut final_reward, mut total_return, mut total_steps, mut dist) =
         (0usize, 0.0f64, 0.0f64, 0usize, 0.0f64);
@@ -77,7 +78,8 @@ where
         prev.copy_from_slice(&achieved);
         let mut t = 0;
         while t < steps {
-            controller.act(&plan, &achieved, &mut action);
+            env.observation(&mut observation);
+            controller.act_observed(&plan, &observation, &achieved, &mut action);
             env.step(&action);
             prev.copy_from_slice(&achieved);
             env.achieved_goal(&mut achieved);

@@ -7,6 +7,19 @@ use l2e_core::reward::nearest;
 pub trait Controller {
     /// Writes the action for the current achieved goal into `action`.
     fn act(&mut self, plan: &Plan, achieved: &[f32], action: &mut [f32]);
+
+    /// The same with the full observation at hand; controllers that need more
+    /// than the achieved goal (the inverse dynamics model) override it.
+    fn act_observed(
+        &mut self,
+        plan: &Plan,
+        observation: &[f32],
+        achieved: &[f32],
+        action: &mut [f32],
+    ) {
+        let _ = observation;
+        self.act(plan, achieved, action);
+    }
 }
 
 /// Reference section 7's plan execution: at each step take the plan state

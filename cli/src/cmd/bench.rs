@@ -22,6 +22,14 @@ pub struct BenchArgs {
     /// anchors directory in this run and report the ratio.
     #[arg(long)]
     numpy_python: Option<PathBuf>,
+    /// A Python with Stable-Baselines3: also time `sb3_sac_updates.py` from
+    /// the anchors directory in this run and report the ratio.
+    #[arg(long)]
+    sb3_python: Option<PathBuf>,
+    /// The learner binary whose `--bench` gives the SAC and weight-latency
+    /// figures; default: `l2e-learner` beside this binary.
+    #[arg(long)]
+    learner_bin: Option<PathBuf>,
     /// Folder of the side-by-side anchor scripts.
     #[arg(long, default_value = "../shared/anchors")]
     anchors_dir: PathBuf,
@@ -187,6 +195,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             what: "numpy ms / l2e ms, S^bias_{100,1000}",
         });
     }
+    learner_rows(args, &mut rows)?;
     let kernel = KernelKind::detect().name();
     if args.json {
         let mut obj = serde_json::Map::new();
@@ -226,4 +235,90 @@ fn numpy_anchor_ms(python: &PathBuf, dir: &std::path::Path) -> Result<f64> {
         .find(|(_, unit)| unit.starts_with("ms/episode"))
         .and_then(|(v, _)| v.parse().ok())
         .with_context(|| format!("no 'ms/episode' figure in the anchor's output: {text}"))
+}
+
+/// The learner's figures from `l2e-learner --bench` (the CLI does not link
+/// libtorch), and the Stable-Baselines3 anchor when a Python for it is given.
+fn learner_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
+    let bin = match &args.learner_bin {
+        Some(b) => b.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("the l2e binary has no folder")?
+            .join("l2e-learner"),
+    };
+    let steps = if args.quick { "3" } else { "40" };
+    let out = Command::new(&bin)
+        .args(["--bench", "--bench-steps", steps])
+        .env("OMP_WAIT_POLICY", "PASSIVE")
+        .output()
+        .with_context(|| format!("running {} --bench (build it with cargo build -p l2e-learner, or pass --learner-bin)", bin.display()))?;
+    if !out.status.success() {
+        bail!(
+            "{} --bench failed: {}",
+            bin.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().rev().find(|l| l.starts_with('{')).unwrap_or("");
+    let v: serde_json::Value = serde_json::from_str(line)
+        .with_context(|| format!("{} --bench printed no JSON: {text}", bin.display()))?;
+    let get = |k: &str| v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(f64::NAN);
+    let ours = get("sac_updates_per_s_paper_nets");
+    rows.push(Row {
+        key: "sac_updates_per_s_paper_nets",
+        value: ours,
+        unit: "steps/s",
+        what: "SAC gradient steps, paper nets, batch 256, gSDE, CPU, 2 threads",
+    });
+    rows.push(Row {
+        key: "weights_shm_latency_us",
+        value: get("weights_shm_latency_us"),
+        unit: "us",
+        what: "paper policy (2.9 MB) publish to receive, iceoryx2, median",
+    });
+    rows.push(Row {
+        key: "weights_grpc_latency_ms",
+        value: get("weights_grpc_latency_ms"),
+        unit: "ms",
+        what: "paper policy publish to receive, SubscribeWeights on loopback, median",
+    });
+    if let Some(python) = &args.sb3_python {
+        let sb3 = sb3_anchor_steps_per_s(python, &args.anchors_dir, if args.quick { 5 } else { 100 })?;
+        rows.push(Row {
+            key: "sb3_sac_updates_per_s",
+            value: sb3,
+            unit: "steps/s",
+            what: "anchors/sb3_sac_updates.py in this run",
+        });
+        rows.push(Row {
+            key: "sac_speedup_vs_sb3",
+            value: ours / sb3,
+            unit: "x",
+            what: "l2e steps/s / SB3 steps/s, same machine, same run",
+        });
+    }
+    Ok(())
+}
+
+/// Runs the Stable-Baselines3 anchor and parses its "N gradient steps/s" line.
+fn sb3_anchor_steps_per_s(python: &PathBuf, dir: &std::path::Path, steps: usize) -> Result<f64> {
+    let script = dir.join("sb3_sac_updates.py");
+    let out = Command::new(python)
+        .arg(&script)
+        .arg(steps.to_string())
+        .env("OMP_WAIT_POLICY", "PASSIVE")
+        .output()
+        .with_context(|| format!("running {} {}", python.display(), script.display()))?;
+    if !out.status.success() {
+        bail!("SB3 anchor failed: {}", String::from_utf8_lossy(&out.stderr).trim());
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let words: Vec<&str> = text.split_whitespace().collect();
+    words
+        .windows(3)
+        .find(|w| w[1] == "gradient" && w[2].starts_with("steps/s"))
+        .and_then(|w| w[0].parse().ok())
+        .with_context(|| format!("no 'gradient steps/s' figure in the anchor's output: {text}"))
 }

@@ -1,9 +1,12 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod collect;
 pub mod eval;
 pub mod load;
 pub mod plan;
+pub mod plot;
 pub mod relabel;
 pub mod reward;
 pub mod status;
+pub mod up;

@@ -9,8 +9,11 @@ use tonic::transport::{Channel, Endpoint};
 #[derive(clap::Args)]
 pub struct StatusArgs {
     /// A service address (host:port or http://host:port); repeat for several.
-    #[arg(long = "endpoint", required = true)]
+    #[arg(long = "endpoint", required_unless_present = "run_dir")]
     endpoints: Vec<String>,
+    /// A run directory of `l2e up`: every service of that local cluster.
+    #[arg(long)]
+    run_dir: Option<std::path::PathBuf>,
     /// Print a JSON array with one object per service.
     #[arg(long)]
     json: bool,
@@ -25,9 +28,15 @@ pub fn run(args: &StatusArgs) -> Result<bool> {
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
+    let mut endpoints = Vec::new();
+    if let Some(dir) = &args.run_dir {
+        let services = super::up::rundir::read_services(dir)?;
+        endpoints.extend(services.services.into_iter().map(|s| s.address));
+    }
+    endpoints.extend(args.endpoints.iter().cloned());
     let rows: Vec<serde_json::Value> = rt.block_on(async {
-        let mut rows = Vec::with_capacity(args.endpoints.len());
-        for e in &args.endpoints {
+        let mut rows = Vec::with_capacity(endpoints.len());
+        for e in &endpoints {
             rows.push(query(e, timeout).await);
         }
         rows
@@ -42,7 +51,7 @@ pub fn run(args: &StatusArgs) -> Result<bool> {
 }
 
 /// One service's row: its Status (from whichever l2e.v1 service answers there) and its gRPC health.
-async fn query(endpoint: &str, timeout: Duration) -> serde_json::Value {
+pub(crate) async fn query(endpoint: &str, timeout: Duration) -> serde_json::Value {
     let unreachable = |why: String| serde_json::json!({"role": "unknown", "address": endpoint, "health": "UNREACHABLE", "error": why});
     let channel = match Endpoint::from_shared(l2e_proto::serve::endpoint_url(endpoint)) {
         Ok(e) => match e.connect_timeout(timeout).timeout(timeout).connect().await {

@@ -332,6 +332,7 @@ impl Shard {
                 achieved_goals: v.achieved,
                 success: v.success,
                 terminated: v.terminated,
+                weights_version: v.weights_version,
                 ..Default::default()
             }),
             plan_id,
@@ -371,7 +372,11 @@ impl Shard {
         if plan_id != rec.plan_id {
             return Err(bad("plan ids out of order"));
         }
-        let (actor, success) = (dedup.insert(&ep.actor_id, ep.sequence), ep.success);
+        let (actor, success, steps) = (
+            dedup.insert(&ep.actor_id, ep.sequence),
+            ep.success,
+            u64::from(ep.steps),
+        );
         let stored = Self::stored_episode(rec, actor.clone(), plan_id)?;
         let evicted_before = store.evicted();
         // the store takes its plans before the own plan's push can evict one from the pool
@@ -384,7 +389,7 @@ impl Shard {
             }
         })?;
         pool.push(&plan.states, &plan.encoding)?;
-        stats.stored(&actor, success, store, store.evicted() - evicted_before);
+        stats.stored(&actor, steps, success, store, store.evicted() - evicted_before);
         Ok(eid)
     }
 

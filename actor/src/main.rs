@@ -1,0 +1,122 @@
+//! `l2e-actor`: an actor or evaluator process (flags, config, telemetry, signals; the rest is the library).
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use l2e_actor::runtime::{Actor, ActorConfig, Mode, WeightsSource};
+use l2e_core::Scenario;
+use l2e_core::config::{ConfigSource, RunConfig};
+use l2e_core::telemetry::LogFormat;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Rolls out the configured scenario's environments with plans from the
+/// planner and the newest policy weights, and streams every finished episode
+/// to its replay shard; with --evaluate, runs the evaluation protocol instead.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// The actor's id (idempotency keys, shard choice, seeds).
+    #[arg(long)]
+    id: String,
+    /// Planner endpoint (`host:port` or URL).
+    #[arg(long)]
+    planner: String,
+    /// Replay shard endpoints, shard 0 first, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    replay: Vec<String>,
+    /// Weights source: `shm` (iceoryx2 on this host), `grpc://HOST:PORT`
+    /// (the learner's stream), `file:PATH` (a policy export) or `none`.
+    #[arg(long, default_value = "shm")]
+    weights: String,
+    /// Run configuration (TOML); default: the published push-basic config.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Overrides one config key, as `section.key=value` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Address of the Agent status server; port 0 picks a free port (printed
+    /// to stdout as `listening on ADDR`).
+    #[arg(long, default_value = "127.0.0.1:0")]
+    listen: String,
+    /// Run as the evaluator (deterministic policy, nothing sent to replay).
+    #[arg(long, requires = "curve")]
+    evaluate: bool,
+    /// Learning-curve CSV the evaluator appends to.
+    #[arg(long)]
+    curve: Option<PathBuf>,
+    /// Stop after this many environment steps (own steps; for the evaluator,
+    /// the shards' count, after a last evaluation).
+    #[arg(long)]
+    max_env_steps: Option<u64>,
+    /// Most finished episodes waiting for the shard's acknowledgement before stepping pauses.
+    #[arg(long, default_value_t = l2e_actor::runtime::config::DEFAULT_SPOOL_EPISODES)]
+    spool_episodes: usize,
+    /// Seconds the spool gets to be acknowledged at the end.
+    #[arg(long, default_value_t = l2e_actor::runtime::config::DEFAULT_DRAIN_TIMEOUT.as_secs_f64())]
+    drain_timeout_s: f64,
+    /// VAE plan-encoder weights (needed with plan.encoding = "vae").
+    #[arg(long)]
+    vae: Option<PathBuf>,
+    /// Step the environments on a thread pool.
+    #[arg(long)]
+    parallel_envs: bool,
+    /// Log format (logs go to stderr; RUST_LOG filters, default info).
+    #[arg(long, default_value = "text")]
+    log_format: LogFormat,
+}
+
+fn load_config(args: &Args) -> Result<RunConfig> {
+    let mut source = match &args.config {
+        Some(path) => ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?,
+        None => {
+            let mut s = ConfigSource::new();
+            s.set("run.scenario", Scenario::PushBasic.name())?;
+            s
+        }
+    };
+    source.apply_env(std::env::vars())?;
+    for kv in &args.set {
+        let Some((k, v)) = kv.split_once('=') else {
+            bail!("--set {kv}: expected KEY=VALUE");
+        };
+        source.set(k.trim(), v.trim())?;
+    }
+    Ok(source.build()?)
+}
+
+#[tokio::main]
+async fn main() -> Result<()> {
+    let args = Args::parse();
+    l2e_core::telemetry::init(args.log_format);
+    let run = load_config(&args)?;
+    let mut config = ActorConfig::new(run, args.id.clone(), args.planner.clone(), args.replay.clone());
+    config.weights = args.weights.parse::<WeightsSource>()?;
+    if args.evaluate {
+        config.mode = Mode::Evaluate {
+            curve: args.curve.clone().context("--evaluate needs --curve FILE")?,
+        };
+    }
+    config.max_env_steps = args.max_env_steps;
+    config.spool_episodes = args.spool_episodes;
+    config.parallel_envs = args.parallel_envs;
+    config.drain_timeout = Duration::try_from_secs_f64(args.drain_timeout_s)
+        .context("--drain-timeout-s must be a non-negative number of seconds")?;
+    let actor = match &args.vae {
+        Some(path) => {
+            let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+            Actor::with_vae(config, bytes)?
+        }
+        None => Actor::new(config)?,
+    };
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .with_context(|| format!("binding {}", args.listen))?;
+    let addr = listener.local_addr()?;
+    let mut stdout = std::io::stdout().lock();
+    writeln!(stdout, "listening on {addr}")?;
+    stdout.flush()?;
+    drop(stdout);
+    actor.run(listener, l2e_core::shutdown::signal()).await?;
+    Ok(())
+}

@@ -1,0 +1,243 @@
+//! The actor runtime: rollouts on a dedicated thread, plans from the planner, weights from shared memory or gRPC, episodes streamed to the shard through a bounded spool, the evaluator, and the Agent status server.
+//!
+//! [`run`] is what the `l2e-actor` binary calls. Its parts:
+//! - [`rollout`]: the OS thread that owns the environments and the policy;
+//! - [`planner`]: one batched `PlanBatch` call per episode start;
+//! - [`weights`]: the newest weights, polled at every episode start;
+//! - [`spool`]: acked, resumable streaming to shard [`keys::shard_for`];
+//! - [`status`]: counters and the `l2e.v1.Agent` service;
+//! - [`shards`], [`curve`]: the evaluator's step count and learning curve.
+
+pub mod bench;
+pub mod config;
+pub mod curve;
+pub mod keys;
+pub mod planner;
+mod rollout;
+pub mod shards;
+pub mod spool;
+pub mod status;
+pub mod stop;
+pub mod weights;
+
+pub use config::{ActorConfig, Mode, WeightsSource};
+pub use status::Counters;
+pub use stop::Stop;
+
+use crate::error::{Error, Result};
+use l2e_core::encoder::{Encoding, PlanEncoder};
+use l2e_proto::v1::agent_server::AgentServer;
+use rollout::Ctx;
+use spool::Spool;
+use status::{AgentService, Identity};
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use tokio::net::TcpListener;
+use tonic::server::NamedService;
+use tracing::{error, info, warn};
+
+/// The fully-qualified name of the agent service (`l2e.v1.Agent`).
+pub const SERVICE_NAME: &str = <AgentServer<AgentService> as NamedService>::NAME;
+
+/// An actor or evaluator, configured and validated, not yet running.
+#[derive(Debug)]
+pub struct Actor {
+    config: Arc<ActorConfig>,
+    encoder: PlanEncoder,
+    counters: Arc<Counters>,
+}
+
+impl Actor {
+    /// Validates `config` and builds the plan encoder (`plan.encoding = "vae"`
+    /// needs the VAE weights: [`Actor::with_vae`]).
+    pub fn new(config: ActorConfig) -> Result<Self> {
+        Self::build(config, None)
+    }
+
+    /// The same with the learned plan encoder's weights (a VAE file).
+    pub fn with_vae(config: ActorConfig, vae: Vec<u8>) -> Result<Self> {
+        Self::build(config, Some(vae))
+    }
+
+    fn build(config: ActorConfig, vae: Option<Vec<u8>>) -> Result<Self> {
+        config.validate()?;
+        let run = &config.run;
+        let plan = run.plan();
+        let encoder = match (plan.encoding, &vae) {
+            (Encoding::Vae, Some(bytes)) => PlanEncoder::with_vae(run.scenario(), plan.length, bytes)?,
+            (Encoding::Vae, None) => {
+                return Err(Error::invalid(
+                    "plan.encoding",
+                    "vae needs the encoder's weights (--vae FILE)",
+                ));
+            }
+            _ => run.plan_encoder(),
+        };
+        Ok(Actor {
+            config: Arc::new(config),
+            encoder,
+            counters: Arc::new(Counters::default()),
+        })
+    }
+
+    /// The live counters (what Status reports).
+    pub fn counters(&self) -> Arc<Counters> {
+        self.counters.clone()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ActorConfig {
+        &self.config
+    }
+
+    /// Runs until the step limit, a fatal error or `shutdown`: serves Status
+    /// on `listener`, steps the environments on their own thread and (training)
+    /// streams episodes to the shard; at the end the spool gets
+    /// `drain_timeout` to be acknowledged, then the server stops.
+    pub async fn run(self, listener: TcpListener, shutdown: impl Future<Output = ()> + Send) -> Result<()> {
+        let config = self.config.clone();
+        let addr = listener
+            .local_addr()
+            .map_err(|e| Error::io("status listener", &e))?;
+        let k = config.replay.len();
+        let shard = keys::shard_for(&config.actor_id, k);
+        let stop = Stop::new();
+        let counters = self.counters.clone();
+
+        // Status server.
+        let identity = Identity {
+            actor_id: config.actor_id.clone(),
+            instance: config.instance(),
+            evaluator: config.is_evaluator(),
+            envs: config.run.cluster().envs_per_actor as u32,
+            config_digest: config.run.digest(),
+            scenario: config.run.scenario().name().to_owned(),
+            shard,
+        };
+        let agent = AgentService::new(counters.clone(), identity);
+        let (reporter, health, reflection) = l2e_proto::serve::health_and_reflection(SERVICE_NAME)
+            .await
+            .map_err(|e| Error::internal(format!("reflection: {e}")))?;
+        let (server_stop_tx, server_stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let server = tokio::spawn(
+            tonic::transport::Server::builder()
+                .add_service(health)
+                .add_service(reflection)
+                .add_service(AgentServer::new(agent))
+                .serve_with_incoming_shutdown(l2e_proto::serve::incoming(listener), async move {
+                    let _ = server_stop_rx.await;
+                    l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
+                }),
+        );
+        info!(
+            %addr,
+            instance = %config.instance(),
+            shard,
+            envs = config.run.cluster().envs_per_actor,
+            scenario = %config.run.scenario(),
+            digest = %config.run.digest(),
+            "actor status serving"
+        );
+
+        // Episode streaming (training actors only).
+        let spool = (!config.is_evaluator()).then(|| Arc::new(Spool::new(config.spool_episodes, counters.clone())));
+        let sender = spool.clone().map(|s| {
+            tokio::spawn(spool::run_sender(
+                s,
+                config.replay[shard].clone(),
+                shard,
+                config.rpc_timeout,
+            ))
+        });
+
+        // Weights over gRPC.
+        let slot: weights::Slot = Arc::new(Mutex::new(None));
+        let subscription = match &config.weights {
+            WeightsSource::Grpc(endpoint) => Some(tokio::spawn(weights::run_grpc_subscription(
+                endpoint.clone(),
+                slot.clone(),
+                config.rpc_timeout,
+                stop.clone(),
+            ))),
+            _ => None,
+        };
+
+        // The rollout thread.
+        let ctx = Ctx {
+            config: config.clone(),
+            encoder: self.encoder.clone(),
+            counters: counters.clone(),
+            stop: stop.clone(),
+            handle: tokio::runtime::Handle::current(),
+            spool: spool.clone(),
+            slot,
+        };
+        let (done_tx, done_rx) = tokio::sync::oneshot::channel();
+        let thread = std::thread::Builder::new()
+            .name(format!("rollout-{}", config.actor_id))
+            .spawn(move || {
+                let r = rollout::run_thread(ctx);
+                let _ = done_tx.send(r);
+            })
+            .map_err(|e| Error::io("rollout thread", &e))?;
+
+        let mut done_rx = done_rx;
+        let result = tokio::select! {
+            r = &mut done_rx => r.unwrap_or_else(|_| Err(Error::internal("the rollout thread panicked"))),
+            () = shutdown => {
+                info!("shutting down: stepping stops");
+                stop.raise();
+                done_rx.await.unwrap_or_else(|_| Err(Error::internal("the rollout thread panicked")))
+            }
+        };
+        stop.raise();
+        let _ = tokio::task::spawn_blocking(move || thread.join()).await;
+        if let Err(e) = &result {
+            error!(error = %e, "the actor failed");
+        }
+
+        // Drain the spool.
+        if let (Some(spool), Some(mut sender)) = (spool, sender) {
+            spool.close();
+            let depth = spool.depth();
+            if depth > 0 {
+                info!(depth, "waiting for the shard to acknowledge the spool");
+            }
+            match tokio::time::timeout(config.drain_timeout, &mut sender).await {
+                Ok(_) => info!(
+                    acked = counters.acked(),
+                    rejected = counters.episodes_rejected.load(std::sync::atomic::Ordering::Relaxed),
+                    "spool drained"
+                ),
+                Err(_) => {
+                    sender.abort();
+                    error!(
+                        unacknowledged = spool.depth(),
+                        drain_timeout_s = config.drain_timeout.as_secs_f64(),
+                        "episodes left unacknowledged in the spool at exit (the shard stayed away)"
+                    );
+                }
+            }
+        }
+        if let Some(s) = subscription {
+            s.abort();
+        }
+        let _ = server_stop_tx.send(());
+        match server.await {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => warn!(error = %e, "status server failed"),
+            Err(e) => warn!(error = %e, "status server task failed"),
+        }
+        info!(instance = %config.instance(), "actor stopped");
+        result
+    }
+}
+
+/// Runs an actor or evaluator (see [`Actor::run`]).
+pub async fn run(
+    config: ActorConfig,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<()> {
+    Actor::new(config)?.run(listener, shutdown).await
+}

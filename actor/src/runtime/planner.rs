@@ -1,0 +1,203 @@
+//! The actor's planner client: one batched `PlanBatch` call per episode start, planning problems built from the environments' starts, plans decoded and encoded for the policy.
+
+use crate::env::EpisodeStart;
+use crate::error::{Error, Result};
+use crate::runtime::spool::{MAX_BACKOFF, MIN_BACKOFF, MAX_MESSAGE_BYTES, connect_channel};
+use l2e_core::Scenario;
+use l2e_core::encoder::PlanEncoder;
+use l2e_core::Plan;
+use l2e_proto::v1 as pb;
+use l2e_proto::v1::planner_client::PlannerClient as Client;
+use crate::runtime::stop::Stop;
+use std::time::Duration;
+use tonic::Code;
+use tonic::transport::Channel;
+use tracing::warn;
+
+/// A planned episode: the plan as the episode carries it (with its encoding) and as the reward reads it.
+#[derive(Debug, Clone)]
+pub struct PlannedEpisode {
+    /// The plan message, `encoding` filled in by the actor's encoder.
+    pub message: pb::Plan,
+    /// The validated plan.
+    pub plan: Plan,
+}
+
+/// The protocol value of a core scenario.
+pub fn proto_scenario(s: Scenario) -> pb::Scenario {
+    match s {
+        Scenario::PushBasic => pb::Scenario::PushBasic,
+        Scenario::PushObstacle => pb::Scenario::PushObstacle,
+        Scenario::Maze => pb::Scenario::Maze,
+    }
+}
+
+/// The planning problem of an episode start.
+pub fn problem(
+    scenario: Scenario,
+    start: &EpisodeStart,
+    length: usize,
+    keyframes: usize,
+    seed: u64,
+) -> pb::PlanProblem {
+    let problem = match start {
+        EpisodeStart::Push {
+            finger,
+            box_pos,
+            goal,
+        } => pb::plan_problem::Problem::Push(pb::PushProblem {
+            finger_x: finger[0],
+            finger_y: finger[1],
+            finger_z: finger[2],
+            box_x: box_pos[0],
+            box_y: box_pos[1],
+            box_z: box_pos[2],
+            goal_x: goal[0],
+            goal_y: goal[1],
+        }),
+        EpisodeStart::Maze {
+            start,
+            goal,
+            obstacles,
+        } => pb::plan_problem::Problem::Maze(pb::MazeProblem {
+            start_x: start[0],
+            start_y: start[1],
+            goal_x: goal[0],
+            goal_y: goal[1],
+            obstacles: obstacles
+                .iter()
+                .map(|r| pb::Rect {
+                    x0: r.x0,
+                    y0: r.y0,
+                    x1: r.x1,
+                    y1: r.y1,
+                })
+                .collect(),
+        }),
+    };
+    pb::PlanProblem {
+        scenario: proto_scenario(scenario) as i32,
+        problem: Some(problem),
+        length: length as u32,
+        intermediate_keyframes: keyframes as u32,
+        seed,
+    }
+}
+
+/// Validates a plan from the planner and fills in its encoding.
+pub fn decode(
+    scenario: Scenario,
+    mut message: pb::Plan,
+    encoder: &PlanEncoder,
+) -> Result<PlannedEpisode> {
+    let bad = |e: l2e_core::Error| Error::Plan {
+        episode: 0,
+        message: format!("the planner's plan is invalid: {e}"),
+    };
+    let keyframes = message
+        .keyframes
+        .chunks_exact(2)
+        .map(|c| [c[0], c[1]])
+        .collect();
+    let plan = Plan::new(scenario, message.states.clone(), message.dim as usize)
+        .and_then(|p| p.with_keyframes(keyframes))
+        .map_err(bad)?;
+    message.encoding.clear();
+    encoder.encode(&plan, &mut message.encoding).map_err(bad)?;
+    Ok(PlannedEpisode { message, plan })
+}
+
+/// A `PlanBatch` client that reconnects with backoff.
+#[derive(Debug)]
+pub struct PlannerClient {
+    endpoint: String,
+    timeout: Duration,
+    client: Option<Client<Channel>>,
+}
+
+impl PlannerClient {
+    /// A client of the planner at `endpoint`; it connects on first use.
+    pub fn new(endpoint: impl Into<String>, timeout: Duration) -> Self {
+        PlannerClient {
+            endpoint: endpoint.into(),
+            timeout,
+            client: None,
+        }
+    }
+
+    /// Plans `problems` in one call, one result per problem in order (an
+    /// `Err` holds the planner's reason, for example no path). Unreachable
+    /// planners, deadlines and UNAVAILABLE are retried with backoff until `stop`
+    /// is raised; a request the planner rejects as a whole is an error.
+    pub async fn plan_batch(
+        &mut self,
+        problems: Vec<pb::PlanProblem>,
+        stop: &Stop,
+    ) -> Result<Vec<Result<pb::Plan, String>>> {
+        let n = problems.len();
+        let request = pb::PlanBatchRequest { problems };
+        let mut backoff = MIN_BACKOFF;
+        let mut failures = 0u32;
+        loop {
+            if stop.is_raised() {
+                return Err(Error::Stopped);
+            }
+            let client = match &mut self.client {
+                Some(c) => c,
+                None => match connect_channel(&self.endpoint, self.timeout).await {
+                    Ok(ch) => self.client.insert(
+                        Client::new(ch)
+                            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+                            .max_encoding_message_size(MAX_MESSAGE_BYTES),
+                    ),
+                    Err(e) => {
+                        failures += 1;
+                        if failures == 1 || failures.is_multiple_of(20) {
+                            warn!(endpoint = %self.endpoint, error = %e, failures, "planner unreachable; retrying");
+                        }
+                        tokio::time::sleep(backoff).await;
+                        backoff = (backoff * 2).min(MAX_BACKOFF);
+                        continue;
+                    }
+                },
+            };
+            let mut req = tonic::Request::new(request.clone());
+            req.set_timeout(self.timeout);
+            match client.plan_batch(req).await {
+                Ok(r) => {
+                    let results = r.into_inner().results;
+                    if results.len() != n {
+                        return Err(Error::Rpc {
+                            service: "planner",
+                            code: "Internal".into(),
+                            message: format!("{} results for {n} problems", results.len()),
+                        });
+                    }
+                    return Ok(results
+                        .into_iter()
+                        .map(|r| match r.result {
+                            Some(pb::plan_result::Result::Plan(p)) => Ok(p),
+                            Some(pb::plan_result::Result::Error(e)) => Err(e),
+                            None => Err("the planner sent an empty result".to_owned()),
+                        })
+                        .collect());
+                }
+                Err(status)
+                    if matches!(
+                        status.code(),
+                        Code::Unavailable | Code::DeadlineExceeded | Code::Unknown | Code::Cancelled
+                    ) =>
+                {
+                    failures += 1;
+                    if failures == 1 || failures.is_multiple_of(20) {
+                        warn!(endpoint = %self.endpoint, error = %status, failures, "planner call failed; retrying");
+                    }
+                    self.client = None;
+                    tokio::time::sleep(backoff).await;
+                    backoff = (backoff * 2).min(MAX_BACKOFF);
+                }
+                Err(status) => return Err(Error::rpc("planner", &status)),
+            }
+        }
+    }
+}

@@ -1,0 +1,535 @@
+//! The rollout thread: M environments stepped with the newest policy, one batched plan call per episode start, finished episodes handed to the spool; the evaluator's test episodes.
+//!
+//! This runs on a dedicated OS thread (physics and the policy never run on a
+//! tokio worker); it waits on gRPC through `Handle::block_on`.
+//!
+//! Actions: the policy's squashed action `a` in [-1, 1]^A is what episodes
+//! record (the learner's action space, as in SB3's replay buffer); the
+//! environment receives `0.1 * a` (the action bounds). Exploring, `a` is the
+//! gSDE action `tanh(mu + z E)` (E drawn per episode, or every
+//! `sac.sde_sample_freq` steps) or the diagonal-Gaussian action for a policy
+//! exported without gSDE, plus Gaussian noise of `sac.action_noise_sigma`,
+//! clipped to [-1, 1]. Until the first weights with a version >= 1 arrive
+//! (the learner publishes only after it has started learning, which it does
+//! after `sac.learning_starts` transitions) actions are uniform in [-1, 1]^A.
+//! Training episodes run `env.episode_len` steps (a truncation: the
+//! environments have no terminal state); `success` records whether the goal
+//! was reached at any step. Evaluation episodes use the deterministic action
+//! `tanh(mu)` and end at the goal.
+
+use crate::env::seed::{env_seed, splitmix64};
+use crate::env::{Env, EnvBatch, MazeConfig, MazeEnv, PushConfig, PushEnv};
+use crate::error::{Error, Result};
+use crate::policy::{ExplorationMatrix, Policy, normal_pair};
+use crate::runtime::config::{ActorConfig, Mode};
+use crate::runtime::curve::{CurveRow, append_row};
+use crate::runtime::keys::{Seeds, Stream};
+use crate::runtime::planner::{PlannedEpisode, PlannerClient, decode, problem, proto_scenario};
+use crate::runtime::shards::ShardCounter;
+use crate::runtime::spool::Spool;
+use crate::runtime::status::Counters;
+use crate::runtime::stop::Stop;
+use crate::runtime::weights::{Feed, Slot};
+use l2e_core::encoder::PlanEncoder;
+use l2e_core::geometry::ACTION_LIMIT;
+use l2e_core::{RewardFn, Scenario};
+use l2e_proto::v1 as pb;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+use std::sync::atomic::Ordering::Relaxed;
+use std::time::Instant;
+use tokio::runtime::Handle;
+use tracing::{error, info, warn};
+
+/// Most fresh draws of one episode start when the planner finds no plan.
+pub const MAX_REDRAWS: u64 = 100;
+
+/// What the rollout thread needs from the process.
+pub(crate) struct Ctx {
+    pub config: Arc<ActorConfig>,
+    pub encoder: PlanEncoder,
+    pub counters: Arc<Counters>,
+    pub stop: Stop,
+    pub handle: Handle,
+    pub spool: Option<Arc<Spool>>,
+    pub slot: Slot,
+}
+
+/// Builds the environments of the configured scenario and runs the actor's loop until it ends.
+pub(crate) fn run_thread(ctx: Ctx) -> Result<()> {
+    let run = &ctx.config.run;
+    let m = run.cluster().envs_per_actor;
+    let env = run.env();
+    let scenario = run.scenario();
+    if scenario.is_push() {
+        let cfg = PushConfig {
+            obstacle: scenario == Scenario::PushObstacle,
+            action_noise: env.action_noise,
+            drift: env.drift,
+            random_finger_start: env.random_finger_start,
+        };
+        let envs = (0..m).map(|_| PushEnv::new(cfg)).collect::<Result<Vec<_>>>()?;
+        Rollout::new(ctx, EnvBatch::new(envs)?)?.run()
+    } else {
+        let cfg = MazeConfig {
+            obstacles: env.maze_obstacles,
+            action_noise: env.action_noise,
+        };
+        let envs = (0..m).map(|_| MazeEnv::new(cfg)).collect::<Result<Vec<_>>>()?;
+        Rollout::new(ctx, EnvBatch::new(envs)?)?.run()
+    }
+}
+
+/// One environment's episode being recorded.
+#[derive(Debug, Default, Clone)]
+struct Record {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    achieved: Vec<f32>,
+    prev: Vec<f32>,
+    ret: f32,
+    success: bool,
+    done: bool,
+}
+
+struct Rollout<E: Env> {
+    ctx: Ctx,
+    batch: EnvBatch<E>,
+    planner: PlannerClient,
+    feed: Feed,
+    policy: Option<Policy>,
+    version: u64,
+    seeds: Seeds,
+    rng: ChaCha8Rng,
+    reward: RewardFn,
+    scenario: Scenario,
+    steps: usize,
+    matrices: Vec<Option<ExplorationMatrix>>,
+    input: Vec<f32>,
+    norm: Vec<f32>,
+    env_actions: Vec<f32>,
+    eps: Vec<f32>,
+    sequence: u64,
+}
+
+impl<E: Env> Rollout<E> {
+    fn new(ctx: Ctx, mut batch: EnvBatch<E>) -> Result<Self> {
+        let config = ctx.config.clone();
+        let run = &config.run;
+        batch.set_parallel(config.parallel_envs);
+        let feed = Feed::open(&config.weights, &run.run().name, &ctx.slot)?;
+        let seeds = Seeds::new(run.run().seed, &config.actor_id);
+        let scenario = run.scenario();
+        let m = batch.len();
+        let ad = scenario.action_dim();
+        Ok(Rollout {
+            planner: PlannerClient::new(config.planner.clone(), config.rpc_timeout),
+            feed,
+            policy: None,
+            version: 0,
+            rng: ChaCha8Rng::seed_from_u64(seeds.seed(Stream::Exploration, 0)),
+            seeds,
+            reward: run.reward_fn(),
+            scenario,
+            steps: run.env().episode_len,
+            matrices: vec![None; m],
+            input: Vec::with_capacity(scenario.obs_dim() + ctx.encoder.dim()),
+            norm: vec![0.0; m * ad],
+            env_actions: vec![0.0; m * ad],
+            eps: vec![0.0; ad],
+            sequence: 0,
+            batch,
+            ctx,
+        })
+    }
+
+    fn run(mut self) -> Result<()> {
+        let started = Instant::now();
+        let result = match self.ctx.config.mode.clone() {
+            Mode::Train => self.train(),
+            Mode::Evaluate { curve } => self.evaluate_loop(&curve),
+        };
+        let elapsed = started.elapsed().as_secs_f64();
+        self.ctx.counters.rollout_s.set(elapsed);
+        match result {
+            Err(Error::Stopped) => Ok(()),
+            other => other,
+        }
+    }
+
+    /// Takes the newest weights from the feed, if any; bad weights are logged and skipped.
+    fn refresh_policy(&mut self) -> Result<()> {
+        let Some(w) = self.feed.poll()? else {
+            return Ok(());
+        };
+        if self.policy.is_some() && w.version == self.version {
+            return Ok(());
+        }
+        let c = &self.ctx.counters;
+        let want_in = self.scenario.obs_dim() + self.ctx.encoder.dim();
+        let want_out = self.scenario.action_dim();
+        let checked = Policy::from_safetensors(&w.data).and_then(|p| {
+            if p.input_dim() != want_in || p.action_dim() != want_out {
+                Err(Error::Weights {
+                    reason: format!(
+                        "policy of {} inputs and {} actions, the run needs {want_in} and {want_out}",
+                        p.input_dim(),
+                        p.action_dim()
+                    ),
+                })
+            } else {
+                Ok(p)
+            }
+        });
+        match checked {
+            Ok(p) => {
+                if p.use_sde() != self.ctx.config.run.sac().use_sde {
+                    warn!(policy_sde = p.use_sde(), "the weights' exploration differs from sac.use_sde; following the weights");
+                }
+                info!(version = w.version, previous = self.version, "new weights");
+                self.version = w.version;
+                self.matrices.iter_mut().for_each(|m| *m = None);
+                self.policy = Some(p);
+                c.weight_version.store(w.version, Relaxed);
+                c.weight_updates.fetch_add(1, Relaxed);
+            }
+            Err(e) => {
+                c.weights_rejected.fetch_add(1, Relaxed);
+                error!(version = w.version, error = %e, "published weights rejected; keeping the current policy");
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether actions come from the policy (weights of version >= 1 loaded).
+    fn learned(&self) -> bool {
+        self.policy.is_some() && self.version >= 1
+    }
+
+    /// Resets environments `0..active` from stream `(stream, index)` and plans
+    /// them in batched calls, redrawing the starts the planner cannot plan.
+    fn start_wave(&mut self, stream: Stream, index: u64, active: usize) -> Result<Vec<PlannedEpisode>> {
+        let wave_seed = self.seeds.seed(stream, index);
+        let planner_seed = self.seeds.seed(Stream::Planner, wave_seed);
+        let plan = self.ctx.config.run.plan();
+        let (length, keyframes) = (plan.length, plan.keyframes);
+        let mut seeds: Vec<u64> = (0..active).map(|i| env_seed(wave_seed, i)).collect();
+        for (i, &s) in seeds.iter().enumerate() {
+            self.batch.reset_one(i, s);
+        }
+        let mut plans: Vec<Option<PlannedEpisode>> = vec![None; active];
+        let mut pending: Vec<usize> = (0..active).collect();
+        for redraw in 0..MAX_REDRAWS {
+            let problems = pending
+                .iter()
+                .map(|&i| {
+                    let seed = splitmix64(env_seed(planner_seed, i) ^ redraw);
+                    problem(self.scenario, self.batch.env(i).start(), length, keyframes, seed)
+                })
+                .collect();
+            let t0 = Instant::now();
+            let (planner, stop) = (&mut self.planner, &self.ctx.stop);
+            let results = self.ctx.handle.block_on(async {
+                tokio::select! {
+                    r = planner.plan_batch(problems, stop) => r,
+                    () = stop.raised() => Err(Error::Stopped),
+                }
+            });
+            let c = &self.ctx.counters;
+            c.planner_wait_s.add(t0.elapsed().as_secs_f64());
+            c.plan_calls.fetch_add(1, Relaxed);
+            let mut failed = Vec::new();
+            for (&i, r) in pending.iter().zip(results?) {
+                match r {
+                    Ok(p) => plans[i] = Some(decode(self.scenario, p, &self.ctx.encoder)?),
+                    Err(reason) => failed.push((i, reason)),
+                }
+            }
+            if failed.is_empty() {
+                return Ok(plans.into_iter().map(|p| p.expect("every start planned")).collect());
+            }
+            c.redraws.fetch_add(failed.len() as u64, Relaxed);
+            pending = failed.iter().map(|(i, _)| *i).collect();
+            if redraw + 1 == MAX_REDRAWS {
+                let (i, reason) = failed.swap_remove(0);
+                return Err(Error::Plan {
+                    episode: i,
+                    message: format!("{reason} (after {MAX_REDRAWS} draws)"),
+                });
+            }
+            for &i in &pending {
+                seeds[i] = splitmix64(seeds[i] ^ 0xA076_1D64_78BD_642F);
+                self.batch.reset_one(i, seeds[i]);
+            }
+        }
+        unreachable!("the loop returns on its last draw")
+    }
+
+    /// The normalised action of environment `i` for `input` into `out`.
+    fn act(&mut self, i: usize, deterministic: bool, out_range: std::ops::Range<usize>) -> Result<()> {
+        let out = &mut self.norm[out_range];
+        let learned = self.version >= 1;
+        let Some(policy) = self.policy.as_mut().filter(|_| learned) else {
+            for a in out.iter_mut() {
+                *a = self.rng.random_range(-1.0f32..1.0);
+            }
+            return Ok(());
+        };
+        if deterministic {
+            return policy.deterministic_action(&self.input, out);
+        }
+        if policy.use_sde() {
+            let matrix = match &mut self.matrices[i] {
+                Some(m) => m,
+                slot => slot.insert(ExplorationMatrix::sample(policy, &mut self.rng)?),
+            };
+            policy.explore_action(&self.input, matrix, out)?;
+        } else {
+            for k in (0..self.eps.len()).step_by(2) {
+                let (x, y) = normal_pair(&mut self.rng);
+                self.eps[k] = x;
+                if k + 1 < self.eps.len() {
+                    self.eps[k + 1] = y;
+                }
+            }
+            policy.explore_action_diag(&self.input, &self.eps, out)?;
+        }
+        let sigma = self.ctx.config.run.sac().action_noise_sigma as f32;
+        if sigma > 0.0 {
+            for k in (0..out.len()).step_by(2) {
+                let (x, y) = normal_pair(&mut self.rng);
+                out[k] = (out[k] + sigma * x).clamp(-1.0, 1.0);
+                if k + 1 < out.len() {
+                    out[k + 1] = (out[k + 1] + sigma * y).clamp(-1.0, 1.0);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Steps environments `0..active` through one episode under `plans`.
+    fn run_wave(&mut self, plans: &[PlannedEpisode], deterministic: bool, end_at_goal: bool) -> Result<Vec<Record>> {
+        let active = plans.len();
+        let (od, ad, sd) = (self.scenario.obs_dim(), self.scenario.action_dim(), self.scenario.state_dim());
+        let t_max = self.steps;
+        let mut records: Vec<Record> = (0..active)
+            .map(|i| {
+                let mut obs = Vec::with_capacity((t_max + 1) * od);
+                obs.extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
+                Record {
+                    obs,
+                    actions: Vec::with_capacity(t_max * ad),
+                    achieved: Vec::with_capacity(t_max * sd),
+                    prev: self.batch.achieved_goals()[i * sd..(i + 1) * sd].to_vec(),
+                    ..Record::default()
+                }
+            })
+            .collect();
+        // A fresh gSDE matrix per episode.
+        self.matrices.iter_mut().for_each(|m| *m = None);
+        let freq = self.ctx.config.run.sac().sde_sample_freq;
+        let t0 = Instant::now();
+        for t in 0..t_max {
+            if self.ctx.stop.is_raised() {
+                return Err(Error::Stopped);
+            }
+            if records.iter().all(|r| r.done) {
+                break;
+            }
+            if freq > 0 && t > 0 && t % freq as usize == 0 {
+                self.matrices.iter_mut().for_each(|m| *m = None);
+            }
+            self.env_actions.fill(0.0);
+            for (i, rec) in records.iter().enumerate() {
+                if rec.done {
+                    continue;
+                }
+                self.input.clear();
+                self.input.extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
+                self.input.extend_from_slice(&plans[i].message.encoding);
+                self.act(i, deterministic, i * ad..(i + 1) * ad)?;
+                for k in i * ad..(i + 1) * ad {
+                    self.env_actions[k] = self.norm[k] * ACTION_LIMIT;
+                }
+            }
+            self.batch.step(&self.env_actions)?;
+            let mut stepped = 0u64;
+            for (i, rec) in records.iter_mut().enumerate() {
+                if rec.done {
+                    continue;
+                }
+                stepped += 1;
+                let g = &self.batch.achieved_goals()[i * sd..(i + 1) * sd];
+                rec.obs.extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
+                rec.actions.extend_from_slice(&self.norm[i * ad..(i + 1) * ad]);
+                rec.achieved.extend_from_slice(g);
+                rec.ret += self.reward.reward(plans[i].plan.as_slice(), Some(&rec.prev), g);
+                rec.prev.copy_from_slice(g);
+                if self.batch.success(i) {
+                    rec.success = true;
+                    rec.done |= end_at_goal;
+                }
+            }
+            self.ctx.counters.env_steps.fetch_add(stepped, Relaxed);
+        }
+        self.ctx.counters.step_s.add(t0.elapsed().as_secs_f64());
+        Ok(records)
+    }
+
+    fn limit_reached(&self) -> bool {
+        self.ctx
+            .config
+            .max_env_steps
+            .is_some_and(|m| self.ctx.counters.env_steps.load(Relaxed) >= m)
+    }
+
+    /// The training actor's loop: waves of M episodes, each streamed to the shard.
+    fn train(&mut self) -> Result<()> {
+        let spool = self.ctx.spool.clone().ok_or_else(|| Error::internal("training without a spool"))?;
+        let m = self.batch.len();
+        let mut wave = 0u64;
+        while !self.limit_reached() {
+            self.refresh_policy()?;
+            let plans = self.start_wave(Stream::TrainEpisodes, wave, m)?;
+            let records = self.run_wave(&plans, false, false)?;
+            let env_steps = self.ctx.counters.env_steps.load(Relaxed);
+            let total = records.len();
+            for (k, (rec, plan)) in records.into_iter().zip(plans).enumerate() {
+                let ep = self.episode(rec, plan, env_steps);
+                let c = &self.ctx.counters;
+                c.episodes.fetch_add(1, Relaxed);
+                c.record_success(ep.success);
+                match spool.push(ep, &self.ctx.stop) {
+                    Some(waited) => c.spool_wait_s.add(waited.as_secs_f64()),
+                    None => {
+                        warn!(
+                            discarded = total - k,
+                            "stopped while the spool was full: finished episodes discarded"
+                        );
+                        return Err(Error::Stopped);
+                    }
+                }
+            }
+            wave += 1;
+        }
+        info!(env_steps = self.ctx.counters.env_steps.load(Relaxed), "step limit reached");
+        Ok(())
+    }
+
+    fn episode(&mut self, rec: Record, plan: PlannedEpisode, env_steps: u64) -> pb::Episode {
+        let s = self.scenario;
+        let sequence = self.sequence;
+        self.sequence += 1;
+        pb::Episode {
+            actor_id: self.ctx.config.actor_id.clone(),
+            sequence,
+            scenario: proto_scenario(s) as i32,
+            plan: Some(plan.message),
+            steps: (rec.actions.len() / s.action_dim()) as u32,
+            obs_dim: s.obs_dim() as u32,
+            observations: rec.obs,
+            action_dim: s.action_dim() as u32,
+            actions: rec.actions,
+            goal_dim: s.state_dim() as u32,
+            achieved_goals: rec.achieved,
+            weights_version: if self.learned() { self.version } else { 0 },
+            episode_return: rec.ret,
+            success: rec.success,
+            env_steps,
+            terminated: false,
+        }
+    }
+
+    /// One evaluation: `run.eval_episodes` fresh episodes, deterministic policy, ending at the goal.
+    fn evaluate(&mut self, index: u64) -> Result<(f64, f64)> {
+        self.refresh_policy()?;
+        let n = self.ctx.config.run.run().eval_episodes;
+        let m = self.batch.len();
+        let (mut successes, mut returns) = (0usize, 0.0f64);
+        let mut done = 0usize;
+        let mut wave = 0u64;
+        while done < n {
+            let active = m.min(n - done);
+            let plans = self.start_wave(Stream::EvalEpisodes, (index << 24) | wave, active)?;
+            let records = self.run_wave(&plans, true, true)?;
+            successes += records.iter().filter(|r| r.success).count();
+            returns += records.iter().map(|r| f64::from(r.ret)).sum::<f64>();
+            for r in &records {
+                self.ctx.counters.record_success(r.success);
+            }
+            done += active;
+            wave += 1;
+        }
+        Ok((successes as f64 / n as f64, returns / n as f64))
+    }
+
+    /// The evaluator's loop: evaluate whenever the shards have counted another `run.eval_interval` steps.
+    fn evaluate_loop(&mut self, curve: &std::path::Path) -> Result<()> {
+        let config = self.ctx.config.clone();
+        let interval = config.run.run().eval_interval;
+        let mut shards = ShardCounter::new(config.replay.clone(), config.rpc_timeout);
+        let started = Instant::now();
+        let mut next = interval;
+        let mut index = 0u64;
+        let mut last_at: Option<u64> = None;
+        loop {
+            let stop = self.ctx.stop.clone();
+            let steps = self.ctx.handle.block_on(async {
+                tokio::select! {
+                    s = shards.env_steps(self.steps as u64) => Ok(s),
+                    () = stop.raised() => Err(Error::Stopped),
+                }
+            })?;
+            let at_limit = match (steps, config.max_env_steps) {
+                (Some(s), Some(m)) => s >= m,
+                _ => false,
+            };
+            match steps {
+                Some(s) if (s >= next || at_limit) && last_at != Some(s) => {
+                    let t0 = Instant::now();
+                    let (success_rate, mean_return) = self.evaluate(index)?;
+                    let row = CurveRow {
+                        env_steps: s,
+                        success_rate,
+                        mean_return,
+                        weight_version: if self.learned() { self.version } else { 0 },
+                        wall_time_s: started.elapsed().as_secs_f64(),
+                    };
+                    append_row(curve, &row)?;
+                    let c = &self.ctx.counters;
+                    c.evaluations.fetch_add(1, Relaxed);
+                    c.last_eval_success.set(success_rate);
+                    c.last_eval_env_steps.store(s, Relaxed);
+                    info!(
+                        env_steps = s,
+                        success_rate,
+                        mean_return,
+                        weight_version = row.weight_version,
+                        seconds = t0.elapsed().as_secs_f64(),
+                        "evaluation"
+                    );
+                    index += 1;
+                    last_at = Some(s);
+                    next = (s / interval + 1) * interval;
+                    if at_limit {
+                        return Ok(());
+                    }
+                }
+                Some(_) if at_limit => return Ok(()),
+                _ => {
+                    let poll = config.eval_poll;
+                    self.ctx.handle.block_on(async {
+                        tokio::select! {
+                            () = tokio::time::sleep(poll) => {}
+                            () = stop.raised() => {}
+                        }
+                    });
+                    if stop.is_raised() {
+                        return Ok(());
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! The evaluator's view of training progress: environment steps as the replay shards count them, from their Status.
+
+use crate::runtime::spool::connect_channel;
+use l2e_proto::v1 as pb;
+use l2e_proto::v1::replay_client::ReplayClient;
+use std::time::Duration;
+use tonic::transport::Channel;
+use tracing::warn;
+
+/// Polls every shard's Status; reconnects a shard on the next poll after a failure.
+#[derive(Debug)]
+pub struct ShardCounter {
+    endpoints: Vec<String>,
+    clients: Vec<Option<ReplayClient<Channel>>>,
+    timeout: Duration,
+    failures: u64,
+}
+
+impl ShardCounter {
+    /// A counter over the shards at `endpoints`.
+    pub fn new(endpoints: Vec<String>, timeout: Duration) -> Self {
+        ShardCounter {
+            clients: vec![None; endpoints.len()],
+            endpoints,
+            timeout,
+            failures: 0,
+        }
+    }
+
+    /// Environment steps collected so far: the sum over shards of the real
+    /// transitions each inserted (its `env_steps` Status counter), or, from a
+    /// shard that does not report it, episodes inserted times `episode_len`
+    /// (training episodes always run the full length). `None` when a shard
+    /// cannot be asked now.
+    pub async fn env_steps(&mut self, episode_len: u64) -> Option<u64> {
+        let mut total = 0u64;
+        for (i, endpoint) in self.endpoints.iter().enumerate() {
+            let status = match ask(&mut self.clients[i], endpoint, self.timeout).await {
+                Ok(s) => s,
+                Err(e) => {
+                    self.clients[i] = None;
+                    self.failures += 1;
+                    if self.failures == 1 || self.failures.is_multiple_of(20) {
+                        warn!(shard = i, endpoint = %endpoint, error = %e, "shard status unavailable; evaluation waits");
+                    }
+                    return None;
+                }
+            };
+            match status.detail {
+                Some(pb::status::Detail::Replay(r)) => {
+                    total += match status.counters.get("env_steps") {
+                        Some(&v) if v.is_finite() && v >= 0.0 => v as u64,
+                        _ => r.episodes_inserted * episode_len,
+                    }
+                }
+                _ => {
+                    warn!(shard = i, endpoint = %endpoint, "the endpoint is not a replay shard");
+                    return None;
+                }
+            }
+        }
+        Some(total)
+    }
+}
+
+async fn ask(
+    client: &mut Option<ReplayClient<Channel>>,
+    endpoint: &str,
+    timeout: Duration,
+) -> Result<pb::Status, String> {
+    let c = match client {
+        Some(c) => c,
+        None => client.insert(ReplayClient::new(
+            connect_channel(endpoint, timeout).await.map_err(|e| e.to_string())?,
+        )),
+    };
+    let mut req = tonic::Request::new(pb::StatusRequest {});
+    req.set_timeout(timeout.min(Duration::from_secs(10)));
+    c.status(req).await.map(|r| r.into_inner()).map_err(|s| s.to_string())
+}

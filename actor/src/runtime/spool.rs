@@ -1,0 +1,321 @@
+//! The bounded episode spool and the sender that streams it to the actor's shard: resent on reconnect, released only by an acknowledgement.
+//!
+//! The rollout thread [`Spool::push`]es every finished episode; when the spool
+//! holds `capacity` unacknowledged episodes the push blocks, so the actor stops
+//! stepping until the shard catches up or comes back. [`run_sender`] keeps one
+//! `InsertEpisodes` stream open to the shard and sends every spooled episode
+//! in sequence order; an episode leaves the spool only when its ack arrives:
+//! STORED or DUPLICATE (a resend of an episode the shard already has), or
+//! REJECTED, which is logged as an error and counted (the shard would reject
+//! it again). When the stream breaks, the sender reconnects with exponential
+//! backoff and sends again every episode still in the spool; the shard's
+//! idempotency keys (actor id, sequence) make the resends harmless.
+//! Broken connections are noticed by the transport (reset, or HTTP/2
+//! keepalive pings unanswered), not by an ack deadline: a shard's rate
+//! limiter may legitimately hold an insert for a long time.
+
+use crate::error::{Error, Result};
+use crate::runtime::status::Counters;
+use l2e_proto::v1 as pb;
+use l2e_proto::v1::replay_client::ReplayClient;
+use std::collections::VecDeque;
+use crate::runtime::stop::Stop;
+use std::sync::atomic::Ordering::Relaxed;
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{Notify, mpsc};
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::transport::{Channel, Endpoint};
+use tracing::{debug, error, info, warn};
+
+/// Episodes sent on a stream ahead of their acknowledgements (HTTP/2 flow control bounds it too).
+const IN_FLIGHT: usize = 64;
+/// First reconnect delay; it doubles up to [`MAX_BACKOFF`].
+pub const MIN_BACKOFF: Duration = Duration::from_millis(50);
+/// Longest reconnect delay.
+pub const MAX_BACKOFF: Duration = Duration::from_secs(2);
+/// Largest message sent or received (the replay server's limit).
+pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+
+struct Entry {
+    sequence: u64,
+    episode: Arc<pb::Episode>,
+    since: Instant,
+    sent: bool,
+}
+
+struct Inner {
+    /// Unacknowledged episodes in sequence order.
+    queue: VecDeque<Entry>,
+    /// Index in `queue` of the first episode not sent on the current stream.
+    unsent: usize,
+    /// No more episodes will be pushed.
+    closed: bool,
+}
+
+/// Finished episodes waiting for their acknowledgement, at most `capacity`.
+pub struct Spool {
+    inner: Mutex<Inner>,
+    not_full: Condvar,
+    work: Notify,
+    capacity: usize,
+    counters: Arc<Counters>,
+}
+
+impl std::fmt::Debug for Spool {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Spool")
+            .field("capacity", &self.capacity)
+            .field("depth", &self.depth())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Spool {
+    /// An empty spool of `capacity` episodes (at least 1).
+    pub fn new(capacity: usize, counters: Arc<Counters>) -> Self {
+        Spool {
+            inner: Mutex::new(Inner {
+                queue: VecDeque::new(),
+                unsent: 0,
+                closed: false,
+            }),
+            not_full: Condvar::new(),
+            work: Notify::new(),
+            capacity: capacity.max(1),
+            counters,
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Inner> {
+        self.inner.lock().expect("spool lock")
+    }
+
+    /// Episodes waiting now.
+    pub fn depth(&self) -> usize {
+        self.lock().queue.len()
+    }
+
+    /// Adds an episode, blocking (this is the rollout thread, never a tokio
+    /// worker) while the spool is full. Returns the time it waited, or `None`
+    /// when `stop` was raised before there was room (the episode is not spooled).
+    pub fn push(&self, episode: pb::Episode, stop: &Stop) -> Option<Duration> {
+        let t0 = Instant::now();
+        let mut inner = self.lock();
+        let mut warned = false;
+        while inner.queue.len() >= self.capacity {
+            if stop.is_raised() {
+                return None;
+            }
+            if !warned {
+                warn!(
+                    capacity = self.capacity,
+                    "spool full: stepping paused until the shard acknowledges"
+                );
+                warned = true;
+            }
+            inner = self
+                .not_full
+                .wait_timeout(inner, Duration::from_millis(50))
+                .expect("spool lock")
+                .0;
+        }
+        if warned {
+            info!(waited_s = t0.elapsed().as_secs_f64(), "spool has room again: stepping");
+        }
+        inner.queue.push_back(Entry {
+            sequence: episode.sequence,
+            episode: Arc::new(episode),
+            since: Instant::now(),
+            sent: false,
+        });
+        self.counters
+            .spool_depth
+            .store(inner.queue.len() as u64, Relaxed);
+        drop(inner);
+        self.work.notify_one();
+        Some(t0.elapsed())
+    }
+
+    /// No more episodes come; the sender ends once the spool is empty.
+    pub fn close(&self) {
+        self.lock().closed = true;
+        self.work.notify_one();
+    }
+
+    /// Closed and empty: every episode was acknowledged.
+    fn finished(&self) -> bool {
+        let inner = self.lock();
+        inner.closed && inner.queue.is_empty()
+    }
+
+    /// A new stream begins: every spooled episode is to be sent again.
+    fn rewind(&self) {
+        let mut inner = self.lock();
+        let resent = inner.queue.iter().filter(|e| e.sent).count() as u64;
+        self.counters.episodes_resent.fetch_add(resent, Relaxed);
+        inner.unsent = 0;
+    }
+
+    fn has_unsent(&self) -> bool {
+        let inner = self.lock();
+        inner.unsent < inner.queue.len()
+    }
+
+    /// The next episode to send on this stream, marked sent.
+    fn next_unsent(&self) -> Option<Arc<pb::Episode>> {
+        let mut inner = self.lock();
+        let i = inner.unsent;
+        let entry = inner.queue.get_mut(i)?;
+        entry.sent = true;
+        let ep = entry.episode.clone();
+        inner.unsent += 1;
+        Some(ep)
+    }
+
+    /// Releases the acknowledged episode.
+    fn ack(&self, ack: &pb::InsertAck) {
+        let status = pb::InsertStatus::try_from(ack.status).unwrap_or(pb::InsertStatus::Unspecified);
+        let mut inner = self.lock();
+        let Some(i) = inner.queue.iter().position(|e| e.sequence == ack.sequence) else {
+            debug!(sequence = ack.sequence, "ack for an episode no longer spooled");
+            return;
+        };
+        let entry = inner.queue.remove(i).expect("index found");
+        if i < inner.unsent {
+            inner.unsent -= 1;
+        }
+        let depth = inner.queue.len();
+        drop(inner);
+        let c = &self.counters;
+        c.spool_depth.store(depth as u64, Relaxed);
+        c.ack_latency_s.add(entry.since.elapsed().as_secs_f64());
+        match status {
+            pb::InsertStatus::Stored => {
+                c.episodes_stored.fetch_add(1, Relaxed);
+            }
+            pb::InsertStatus::Duplicate => {
+                c.episodes_duplicate.fetch_add(1, Relaxed);
+                debug!(sequence = ack.sequence, "episode was already stored");
+            }
+            pb::InsertStatus::Rejected | pb::InsertStatus::Unspecified => {
+                c.episodes_rejected.fetch_add(1, Relaxed);
+                error!(
+                    actor = %ack.actor_id,
+                    sequence = ack.sequence,
+                    shard = ack.shard_id,
+                    status = ?status,
+                    error = %ack.error,
+                    "episode REJECTED by the shard; it is not retried"
+                );
+            }
+        }
+        self.not_full.notify_all();
+    }
+}
+
+/// A channel to `endpoint` with a connect deadline, TCP_NODELAY and HTTP/2 keepalive.
+pub async fn connect_channel(endpoint: &str, timeout: Duration) -> Result<Channel> {
+    let url = l2e_proto::serve::endpoint_url(endpoint);
+    let transport = |e: &dyn std::fmt::Display| Error::Transport {
+        endpoint: endpoint.to_owned(),
+        message: e.to_string(),
+    };
+    Endpoint::from_shared(url)
+        .map_err(|e| transport(&e))?
+        .connect_timeout(timeout.min(Duration::from_secs(5)))
+        .tcp_nodelay(true)
+        .http2_keep_alive_interval(Duration::from_secs(5))
+        .keep_alive_timeout(Duration::from_secs(10))
+        .keep_alive_while_idle(true)
+        .connect()
+        .await
+        .map_err(|e| transport(&e))
+}
+
+/// Streams the spool to the shard at `endpoint` until it is closed and empty
+/// (or the task is dropped). Connection failures are retried forever with backoff.
+pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeout: Duration) {
+    let mut backoff = MIN_BACKOFF;
+    let mut failures = 0u64;
+    loop {
+        if spool.finished() {
+            return;
+        }
+        let channel = match connect_channel(&endpoint, timeout).await {
+            Ok(c) => c,
+            Err(e) => {
+                failures += 1;
+                if failures == 1 || failures.is_multiple_of(20) {
+                    warn!(shard, endpoint = %endpoint, error = %e, failures, "shard unreachable; episodes wait in the spool");
+                }
+                tokio::time::sleep(backoff).await;
+                backoff = (backoff * 2).min(MAX_BACKOFF);
+                continue;
+            }
+        };
+        let mut client = ReplayClient::new(channel)
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES);
+        let (tx, rx) = mpsc::channel::<pb::InsertEpisodesRequest>(IN_FLIGHT);
+        let opened = tokio::time::timeout(timeout, client.insert_episodes(ReceiverStream::new(rx))).await;
+        let mut acks = match opened {
+            Ok(Ok(r)) => r.into_inner(),
+            Ok(Err(status)) => {
+                warn!(shard, error = %status, "opening the insert stream failed");
+                tokio::time::sleep(backoff).await;
+                backoff = (backoff * 2).min(MAX_BACKOFF);
+                continue;
+            }
+            Err(_) => {
+                warn!(shard, "opening the insert stream timed out");
+                continue;
+            }
+        };
+        spool.counters.insert_streams.fetch_add(1, Relaxed);
+        if failures > 0 {
+            info!(shard, endpoint = %endpoint, depth = spool.depth(), "shard reachable again; resending the spool");
+        }
+        spool.rewind();
+        let mut got_ack = false;
+        let ended = loop {
+            if spool.finished() {
+                break None;
+            }
+            let unsent = spool.has_unsent();
+            tokio::select! {
+                biased;
+                msg = acks.message() => match msg {
+                    Ok(Some(ack)) => {
+                        got_ack = true;
+                        spool.ack(&ack);
+                    }
+                    Ok(None) => break Some("the shard ended the stream".to_owned()),
+                    Err(status) => break Some(status.to_string()),
+                },
+                permit = tx.reserve(), if unsent => match permit {
+                    Ok(permit) => {
+                        if let Some(ep) = spool.next_unsent() {
+                            permit.send(pb::InsertEpisodesRequest { episode: Some((*ep).clone()) });
+                        }
+                    }
+                    Err(_) => break Some("the request stream closed".to_owned()),
+                },
+                () = spool.work.notified(), if !unsent => {}
+            }
+        };
+        drop(tx);
+        match ended {
+            None => return,
+            Some(reason) => {
+                failures += 1;
+                warn!(shard, endpoint = %endpoint, error = %reason, depth = spool.depth(), "insert stream broken; reconnecting");
+                if got_ack {
+                    backoff = MIN_BACKOFF;
+                }
+                tokio::time::sleep(backoff).await;
+                backoff = (backoff * 2).min(MAX_BACKOFF);
+            }
+        }
+    }
+}

@@ -1,0 +1,263 @@
+//! The actor runtime across processes: the real `l2e-actor` binary, replay shards in child processes with their logs, a planner in process, real iceoryx2 weights.
+
+mod cluster;
+
+use anyhow::Result;
+use cluster::*;
+use l2e_actor::policy::synthetic_export;
+use l2e_actor::runtime::curve::read_rows;
+use std::collections::{BTreeMap, HashMap};
+use std::time::Duration;
+
+/// The replay child process (run by `spawn_replay`; a no-op otherwise).
+#[test]
+#[ignore = "run by the runtime tests in a child process"]
+fn replay_child() {
+    replay_child_main();
+}
+
+/// Sequences of `actor` in `episodes`, with their counts.
+fn sequences(episodes: &[l2e_proto::v1::Episode], actor: &str) -> BTreeMap<u64, usize> {
+    let mut m = BTreeMap::new();
+    for e in episodes.iter().filter(|e| e.actor_id == actor) {
+        *m.entry(e.sequence).or_insert(0) += 1;
+    }
+    m
+}
+
+/// Every sequence 0..n exactly once.
+fn assert_exactly_once(seqs: &BTreeMap<u64, usize>, what: &str) -> u64 {
+    let n = seqs.len() as u64;
+    assert!(n > 0, "{what}: no episodes");
+    for (i, (&s, &c)) in seqs.iter().enumerate() {
+        assert_eq!(s, i as u64, "{what}: sequence numbers not contiguous at {i}");
+        assert_eq!(c, 1, "{what}: sequence {s} stored {c} times");
+    }
+    n
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_actors_two_shards_every_episode_in_exactly_one_shard() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (config, run) = write_config(dir.path(), &config_text(&unique_name("two"), 2, ""))?;
+    let (planner, _planner_stop) = start_planner(&run).await?;
+    let dirs = [dir.path().join("s0"), dir.path().join("s1")];
+    let mut shards = Vec::new();
+    for (i, d) in dirs.iter().enumerate() {
+        std::fs::create_dir_all(d)?;
+        shards.push(spawn_replay(&config, i as u32, d, "127.0.0.1:0")?);
+    }
+    let replay = format!("{},{}", shards[0].addr, shards[1].addr);
+    // One actor per shard (ids chosen by the stable hash).
+    let ids = [id_for_shard("a", 0, 2), id_for_shard("a", 1, 2)];
+    let cfg = config.to_str().unwrap();
+    let mut actors = Vec::new();
+    for id in &ids {
+        actors.push(spawn_actor(
+            &[
+                "--id", id, "--planner", &planner, "--replay", &replay, "--config", cfg,
+                "--weights", "none", "--max-env-steps", "1000",
+            ],
+            id,
+        )?);
+    }
+    for a in &mut actors {
+        let status = a.wait(Duration::from_secs(40))?;
+        assert!(status.success(), "{} exited with {status}", a.name);
+    }
+    // 1000 steps in waves of 4 envs x 50 steps: 5 waves, 20 episodes each.
+    let want = 20u64;
+    for (s, addr) in shards.iter().enumerate() {
+        let r = replay_status(&addr.addr).await?;
+        for (a, id) in ids.iter().enumerate() {
+            let n = r.actor_episodes.get(id.as_str()).copied().unwrap_or(0);
+            assert_eq!(n, if a == s { want } else { 0 }, "shard {s}, actor {id}");
+        }
+        assert_eq!(r.episodes_inserted, want);
+        assert_eq!(r.duplicates, 0);
+        assert_eq!(r.rejected, 0);
+    }
+    for (s, mut shard) in shards.into_iter().enumerate() {
+        shard.kill();
+        let eps = logged_episodes(&dirs[s], s as u32)?;
+        let n = assert_exactly_once(&sequences(&eps, &ids[s]), &ids[s]);
+        assert_eq!(n, want);
+        assert!(eps.iter().all(|e| e.actor_id == ids[s] && e.steps == 50 && e.weights_version == 0));
+    }
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn killed_shard_episodes_spool_and_arrive_exactly_once() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (config, run) = write_config(dir.path(), &config_text(&unique_name("kill"), 1, ""))?;
+    let (planner, _planner_stop) = start_planner(&run).await?;
+    let data = dir.path().join("s0");
+    std::fs::create_dir_all(&data)?;
+    let mut shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
+    let addr = shard.addr.clone();
+    let id = "killer-0";
+    let mut actor = spawn_actor(
+        &[
+            "--id", id, "--planner", &planner, "--replay", &addr, "--config",
+            config.to_str().unwrap(), "--weights", "none", "--spool-episodes", "8",
+        ],
+        id,
+    )?;
+    let a = actor.addr.clone();
+    wait_for(Duration::from_secs(20), "episodes stored", || async {
+        let r = replay_status(&addr).await.ok()?;
+        (r.episodes_inserted >= 12).then_some(())
+    })
+    .await?;
+    shard.kill();
+    // The spool fills and stepping pauses.
+    let paused = wait_for(Duration::from_secs(20), "a full spool", || async {
+        let (s, _) = actor_status(&a).await.ok()?;
+        (s.spool_depth == 8).then_some(s)
+    })
+    .await?;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let (still, _) = actor_status(&a).await?;
+    assert_eq!(still.env_steps, paused.env_steps, "stepping goes on with a full spool");
+    assert_eq!(still.spool_depth, 8);
+    // Restart on the same port with the same log.
+    shard = spawn_replay(&config, 0, &data, &addr)?;
+    wait_for(Duration::from_secs(20), "the spool to drain", || async {
+        let (s, _) = actor_status(&a).await.ok()?;
+        (s.spool_depth < 4 && s.episodes > paused.episodes + 8).then_some(())
+    })
+    .await?;
+    // Duplicates happen only on the resend right after the restart: both counts are settled now.
+    let (_, counters) = actor_status(&a).await?;
+    let r = replay_status(&shard.addr).await?;
+    assert_eq!(
+        r.duplicates as f64, counters["episodes_duplicate"],
+        "every DUPLICATE the shard answered reached the actor"
+    );
+    assert_eq!(counters["episodes_rejected"], 0.0);
+    assert!(counters["insert_streams"] >= 2.0, "the actor reconnected");
+    assert!(actor.terminate(Duration::from_secs(20))?.success());
+    let stored = replay_status(&shard.addr).await?.actor_episodes.get(id).copied().unwrap_or(0);
+    shard.kill();
+    let eps = logged_episodes(&data, 0)?;
+    let n = assert_exactly_once(&sequences(&eps, id), id);
+    assert_eq!(n, stored, "the shard's count and its log agree");
+    assert!(n > paused.episodes, "episodes spooled during the outage arrived");
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn new_weights_on_shared_memory_reach_the_actor_and_its_episodes() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let name = unique_name("shm");
+    let (config, run) = write_config(dir.path(), &config_text(&name, 1, ""))?;
+    let (planner, _planner_stop) = start_planner(&run).await?;
+    let data = dir.path().join("s0");
+    std::fs::create_dir_all(&data)?;
+    let mut shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
+    let service = l2e_core::weights_bus::service_name(&name);
+    let input = run.policy_input_dim();
+    let weights = |v: u64| synthetic_export(input, 2, &[32, 16], -3.0, v, v).unwrap();
+    let mut publisher = l2e_core::weights_bus::WeightsPublisher::open(&service, weights(1).len())?;
+    let id = "shm-0";
+    let mut actor = spawn_actor(
+        &[
+            "--id", id, "--planner", &planner, "--replay", &shard.addr,
+            "--config", config.to_str().unwrap(), "--weights", "shm",
+        ],
+        id,
+    )?;
+    let a = actor.addr.clone();
+    for version in [7u64, 9] {
+        publisher.publish(version, &weights(version))?;
+        wait_for(Duration::from_secs(20), "the new version", || async {
+            let (s, _) = actor_status(&a).await.ok()?;
+            (s.weight_version == version).then_some(())
+        })
+        .await?;
+        let (s, _) = actor_status(&a).await?;
+        let after = s.episodes + 8;
+        wait_for(Duration::from_secs(20), "episodes under the new version", || async {
+            let (s, _) = actor_status(&a).await.ok()?;
+            (s.episodes_acked >= after).then_some(())
+        })
+        .await?;
+    }
+    actor.terminate(Duration::from_secs(20))?;
+    shard.kill();
+    let eps = logged_episodes(&data, 0)?;
+    assert_exactly_once(&sequences(&eps, id), id);
+    let mut by_seq: Vec<_> = eps.iter().map(|e| (e.sequence, e.weights_version)).collect();
+    by_seq.sort();
+    let versions: Vec<u64> = by_seq.iter().map(|&(_, v)| v).collect();
+    assert!(versions.windows(2).all(|w| w[0] <= w[1]), "versions go back: {versions:?}");
+    let counts: HashMap<u64, usize> = versions.iter().fold(HashMap::new(), |mut m, &v| {
+        *m.entry(v).or_default() += 1;
+        m
+    });
+    assert!(counts.get(&7).copied().unwrap_or(0) >= 4, "{counts:?}");
+    assert!(counts.get(&9).copied().unwrap_or(0) >= 4, "{counts:?}");
+    assert!(counts.keys().all(|v| [0, 7, 9].contains(v)), "{counts:?}");
+    // One version per wave of 4 episodes: weights change only at episode starts.
+    for wave in by_seq.chunks(4) {
+        assert!(wave.iter().all(|&(_, v)| v == wave[0].1), "a wave mixes versions: {wave:?}");
+    }
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn evaluator_appends_curve_rows_and_sends_nothing() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (config, run) = write_config(dir.path(), &config_text(&unique_name("eval"), 1, ""))?;
+    let (planner, _planner_stop) = start_planner(&run).await?;
+    let data = dir.path().join("s0");
+    std::fs::create_dir_all(&data)?;
+    let shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
+    let cfg = config.to_str().unwrap();
+    let curve = dir.path().join("curve.csv");
+    let mut evaluator = spawn_actor(
+        &[
+            "--id", "eval-0", "--planner", &planner, "--replay", &shard.addr, "--config", cfg,
+            "--weights", "none", "--evaluate", "--curve", curve.to_str().unwrap(),
+            "--max-env-steps", "1200",
+        ],
+        "evaluator",
+    )?;
+    let ev = evaluator.addr.clone();
+    // Phase 1: 400 steps, then wait for the first evaluation; phase 2: 1200 more.
+    for (id, steps, evaluations) in [("train-0", "400", 1u64), ("train-1", "1200", 2)] {
+        let mut actor = spawn_actor(
+            &[
+                "--id", id, "--planner", &planner, "--replay", &shard.addr, "--config", cfg,
+                "--weights", "none", "--max-env-steps", steps,
+            ],
+            id,
+        )?;
+        assert!(actor.wait(Duration::from_secs(40))?.success());
+        if evaluations == 1 {
+            wait_for(Duration::from_secs(20), "the first evaluation", || async {
+                let (s, _) = actor_status(&ev).await.ok()?;
+                (s.evaluations >= evaluations).then_some(())
+            })
+            .await?;
+        }
+    }
+    assert!(evaluator.wait(Duration::from_secs(40))?.success());
+    let rows = read_rows(&curve)?;
+    assert!(rows.len() >= 2, "{rows:?}");
+    assert!(rows.windows(2).all(|w| w[0].env_steps < w[1].env_steps), "{rows:?}");
+    assert!(rows[0].env_steps >= 400);
+    assert!(rows.last().unwrap().env_steps >= 1200);
+    for r in &rows {
+        assert!((0.0..=1.0).contains(&r.success_rate) && r.mean_return.is_finite());
+        assert_eq!(r.weight_version, 0);
+    }
+    let r = replay_status(&shard.addr).await?;
+    assert!(!r.actor_episodes.contains_key("eval-0"), "the evaluator sent episodes");
+    assert_eq!(r.actor_episodes.get("train-0").copied(), Some(8));
+    assert_eq!(r.actor_episodes.get("train-1").copied(), Some(24));
+    assert_eq!(rows[0].env_steps, 400);
+    assert_eq!(rows.last().unwrap().env_steps, 1600);
+    Ok(())
+}

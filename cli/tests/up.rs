@@ -1,0 +1,117 @@
+//! `l2e up` end to end: the maze smoke run on loopback stops by itself at `--max-env-steps` with exit 0 and leaves a learning curve and its plot; `l2e status --run-dir` answers for every role while it runs; `--resume` continues the run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn l2e() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_l2e"))
+}
+
+fn bin_dir() -> PathBuf {
+    Path::new(env!("CARGO_BIN_EXE_l2e"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// Roles that answer `l2e status --run-dir` with SERVING.
+fn serving_roles(run_dir: &Path) -> Vec<String> {
+    let out = l2e()
+        .args(["status", "--json", "--run-dir"])
+        .arg(run_dir)
+        .output()
+        .unwrap();
+    let Ok(rows) = serde_json::from_slice::<serde_json::Value>(&out.stdout) else {
+        return vec![];
+    };
+    rows.as_array()
+        .map(|a| {
+            a.iter()
+                .filter(|r| r["health"] == "SERVING")
+                .filter_map(|r| Some(r["role"].as_str()?.to_owned()))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[test]
+fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("run");
+    let mut child = l2e()
+        .args(["up", "--config"])
+        .arg(repo().join("deploy/configs/maze-smoke.toml"))
+        .args(["--max-env-steps", "6000", "--run-dir"])
+        .arg(&run_dir)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .args(["--set", "run.eval_interval=2000", "--set", "run.eval_episodes=5"])
+        .args(["--progress-every-s", "5"])
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(600);
+    let mut seen: std::collections::BTreeSet<String> = Default::default();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "l2e up did not stop by itself");
+        if run_dir.join("services.json").exists() && seen.len() < 5 {
+            seen.extend(serving_roles(&run_dir));
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    assert!(status.success(), "l2e up exited {status:?}");
+    for role in ["planner", "replay", "learner", "actor", "evaluator"] {
+        assert!(seen.contains(role), "{role} never answered l2e status: {seen:?}");
+    }
+    let curve = std::fs::read_to_string(run_dir.join("curve.csv")).unwrap();
+    let rows: Vec<&str> = curve.lines().skip(1).filter(|l| !l.is_empty()).collect();
+    assert!(!rows.is_empty(), "no learning-curve rows:\n{curve}");
+    let last_steps: u64 = rows.last().unwrap().split(',').next().unwrap().parse().unwrap();
+    assert!(last_steps >= 6000, "last evaluation at {last_steps}");
+    assert!(run_dir.join("curve.png").exists());
+    assert!(run_dir.join("config.toml").exists());
+    assert!(run_dir.join("checkpoints/sac.safetensors").exists());
+    assert!(run_dir.join("logs/learner-0.log").exists());
+
+    // resume: the learner continues from its checkpoint, the shards from their logs
+    let out = l2e()
+        .args(["up", "--resume"])
+        .arg(&run_dir)
+        .args(["--max-env-steps", "8000", "--bin-dir"])
+        .arg(bin_dir())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "resume failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
+    assert!(log.contains("resumed from checkpoint"), "learner log:\n{log}");
+}
+
+#[test]
+fn up_names_bad_flags() {
+    let out = l2e()
+        .args(["up", "--set", "sac.batch_size=lots", "--bin-dir"])
+        .arg(bin_dir())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("sac.batch_size"));
+    let out = l2e()
+        .args(["status", "--run-dir", "/nonexistent/run"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run"));
+}

@@ -1,0 +1,188 @@
+# L2E on one host: planner, 2 replay shards, learner, N actors, evaluator.
+#
+#   bash deploy/build-image.sh                        # image l2e:latest (see deploy/Dockerfile)
+#   docker compose -f deploy/docker-compose.yml up -d --scale actor=2
+#   docker compose -f deploy/docker-compose.yml exec learner \
+#       l2e status --endpoint planner:50051 --endpoint replay-0:50061 \
+#       --endpoint replay-1:50061 --endpoint learner:50071 --endpoint evaluator:50081
+#   docker compose -f deploy/docker-compose.yml exec evaluator cat /var/lib/l2e/curves/curve.csv
+#   docker compose -f deploy/docker-compose.yml down          # -v also drops the volumes
+#
+# GPU learner: add -f deploy/docker-compose.gpu.yml (an image staged on a GPU host).
+# Another run config: L2E_CONFIG=./configs/maze.toml (relative to this file).
+# Every service reads the same config file; L2E_<SECTION>_<KEY> variables override
+# keys (here cluster.replay_shards = 2, matching the two shard services).
+# Ports are published on loopback only, on free host ports: `docker compose port learner 50071`.
+#
+# Actors and the evaluator take weights from the learner over shared memory
+# (iceoryx2): they join the learner's IPC namespace (one /dev/shm) and share its
+# /tmp/iceoryx2. Each iceoryx2 publisher reserves about 100 MB of /dev/shm.
+#
+# SECURITY PLACEHOLDER: the issue asks for TLS and a shared token on every RPC,
+# switched on here. The binaries do not implement either yet: L2E_TOKEN and the
+# TLS mount below are wired through but IGNORED (the entrypoint warns when set).
+# Keep these ports on loopback and the compose network private until then.
+
+x-l2e: &l2e
+  image: ${L2E_IMAGE:-l2e:latest}
+  build:
+    context: .
+    dockerfile: Dockerfile
+    args:
+      BASE: ${L2E_BASE_IMAGE:-debian:bookworm-slim}
+  restart: on-failure
+  init: false
+  environment: &l2e-env
+    L2E_CLUSTER_REPLAY_SHARDS: "2"
+    RUST_LOG: ${RUST_LOG:-info}
+    OMP_WAIT_POLICY: PASSIVE
+    # PLACEHOLDER (not implemented yet): shared token checked on every RPC.
+    L2E_TOKEN: ${L2E_TOKEN:-}
+    # PLACEHOLDER (not implemented yet): TLS certificate and key (tls.crt, tls.key, ca.crt).
+    # L2E_TLS_DIR: /etc/l2e/tls
+  volumes: &l2e-volumes
+    - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+    # PLACEHOLDER (not implemented yet): - ./tls:/etc/l2e/tls:ro
+
+x-health: &health
+  interval: 5s
+  timeout: 5s
+  retries: 12
+  start_period: 60s
+
+services:
+  planner:
+    <<: *l2e
+    command:
+      - planner
+      - --listen=0.0.0.0:50051
+      - --config=/etc/l2e/config.toml
+      - --log-format=${L2E_LOG_FORMAT:-text}
+    ports: ["127.0.0.1::50051"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50051"]
+
+  replay-0:
+    <<: *l2e
+    command:
+      - replay
+      - --listen=0.0.0.0:50061
+      - --shard=0
+      - --data-dir=/var/lib/l2e/replay
+      - --config=/etc/l2e/config.toml
+      - --log-format=${L2E_LOG_FORMAT:-text}
+    volumes:
+      - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - replay-0-data:/var/lib/l2e/replay
+    ports: ["127.0.0.1::50061"]
+    stop_grace_period: 30s
+    healthcheck:
+      <<: *health
+      test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50061"]
+
+  replay-1:
+    <<: *l2e
+    command:
+      - replay
+      - --listen=0.0.0.0:50061
+      - --shard=1
+      - --data-dir=/var/lib/l2e/replay
+      - --config=/etc/l2e/config.toml
+      - --log-format=${L2E_LOG_FORMAT:-text}
+    volumes:
+      - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - replay-1-data:/var/lib/l2e/replay
+    ports: ["127.0.0.1::50061"]
+    stop_grace_period: 30s
+    healthcheck:
+      <<: *health
+      test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50061"]
+
+  learner:
+    <<: *l2e
+    command:
+      - learner
+      - --listen=0.0.0.0:50071
+      - --replay=replay-0:50061,replay-1:50061
+      - --config=/etc/l2e/config.toml
+      - --checkpoint-dir=/var/lib/l2e/checkpoints
+      - --resume-if-present=/var/lib/l2e/checkpoints
+      - --log-format=${L2E_LOG_FORMAT:-text}
+    # Owns the IPC namespace (and /dev/shm) that actors and the evaluator join.
+    ipc: shareable
+    shm_size: 1gb
+    volumes:
+      - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - learner-checkpoints:/var/lib/l2e/checkpoints
+      - iceoryx2:/tmp/iceoryx2
+    ports: ["127.0.0.1::50071"]
+    stop_grace_period: 60s
+    depends_on:
+      replay-0: { condition: service_healthy }
+      replay-1: { condition: service_healthy }
+    healthcheck:
+      <<: *health
+      test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50071"]
+    # GPU: docker-compose.gpu.yml reserves one NVIDIA GPU and sets sac.device = "cuda".
+
+  actor:
+    <<: *l2e
+    # `docker compose up --scale actor=N`: each replica's id is its container host name.
+    command:
+      - actor
+      - --id=auto
+      - --planner=planner:50051
+      - --replay=replay-0:50061,replay-1:50061
+      - --weights=shm
+      - --listen=0.0.0.0:50081
+      - --config=/etc/l2e/config.toml
+      - --log-format=${L2E_LOG_FORMAT:-text}
+    ipc: "service:learner"
+    volumes:
+      - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - iceoryx2:/tmp/iceoryx2
+    ports: ["127.0.0.1::50081"]
+    stop_grace_period: 30s
+    depends_on:
+      planner: { condition: service_healthy }
+      replay-0: { condition: service_healthy }
+      replay-1: { condition: service_healthy }
+      learner: { condition: service_healthy }
+    healthcheck:
+      <<: *health
+      test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50081"]
+
+  evaluator:
+    <<: *l2e
+    command:
+      - evaluator
+      - --id=evaluator
+      - --planner=planner:50051
+      - --replay=replay-0:50061,replay-1:50061
+      - --weights=shm
+      - --curve=/var/lib/l2e/curves/curve.csv
+      - --listen=0.0.0.0:50081
+      - --config=/etc/l2e/config.toml
+      - --log-format=${L2E_LOG_FORMAT:-text}
+    ipc: "service:learner"
+    volumes:
+      - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - iceoryx2:/tmp/iceoryx2
+      - curves:/var/lib/l2e/curves
+    ports: ["127.0.0.1::50081"]
+    depends_on:
+      planner: { condition: service_healthy }
+      replay-0: { condition: service_healthy }
+      replay-1: { condition: service_healthy }
+      learner: { condition: service_healthy }
+    healthcheck:
+      <<: *health
+      test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50081"]
+
+volumes:
+  replay-0-data:
+  replay-1-data:
+  learner-checkpoints:
+  iceoryx2:
+  curves:

@@ -1,0 +1,134 @@
+# The evaluator: the actor in deterministic mode, appending the learning curve
+# (success rate against environment steps) to a CSV on its volume.
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: evaluator-curves
+spec:
+  accessModes: ["ReadWriteOnce"]
+  resources:
+    requests:
+      storage: 1Gi
+---
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: evaluator
+spec:
+  replicas: 1
+  strategy:
+    type: Recreate
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: l2e-evaluator
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: l2e-evaluator
+    spec:
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      terminationGracePeriodSeconds: 60
+      containers:
+        - name: evaluator
+          image: l2e
+          imagePullPolicy: IfNotPresent
+          args:
+            - evaluator
+            - --id=evaluator
+            - --planner=planner:50051
+            - --replay=replay-0.replay:50061,replay-1.replay:50061
+            - --weights=grpc://learner:50071
+            - --curve=/var/lib/l2e/curves/curve.csv
+            - --listen=0.0.0.0:50081
+            - --config=/etc/l2e/configs/$(CONFIG_FILE)
+            - --log-format=json
+          ports:
+            - name: grpc
+              containerPort: 50081
+          envFrom:
+            - configMapRef:
+                name: l2e-run
+            - configMapRef:
+                name: l2e-overrides
+          env:
+            - name: HOME
+              value: /tmp
+            # PLACEHOLDER (not implemented yet): the shared RPC token; the binaries ignore it today.
+            - name: L2E_TOKEN
+              valueFrom:
+                secretKeyRef:
+                  name: l2e-token
+                  key: token
+                  optional: true
+            # PLACEHOLDER (not implemented yet): TLS material (tls.crt, tls.key, ca.crt).
+            - name: L2E_TLS_DIR
+              value: /etc/l2e/tls
+          resources:
+            requests:
+              cpu: "1"
+              memory: 512Mi
+            limits:
+              memory: 2Gi
+          # gRPC health (grpc.health.v1, service ""): SERVING while up, NOT_SERVING when draining.
+          startupProbe:
+            grpc:
+              port: 50081
+            periodSeconds: 2
+            failureThreshold: 60
+          readinessProbe:
+            grpc:
+              port: 50081
+            periodSeconds: 5
+          livenessProbe:
+            grpc:
+              port: 50081
+            periodSeconds: 10
+            failureThreshold: 6
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: configs
+              mountPath: /etc/l2e/configs
+              readOnly: true
+            - name: tls
+              mountPath: /etc/l2e/tls
+              readOnly: true
+            - name: tmp
+              mountPath: /tmp
+            - name: curves
+              mountPath: /var/lib/l2e/curves
+      volumes:
+        - name: configs
+          configMap:
+            name: l2e-configs
+        - name: tls
+          secret:
+            secretName: l2e-tls
+            optional: true
+        - name: tmp
+          emptyDir: {}
+        - name: curves
+          persistentVolumeClaim:
+            claimName: evaluator-curves
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: evaluator
+spec:
+  selector:
+    app.kubernetes.io/name: l2e-evaluator
+  ports:
+    - name: grpc
+      port: 50081
+      targetPort: grpc
+      appProtocol: grpc

@@ -1,0 +1,139 @@
+# The learner: one pod on a GPU node, checkpoints on a volume; restarts resume
+# from the last checkpoint (`--resume-if-present`). Across hosts weights go over
+# gRPC only (`--no-shm`; actors use --weights=grpc://learner:50071).
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: learner-checkpoints
+spec:
+  accessModes: ["ReadWriteOnce"]
+  resources:
+    requests:
+      storage: 10Gi
+---
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: learner
+spec:
+  replicas: 1
+  strategy:
+    type: Recreate
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: l2e-learner
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: l2e-learner
+    spec:
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      terminationGracePeriodSeconds: 120
+      tolerations:
+        - key: nvidia.com/gpu
+          operator: Exists
+          effect: NoSchedule
+      containers:
+        - name: learner
+          image: l2e
+          imagePullPolicy: IfNotPresent
+          args:
+            - learner
+            - --listen=0.0.0.0:50071
+            - --replay=replay-0.replay:50061,replay-1.replay:50061
+            - --checkpoint-dir=/var/lib/l2e/checkpoints
+            - --resume-if-present=/var/lib/l2e/checkpoints
+            - --no-shm
+            - --config=/etc/l2e/configs/$(CONFIG_FILE)
+            - --log-format=json
+          ports:
+            - name: grpc
+              containerPort: 50071
+          envFrom:
+            - configMapRef:
+                name: l2e-run
+            - configMapRef:
+                name: l2e-overrides
+          env:
+            - name: HOME
+              value: /tmp
+            # PLACEHOLDER (not implemented yet): the shared RPC token; the binaries ignore it today.
+            - name: L2E_TOKEN
+              valueFrom:
+                secretKeyRef:
+                  name: l2e-token
+                  key: token
+                  optional: true
+            # PLACEHOLDER (not implemented yet): TLS material (tls.crt, tls.key, ca.crt).
+            - name: L2E_TLS_DIR
+              value: /etc/l2e/tls
+          resources:
+            requests:
+              cpu: "4"
+              memory: 8Gi
+            limits:
+              memory: 32Gi
+              nvidia.com/gpu: 1
+          # gRPC health (grpc.health.v1, service ""): SERVING while up, NOT_SERVING when draining.
+          startupProbe:
+            grpc:
+              port: 50071
+            periodSeconds: 2
+            failureThreshold: 150
+          readinessProbe:
+            grpc:
+              port: 50071
+            periodSeconds: 5
+          livenessProbe:
+            grpc:
+              port: 50071
+            periodSeconds: 10
+            failureThreshold: 6
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: configs
+              mountPath: /etc/l2e/configs
+              readOnly: true
+            - name: tls
+              mountPath: /etc/l2e/tls
+              readOnly: true
+            - name: tmp
+              mountPath: /tmp
+            - name: checkpoints
+              mountPath: /var/lib/l2e/checkpoints
+      volumes:
+        - name: configs
+          configMap:
+            name: l2e-configs
+        - name: tls
+          secret:
+            secretName: l2e-tls
+            optional: true
+        - name: tmp
+          emptyDir: {}
+        - name: checkpoints
+          persistentVolumeClaim:
+            claimName: learner-checkpoints
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: learner
+spec:
+  selector:
+    app.kubernetes.io/name: l2e-learner
+  ports:
+    - name: grpc
+      port: 50071
+      targetPort: grpc
+      appProtocol: grpc

@@ -1,0 +1,111 @@
+# The planner: stateless, scale with replicas (plans are batched per call).
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: planner
+spec:
+  replicas: 1
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: l2e-planner
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: l2e-planner
+    spec:
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      terminationGracePeriodSeconds: 30
+      containers:
+        - name: planner
+          image: l2e
+          imagePullPolicy: IfNotPresent
+          args:
+            - planner
+            - --listen=0.0.0.0:50051
+            - --config=/etc/l2e/configs/$(CONFIG_FILE)
+            - --log-format=json
+          ports:
+            - name: grpc
+              containerPort: 50051
+          envFrom:
+            - configMapRef:
+                name: l2e-run
+            - configMapRef:
+                name: l2e-overrides
+          env:
+            - name: HOME
+              value: /tmp
+            # PLACEHOLDER (not implemented yet): the shared RPC token; the binaries ignore it today.
+            - name: L2E_TOKEN
+              valueFrom:
+                secretKeyRef:
+                  name: l2e-token
+                  key: token
+                  optional: true
+            # PLACEHOLDER (not implemented yet): TLS material (tls.crt, tls.key, ca.crt).
+            - name: L2E_TLS_DIR
+              value: /etc/l2e/tls
+          resources:
+            requests:
+              cpu: "1"
+              memory: 256Mi
+            limits:
+              memory: 1Gi
+          # gRPC health (grpc.health.v1, service ""): SERVING while up, NOT_SERVING when draining.
+          startupProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 2
+            failureThreshold: 60
+          readinessProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 5
+          livenessProbe:
+            grpc:
+              port: 50051
+            periodSeconds: 10
+            failureThreshold: 6
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: configs
+              mountPath: /etc/l2e/configs
+              readOnly: true
+            - name: tls
+              mountPath: /etc/l2e/tls
+              readOnly: true
+            - name: tmp
+              mountPath: /tmp
+      volumes:
+        - name: configs
+          configMap:
+            name: l2e-configs
+        - name: tls
+          secret:
+            secretName: l2e-tls
+            optional: true
+        - name: tmp
+          emptyDir: {}
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: planner
+spec:
+  selector:
+    app.kubernetes.io/name: l2e-planner
+  ports:
+    - name: grpc
+      port: 50051
+      targetPort: grpc
+      appProtocol: grpc

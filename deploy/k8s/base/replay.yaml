@@ -1,0 +1,130 @@
+# Replay shards: one pod per shard (the shard index is the pod ordinal,
+# `--shard=auto`), each with its own volume for the write-ahead log. Actors and
+# the learner address them as replay-N.replay (the headless Service below).
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: replay
+spec:
+  serviceName: replay
+  replicas: 2
+  podManagementPolicy: Parallel
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: l2e-replay
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: l2e-replay
+    spec:
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      terminationGracePeriodSeconds: 60
+      containers:
+        - name: replay
+          image: l2e
+          imagePullPolicy: IfNotPresent
+          args:
+            - replay
+            - --listen=0.0.0.0:50061
+            - --shard=auto
+            - --data-dir=/var/lib/l2e/replay
+            - --config=/etc/l2e/configs/$(CONFIG_FILE)
+            - --log-format=json
+          ports:
+            - name: grpc
+              containerPort: 50061
+          envFrom:
+            - configMapRef:
+                name: l2e-run
+            - configMapRef:
+                name: l2e-overrides
+          env:
+            - name: HOME
+              value: /tmp
+            # PLACEHOLDER (not implemented yet): the shared RPC token; the binaries ignore it today.
+            - name: L2E_TOKEN
+              valueFrom:
+                secretKeyRef:
+                  name: l2e-token
+                  key: token
+                  optional: true
+            # PLACEHOLDER (not implemented yet): TLS material (tls.crt, tls.key, ca.crt).
+            - name: L2E_TLS_DIR
+              value: /etc/l2e/tls
+          resources:
+            requests:
+              cpu: "2"
+              memory: 4Gi
+            limits:
+              memory: 16Gi
+          # gRPC health (grpc.health.v1, service ""): SERVING while up, NOT_SERVING when draining.
+          startupProbe:
+            grpc:
+              port: 50061
+            periodSeconds: 2
+            failureThreshold: 60
+          readinessProbe:
+            grpc:
+              port: 50061
+            periodSeconds: 5
+          livenessProbe:
+            grpc:
+              port: 50061
+            periodSeconds: 10
+            failureThreshold: 6
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: configs
+              mountPath: /etc/l2e/configs
+              readOnly: true
+            - name: tls
+              mountPath: /etc/l2e/tls
+              readOnly: true
+            - name: tmp
+              mountPath: /tmp
+            - name: data
+              mountPath: /var/lib/l2e/replay
+      volumes:
+        - name: configs
+          configMap:
+            name: l2e-configs
+        - name: tls
+          secret:
+            secretName: l2e-tls
+            optional: true
+        - name: tmp
+          emptyDir: {}
+  volumeClaimTemplates:
+    - metadata:
+        name: data
+      spec:
+        accessModes: ["ReadWriteOnce"]
+        resources:
+          requests:
+            storage: 20Gi
+---
+# Headless: a stable DNS name per shard (replay-0.replay, replay-1.replay).
+apiVersion: v1
+kind: Service
+metadata:
+  name: replay
+spec:
+  clusterIP: None
+  publishNotReadyAddresses: true
+  selector:
+    app.kubernetes.io/name: l2e-replay
+  ports:
+    - name: grpc
+      port: 50061
+      targetPort: grpc
+      appProtocol: grpc

@@ -1,0 +1,148 @@
+//! `l2e-learner`: the SAC learner service (flags, config, telemetry, signals; the rest is the library).
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use l2e_core::Scenario;
+use l2e_core::config::{ConfigSource, RunConfig};
+use l2e_core::telemetry::LogFormat;
+use l2e_learner::server::LearnerConfig;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Trains SAC (gSDE) on batches sampled from every replay shard and serves
+/// l2e.v1.Learner: policy weights as a stream and on request, and status.
+/// Weights also go to actors on this host over shared memory (iceoryx2).
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Args {
+    /// Address to listen on; port 0 picks a free port (the bound address is
+    /// printed to stdout as `listening on ADDR`).
+    #[arg(long, default_value = "127.0.0.1:50071")]
+    listen: String,
+    /// Replay shard endpoints in shard order, comma-separated or repeated.
+    #[arg(long, value_delimiter = ',', required_unless_present = "bench")]
+    replay: Vec<String>,
+    /// Run configuration (TOML); default: the published push-basic config.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Overrides one config key, as `section.key=value` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Continue from the checkpoint in this directory (and keep writing
+    /// checkpoints there unless --checkpoint-dir says otherwise).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Write checkpoints here every sac.checkpoint_every steps and at shutdown.
+    #[arg(long)]
+    checkpoint_dir: Option<PathBuf>,
+    /// Do not publish weights over shared memory (gRPC only).
+    #[arg(long)]
+    no_shm: bool,
+    /// The iceoryx2 weights service name; default `l2e/<run.name>/weights`.
+    #[arg(long)]
+    shm_service: Option<String>,
+    /// Stop after this many gradient steps (checkpoint, drain, exit 0).
+    #[arg(long)]
+    max_steps: Option<u64>,
+    /// Batches buffered ahead of the compute thread.
+    #[arg(long, default_value_t = 8)]
+    prefetch: usize,
+    /// Instance name reported in the status.
+    #[arg(long, default_value = "learner-0")]
+    instance: String,
+    /// Run the learner benchmarks instead of serving and print them as one
+    /// JSON object (`l2e bench` calls this): SAC gradient steps per second with
+    /// the paper's networks and weight publication latency.
+    #[arg(long)]
+    bench: bool,
+    /// Timed gradient steps of --bench.
+    #[arg(long, default_value_t = 30)]
+    bench_steps: usize,
+    /// Log format (logs go to stderr; RUST_LOG filters, default info).
+    #[arg(long, default_value = "text")]
+    log_format: LogFormat,
+}
+
+fn load_config(args: &Args) -> Result<RunConfig> {
+    let mut source = match &args.config {
+        Some(path) => {
+            ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?
+        }
+        None => {
+            let mut s = ConfigSource::new();
+            s.set("run.scenario", Scenario::PushBasic.name())?;
+            s
+        }
+    };
+    source.apply_env(std::env::vars())?;
+    for kv in &args.set {
+        let Some((k, v)) = kv.split_once('=') else {
+            bail!("--set {kv}: expected KEY=VALUE");
+        };
+        source.set(k.trim(), v.trim())?;
+    }
+    Ok(source.build()?)
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    l2e_core::telemetry::init(args.log_format);
+    if args.bench {
+        return bench(args.bench_steps);
+    }
+    tokio::runtime::Runtime::new()?.block_on(serve(args))
+}
+
+async fn serve(args: Args) -> Result<()> {
+    let run = load_config(&args)?;
+    let mut config = LearnerConfig::new(run, args.replay.clone());
+    config.checkpoint_dir = args.checkpoint_dir.clone();
+    config.resume = args.resume.clone();
+    if let Some(dir) = &config.resume {
+        let file = dir.join(l2e_learner::checkpoint::CHECKPOINT_FILE);
+        if !file.exists() {
+            bail!("--resume {}: no checkpoint ({} is missing)", dir.display(), file.display());
+        }
+    }
+    if args.no_shm {
+        config.shm_service = None;
+    } else if let Some(s) = &args.shm_service {
+        config.shm_service = Some(s.clone());
+    }
+    config.max_steps = args.max_steps;
+    config.prefetch = args.prefetch;
+    config.instance = args.instance.clone();
+    config.validate()?;
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .with_context(|| format!("binding {}", args.listen))?;
+    let addr = listener.local_addr()?;
+    tracing::info!(%addr, digest = %config.run.digest(), "listening");
+    let mut stdout = std::io::stdout().lock();
+    writeln!(stdout, "listening on {addr}")?;
+    stdout.flush()?;
+    drop(stdout);
+    l2e_learner::server::run(config, listener, l2e_core::shutdown::signal()).await?;
+    Ok(())
+}
+
+fn bench(steps: usize) -> Result<()> {
+    use l2e_learner::bench::{
+        PAPER_NET_ARCH, grpc_weights_latency_ms, paper_policy_bytes, sac_updates_per_s,
+    };
+    let updates = sac_updates_per_s(&PAPER_NET_ARCH, 256, steps.max(1), 1);
+    let policy = paper_policy_bytes();
+    let shm_us = l2e_core::weights_bus::shm_latency_us(policy.len(), 20);
+    let grpc_ms = grpc_weights_latency_ms(&policy, 20)?;
+    // JSON numbers; a figure that could not be measured is null
+    let num = |x: f64| if x.is_finite() { x.to_string() } else { "null".into() };
+    let out = format!(
+        "{{\"sac_updates_per_s_paper_nets\":{},\"sac_bench_steps\":{steps},\"policy_bytes_paper_nets\":{},\"weights_shm_latency_us\":{},\"weights_grpc_latency_ms\":{}}}",
+        num(updates),
+        policy.len(),
+        num(shm_us),
+        num(grpc_ms)
+    );
+    println!("{out}");
+    Ok(())
+}

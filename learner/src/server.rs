@@ -1,0 +1,215 @@
+//! `run`: builds (or resumes) the learner, starts the input pipeline and the compute thread, and serves Learner, gRPC health and reflection until shutdown or the step limit; drains in order (streams stop, the learner checkpoints, the server stops).
+
+use std::future::Future;
+use std::path::PathBuf;
+
+use l2e_core::config::RunConfig;
+use l2e_proto::v1::learner_server::LearnerServer;
+use tokio::net::TcpListener;
+use tonic::server::NamedService;
+use tracing::{error, info};
+
+use crate::pipeline::{Pipeline, PipelineSettings};
+use crate::sac::{Sac, SacSettings};
+use crate::service::{Identity, LearnerService};
+use crate::train::{Shared, TrainSettings, train_loop};
+use crate::{Error, Result};
+
+/// Largest gRPC message sent or received (weights of the paper's networks
+/// are a few MB; batches of 256 well under one).
+pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+
+/// The fully-qualified name of the learner service (`l2e.v1.Learner`).
+pub const SERVICE_NAME: &str = <LearnerServer<LearnerService> as NamedService>::NAME;
+
+/// Everything `run` needs.
+#[derive(Debug, Clone)]
+pub struct LearnerConfig {
+    /// The run configuration (`[sac]` above all).
+    pub run: RunConfig,
+    /// Replay shard endpoints, in shard order.
+    pub replay: Vec<String>,
+    /// Where checkpoints are written; defaults to `resume` when resuming.
+    pub checkpoint_dir: Option<PathBuf>,
+    /// A checkpoint directory to continue from.
+    pub resume: Option<PathBuf>,
+    /// The iceoryx2 service to publish weights on; none: gRPC only.
+    pub shm_service: Option<String>,
+    /// Stop (checkpoint, drain, return) after this many gradient steps.
+    pub max_steps: Option<u64>,
+    /// Batches buffered ahead of the compute thread.
+    pub prefetch: usize,
+    /// Instance name in the status.
+    pub instance: String,
+}
+
+impl LearnerConfig {
+    /// Defaults for a run: shared memory on the run's weights service, 8
+    /// batches of prefetch, no checkpoints, no step limit.
+    pub fn new(run: RunConfig, replay: Vec<String>) -> Self {
+        let shm_service = Some(l2e_core::weights_bus::service_name(&run.run().name));
+        LearnerConfig {
+            run,
+            replay,
+            checkpoint_dir: None,
+            resume: None,
+            shm_service,
+            max_steps: None,
+            prefetch: 8,
+            instance: "learner-0".to_owned(),
+        }
+    }
+
+    /// Checks what the configuration type cannot.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name, reason: &str| {
+            Err(Error::Invalid {
+                name,
+                reason: reason.to_owned(),
+            })
+        };
+        if self.replay.is_empty() {
+            return bad("--replay", "needs at least one replay shard endpoint");
+        }
+        if let Some(e) = self.replay.iter().find(|e| e.trim().is_empty()) {
+            return bad("--replay", &format!("empty endpoint in the list ({e:?})"));
+        }
+        if self.run.sac().publish_every == 0 {
+            return bad("sac.publish_every", "must be at least 1");
+        }
+        if self.prefetch == 0 {
+            return bad("prefetch", "must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// Builds the learner (restoring `resume` when given) off the runtime, then
+/// serves until `shutdown` completes or `max_steps` is reached: health turns
+/// NOT_SERVING, the sample streams stop, the compute thread publishes and
+/// checkpoints a last time, weight streams end and the server stops.
+pub async fn run(
+    config: LearnerConfig,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<()> {
+    config.validate()?;
+    let settings = SacSettings::from_config(&config.run)?;
+    let resume = config.resume.clone();
+    let sac = tokio::task::spawn_blocking(move || -> Result<Sac> {
+        let mut sac = Sac::new(settings)?;
+        if let Some(dir) = &resume {
+            sac.load_checkpoint(dir)?;
+            info!(dir = %dir.display(), step = sac.steps(), "resumed from checkpoint");
+        }
+        Ok(sac)
+    })
+    .await
+    .map_err(|e| Error::Grpc(format!("learner setup task: {e}")))??;
+    serve(config, sac, listener, shutdown).await
+}
+
+/// Serves an already built learner as [`run`] does.
+pub async fn serve(
+    config: LearnerConfig,
+    sac: Sac,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<()> {
+    config.validate()?;
+    let addr = listener.local_addr().map_err(|e| Error::Io {
+        path: "listener".into(),
+        source: e,
+    })?;
+    let sac_cfg = config.run.sac();
+    let start_step = sac.steps();
+    let device = format!("{:?}", sac.settings().device).to_lowercase();
+    let shards = config.replay.len() as u64;
+    let (pipeline, rx) = Pipeline::start(PipelineSettings {
+        shards: config.replay.clone(),
+        batch_size: sac_cfg.batch_size as u32,
+        min_size: sac_cfg.learning_starts.div_ceil(shards),
+        prefetch: config.prefetch,
+        seed: config.run.run().seed,
+        start_step,
+    });
+    let shared = Shared::new();
+    let service = LearnerService::new(
+        shared.clone(),
+        pipeline.feeds.clone(),
+        Identity {
+            instance: config.instance.clone(),
+            config_digest: config.run.digest(),
+            device: device.clone(),
+            batch_size: sac_cfg.batch_size as u32,
+            shards: config.replay.clone(),
+            shm_service: config.shm_service.clone(),
+        },
+    );
+    let train_settings = TrainSettings {
+        publish_every: sac_cfg.publish_every,
+        checkpoint_every: sac_cfg.checkpoint_every,
+        checkpoint_dir: config.checkpoint_dir.clone().or(config.resume.clone()),
+        max_steps: config.max_steps,
+        shm_service: config.shm_service.clone(),
+    };
+    let (done_tx, done_rx) = tokio::sync::oneshot::channel();
+    let thread_shared = shared.clone();
+    let compute = std::thread::Builder::new()
+        .name("l2e-learner-sac".into())
+        .spawn(move || {
+            let result = train_loop(sac, rx, train_settings, thread_shared).map(|_| ());
+            if let Err(e) = &result {
+                error!(error = %e, "training failed");
+            }
+            let _ = done_tx.send(());
+            result
+        })
+        .map_err(|e| Error::Io {
+            path: "compute thread".into(),
+            source: e,
+        })?;
+    let (reporter, health, reflection) = l2e_proto::serve::health_and_reflection(SERVICE_NAME)
+        .await
+        .map_err(|e| Error::Grpc(e.to_string()))?;
+    let drain_shared = shared.clone();
+    let stopped = async move {
+        tokio::select! {
+            _ = shutdown => info!("shutting down"),
+            _ = done_rx => info!("training ended"),
+        }
+        l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
+        pipeline.stop();
+        drop(pipeline);
+        // the compute thread sees the queue end, publishes and checkpoints
+        let joined = tokio::task::spawn_blocking(move || compute.join()).await;
+        drain_shared.stopping.send_replace(true);
+        joined
+    };
+    let (joined_tx, joined_rx) = tokio::sync::oneshot::channel();
+    let shutdown = async move {
+        let joined = stopped.await;
+        let _ = joined_tx.send(joined);
+    };
+    info!(%addr, %device, shards, start_step, "learner serving");
+    let served = tonic::transport::Server::builder()
+        .add_service(health)
+        .add_service(reflection)
+        .add_service(
+            LearnerServer::new(service)
+                .max_decoding_message_size(MAX_MESSAGE_BYTES)
+                .max_encoding_message_size(MAX_MESSAGE_BYTES),
+        )
+        .serve_with_incoming_shutdown(l2e_proto::serve::incoming(listener), shutdown)
+        .await;
+    let trained = match joined_rx.await {
+        Ok(Ok(Ok(result))) => result,
+        Ok(Ok(Err(_))) => Err(Error::Grpc("the compute thread panicked".into())),
+        Ok(Err(e)) => Err(Error::Grpc(format!("joining the compute thread: {e}"))),
+        Err(_) => Err(Error::Grpc("the server stopped before the drain".into())),
+    };
+    served.map_err(|e| Error::Grpc(e.to_string()))?;
+    trained?;
+    info!("learner stopped");
+    Ok(())
+}

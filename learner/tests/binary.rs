@@ -1,0 +1,198 @@
+//! The `l2e-learner` binary: weights reach a subscriber in another process over real iceoryx2 shared memory and over gRPC, SIGTERM drains with a checkpoint, bad flags are named.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use l2e_core::config::{ConfigSource, RunConfig};
+use l2e_core::weights_bus::WeightsSubscriber;
+use l2e_proto::v1 as pb;
+use l2e_proto::v1::learner_client::LearnerClient;
+use tokio::net::TcpListener;
+
+const SETTINGS: [(&str, &str); 11] = [
+    ("run.scenario", "maze"),
+    ("run.seed", "5"),
+    ("env.maze_obstacles", "0"),
+    ("sac.net_arch", "[32, 32]"),
+    ("sac.batch_size", "32"),
+    ("sac.learning_starts", "200"),
+    ("sac.publish_every", "10"),
+    ("sac.checkpoint_every", "0"),
+    ("replay.rate_limiter", "false"),
+    ("replay.strategy", "\"uniform\""),
+    ("replay.n", "2"),
+];
+
+fn run_config(name: &str) -> RunConfig {
+    let mut s = ConfigSource::new();
+    for (k, v) in SETTINGS {
+        s.set(k, v).unwrap();
+    }
+    s.set("run.name", name).unwrap();
+    s.build().unwrap()
+}
+
+struct Learner {
+    child: Child,
+    addr: String,
+}
+
+impl Drop for Learner {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start_learner(name: &str, replay: &str, extra: &[&str]) -> Learner {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_l2e-learner"));
+    cmd.args(["--listen", "127.0.0.1:0", "--replay", replay]);
+    for (k, v) in SETTINGS {
+        cmd.args(["--set", &format!("{k}={v}")]);
+    }
+    cmd.args(["--set", &format!("run.name={name}")]);
+    cmd.args(extra);
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start l2e-learner");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+        .to_owned();
+    Learner { child, addr }
+}
+
+async fn shard(run: &RunConfig) -> String {
+    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let mut cfg = l2e_replay::ShardConfig::new(run.clone(), 0);
+    cfg.workers = 1;
+    tokio::spawn(l2e_replay::run(cfg, listener, std::future::pending()));
+    let r = l2e_replay::load::run_load_with(&addr, 4, 1, run, 3)
+        .await
+        .unwrap();
+    assert_eq!(r.acked, 4);
+    addr
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints() {
+    let name = format!("bin-{}", std::process::id());
+    let run = run_config(&name);
+    let replay = shard(&run).await;
+    let dir = tempfile::tempdir().unwrap();
+    let service = l2e_core::weights_bus::service_name(&name);
+    // subscribed before the learner exists: the service is opened with the same settings
+    let mut sub = WeightsSubscriber::open(&service).expect("open subscriber");
+    let learner = start_learner(
+        &name,
+        &replay,
+        &["--checkpoint-dir", dir.path().to_str().unwrap()],
+    );
+
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let mut versions = Vec::new();
+    let mut last = None;
+    while versions.len() < 2 && Instant::now() < deadline {
+        match sub.try_latest().expect("receive") {
+            Some(w) => {
+                versions.push(w.version);
+                last = Some(w);
+            }
+            None => tokio::time::sleep(Duration::from_millis(20)).await,
+        }
+    }
+    assert!(versions.len() >= 2, "shm versions seen: {versions:?}");
+    assert!(versions.windows(2).all(|w| w[1] > w[0]), "{versions:?}");
+    let shm = last.unwrap();
+    let tensors = safetensors::SafeTensors::deserialize(&shm.data).expect("valid safetensors");
+    assert!(!tensors.names().is_empty());
+
+    // the same weights over gRPC
+    let mut client = LearnerClient::connect(format!("http://{}", learner.addr))
+        .await
+        .unwrap()
+        .max_decoding_message_size(64 << 20);
+    let mut stream = client
+        .subscribe_weights(pb::SubscribeWeightsRequest {
+            after_version: shm.version,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let newer = tokio::time::timeout(Duration::from_secs(60), stream.message())
+        .await
+        .expect("a newer version over gRPC")
+        .unwrap()
+        .unwrap();
+    assert!(newer.version > shm.version);
+    // and the shm subscriber sees that version (or a newer one) too
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut seen = shm.version;
+    while seen < newer.version && Instant::now() < deadline {
+        if let Some(w) = sub.try_latest().unwrap() {
+            seen = w.version;
+            if w.version == newer.version {
+                assert_eq!(w.data, newer.data.to_vec(), "shm and gRPC carry the same bytes");
+            }
+        } else {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+    assert!(seen >= newer.version, "shm stuck at {seen}");
+
+    // SIGTERM: drain, checkpoint, exit 0
+    let status = client
+        .status(pb::StatusRequest {})
+        .await
+        .unwrap()
+        .into_inner();
+    let steps = match status.detail {
+        Some(pb::status::Detail::Learner(l)) => l.gradient_steps,
+        _ => panic!("learner status"),
+    };
+    let pid = learner.child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let mut learner = learner;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let code = loop {
+        if let Some(s) = learner.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "the learner did not stop on SIGTERM");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    assert!(code.success(), "exit {code:?}");
+    let ckpt = std::fs::read(dir.path().join(l2e_learner::checkpoint::CHECKPOINT_FILE)).unwrap();
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&ckpt).unwrap();
+    let saved: u64 = meta.metadata().as_ref().unwrap()["steps"].parse().unwrap();
+    assert!(saved >= steps, "{saved} < {steps}");
+}
+
+#[test]
+fn bad_flags_are_named() {
+    let out = Command::new(env!("CARGO_BIN_EXE_l2e-learner"))
+        .args(["--listen", "127.0.0.1:0", "--replay", "127.0.0.1:1"])
+        .args(["--resume", "/nonexistent/ckpt"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--resume") && err.contains("/nonexistent/ckpt"), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_l2e-learner"))
+        .args(["--listen", "127.0.0.1:0", "--replay", "127.0.0.1:1"])
+        .args(["--set", "sac.batch_size=many"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("sac.batch_size"), "{err}");
+}

@@ -1,0 +1,803 @@
+//! Deployment tests: the Kubernetes manifests (kustomize) render and pass schema
+//! validation with the topology the architecture asks for; the compose file
+//! validates and shares shared memory with the learner; the image entrypoint
+//! maps roles to binaries; the image builds offline and loads libtorch (ignored by
+//! default: minutes); a compose cluster trains (ignored by default: minutes).
+//!
+//! Tools: `kubectl` (kustomize), `docker` with compose (v2 plugin or v1
+//! `docker-compose`), and Python tools installed by `scripts/py-tools.sh` into a
+//! venv under the cache (kubernetes-validate, PyYAML). A missing tool fails the
+//! test, naming the tool.
+//!
+//! Run the slow ones with
+//! `cargo test -p l2e-tests --test deploy -- --ignored --nocapture`.
+
+use anyhow::{Context, Result, bail, ensure};
+use serde_json::Value;
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// The repository root.
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
+}
+
+fn deploy() -> PathBuf {
+    repo().join("deploy")
+}
+
+/// Runs `cmd`, failing with its stderr when it exits non-zero.
+fn run(cmd: &mut Command) -> Result<Output> {
+    let shown = format!("{cmd:?}");
+    let out = cmd
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("starting {shown} (is the tool installed?)"))?;
+    if !out.status.success() {
+        bail!(
+            "{shown} failed ({}):\n{}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(out)
+}
+
+fn stdout(cmd: &mut Command) -> Result<String> {
+    Ok(String::from_utf8(run(cmd)?.stdout)?)
+}
+
+/// The bin directory of the Python tools' venv (made once by scripts/py-tools.sh).
+fn py_tools() -> Result<&'static Path> {
+    static BIN: OnceLock<std::result::Result<PathBuf, String>> = OnceLock::new();
+    let bin = BIN.get_or_init(|| {
+        let out = stdout(Command::new("bash").arg(repo().join("scripts/py-tools.sh")))
+            .map_err(|e| format!("scripts/py-tools.sh could not install the Python tools (pip needs PyPI): {e:#}"))?;
+        let line = out.lines().last().unwrap_or_default().trim().to_owned();
+        Ok(PathBuf::from(line))
+    });
+    match bin {
+        Ok(p) => Ok(p.as_path()),
+        Err(e) => bail!("{e}"),
+    }
+}
+
+/// Every YAML document of `text` as JSON (null documents dropped), via PyYAML.
+fn yaml_docs(text: &str) -> Result<Vec<Value>> {
+    let py = py_tools()?.join("python");
+    let mut child = Command::new(&py)
+        .args([
+            "-c",
+            "import json, sys, yaml; print(json.dumps([d for d in yaml.safe_load_all(sys.stdin) if d is not None]))",
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("starting {}", py.display()))?;
+    child
+        .stdin
+        .take()
+        .expect("piped stdin")
+        .write_all(text.as_bytes())?;
+    let out = child.wait_with_output()?;
+    ensure!(
+        out.status.success(),
+        "YAML parse failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    match serde_json::from_slice(&out.stdout)? {
+        Value::Array(docs) => Ok(docs),
+        other => bail!("expected a list of documents, got {other}"),
+    }
+}
+
+// ---------------------------------------------------------------- Kubernetes
+
+/// Kubernetes versions the manifests are validated against: the oldest with
+/// GA gRPC probes that we claim, and kubernetes-validate's newest.
+const K8S_VERSIONS: [&str; 2] = ["1.30.0", "1.37.0"];
+
+fn kustomize(dir: &str) -> Result<String> {
+    stdout(Command::new("kubectl").arg("kustomize").arg(deploy().join(dir)))
+}
+
+/// Schema-validates rendered manifests (strict: unknown fields are errors).
+fn validate_k8s(name: &str, rendered: &str) -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("l2e-deploy-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let file = dir.join(format!("{}.yaml", name.replace('/', "-")));
+    std::fs::write(&file, rendered)?;
+    for version in K8S_VERSIONS {
+        run(Command::new(py_tools()?.join("kubernetes-validate"))
+            .args(["--strict", "--quiet", "-k", version])
+            .arg(&file))
+        .with_context(|| format!("{name} against Kubernetes {version}"))?;
+    }
+    Ok(())
+}
+
+/// The rendered objects of one kustomization, by (kind, name without a generator hash).
+struct Rendered {
+    name: String,
+    objects: Vec<Value>,
+}
+
+impl Rendered {
+    fn load(dir: &str) -> Result<Self> {
+        let text = kustomize(dir)?;
+        validate_k8s(dir, &text)?;
+        Ok(Rendered {
+            name: dir.to_owned(),
+            objects: yaml_docs(&text)?,
+        })
+    }
+
+    fn find(&self, kind: &str, name: &str) -> Result<&Value> {
+        self.objects
+            .iter()
+            .find(|o| o["kind"] == kind && o["metadata"]["name"] == name)
+            .with_context(|| format!("{}: no {kind} {name}", self.name))
+    }
+
+    /// A generated ConfigMap (its name carries a content hash).
+    fn config_map(&self, prefix: &str) -> Result<&Value> {
+        self.objects
+            .iter()
+            .find(|o| {
+                o["kind"] == "ConfigMap"
+                    && o["metadata"]["name"]
+                        .as_str()
+                        .is_some_and(|n| n.starts_with(&format!("{prefix}-")))
+            })
+            .with_context(|| format!("{}: no ConfigMap {prefix}-*", self.name))
+    }
+
+    fn workloads(&self) -> impl Iterator<Item = &Value> {
+        self.objects
+            .iter()
+            .filter(|o| matches!(o["kind"].as_str(), Some("Deployment" | "StatefulSet")))
+    }
+}
+
+fn container(workload: &Value) -> &Value {
+    &workload["spec"]["template"]["spec"]["containers"][0]
+}
+
+fn args(workload: &Value) -> Vec<String> {
+    container(workload)["args"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str().map(str::to_owned)).collect())
+        .unwrap_or_default()
+}
+
+/// The value of `--flag=value` in a workload's args.
+fn flag(workload: &Value, flag: &str) -> Option<String> {
+    let prefix = format!("{flag}=");
+    args(workload)
+        .into_iter()
+        .find_map(|a| a.strip_prefix(&prefix).map(str::to_owned))
+}
+
+fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<()> {
+    let name = &r.name;
+    // Namespace and configs: the ConfigMap holds deploy/configs verbatim.
+    r.find("Namespace", "l2e")?;
+    let configs = r.config_map("l2e-configs")?;
+    let smoke = std::fs::read_to_string(deploy().join("configs/maze-smoke.toml"))?;
+    ensure!(
+        configs["data"]["maze-smoke.toml"] == smoke.as_str(),
+        "{name}: l2e-configs does not hold deploy/configs/maze-smoke.toml verbatim"
+    );
+    let run_cm = r.config_map("l2e-run")?;
+    ensure!(
+        run_cm["data"]["CONFIG_FILE"] == config_file,
+        "{name}: CONFIG_FILE is {}, expected {config_file}",
+        run_cm["data"]["CONFIG_FILE"]
+    );
+    ensure!(
+        configs["data"][config_file].is_string(),
+        "{name}: {config_file} is not in l2e-configs"
+    );
+    let overrides = r.config_map("l2e-overrides")?;
+    let shards: u64 = overrides["data"]["L2E_CLUSTER_REPLAY_SHARDS"]
+        .as_str()
+        .context("L2E_CLUSTER_REPLAY_SHARDS")?
+        .parse()?;
+
+    // Planner: Deployment behind a Service.
+    r.find("Deployment", "planner")?;
+    r.find("Service", "planner")?;
+
+    // Replay: StatefulSet with a volume per shard, headless Service, shard = ordinal.
+    let replay = r.find("StatefulSet", "replay")?;
+    ensure!(
+        replay["spec"]["replicas"] == shards,
+        "{name}: replay replicas != cluster.replay_shards ({shards})"
+    );
+    ensure!(replay["spec"]["serviceName"] == "replay");
+    let vct = replay["spec"]["volumeClaimTemplates"]
+        .as_array()
+        .context("replay has no volumeClaimTemplates")?;
+    ensure!(
+        vct.len() == 1 && vct[0]["metadata"]["name"] == "data",
+        "{name}: replay volumeClaimTemplates: {vct:?}"
+    );
+    let mounts = container(replay)["volumeMounts"].as_array().context("mounts")?;
+    let data_dir = flag(replay, "--data-dir").context("replay --data-dir")?;
+    ensure!(
+        mounts.iter().any(|m| m["name"] == "data" && m["mountPath"] == data_dir.as_str()),
+        "{name}: the shard volume is not mounted at --data-dir {data_dir}"
+    );
+    ensure!(flag(replay, "--shard").as_deref() == Some("auto"));
+    let headless = r.find("Service", "replay")?;
+    ensure!(headless["spec"]["clusterIP"] == "None", "{name}: replay Service is not headless");
+
+    // The shard list every client uses names every shard, in order.
+    let expected_replay: Vec<String> = (0..shards).map(|i| format!("replay-{i}.replay:50061")).collect();
+    for w in ["learner", "actor", "evaluator"] {
+        let obj = r.find("Deployment", w)?;
+        let list = flag(obj, "--replay").with_context(|| format!("{w} --replay"))?;
+        ensure!(
+            list.split(',').map(str::to_owned).collect::<Vec<_>>() == expected_replay,
+            "{name}: {w} --replay={list}, expected {expected_replay:?}"
+        );
+    }
+
+    // Learner: GPU limit (or none), checkpoints on a PVC, gRPC-only weights.
+    let learner = r.find("Deployment", "learner")?;
+    let limits = &container(learner)["resources"]["limits"];
+    if gpu {
+        ensure!(
+            limits["nvidia.com/gpu"] == 1,
+            "{name}: learner has no nvidia.com/gpu: 1 limit"
+        );
+        ensure!(overrides["data"]["L2E_SAC_DEVICE"] == "cuda");
+    } else {
+        ensure!(
+            limits.get("nvidia.com/gpu").is_none(),
+            "{name}: learner asks for a GPU"
+        );
+        ensure!(learner["spec"]["template"]["spec"].get("tolerations").is_none());
+        ensure!(overrides["data"]["L2E_SAC_DEVICE"] == "cpu");
+    }
+    let ckpt = flag(learner, "--checkpoint-dir").context("learner --checkpoint-dir")?;
+    let claim = learner["spec"]["template"]["spec"]["volumes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .find_map(|v| v["persistentVolumeClaim"]["claimName"].as_str())
+        .context("learner has no PVC volume")?;
+    r.find("PersistentVolumeClaim", claim)?;
+    ensure!(
+        container(learner)["volumeMounts"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .any(|m| m["mountPath"] == ckpt.as_str()),
+        "{name}: nothing mounted at --checkpoint-dir {ckpt}"
+    );
+    ensure!(args(learner).contains(&"--no-shm".to_owned()));
+    r.find("Service", "learner")?;
+
+    // Actors: spread over nodes, weights over gRPC, ids from pod names.
+    let actor = r.find("Deployment", "actor")?;
+    ensure!(actor["spec"]["replicas"] == actors, "{name}: actor replicas");
+    ensure!(flag(actor, "--weights").as_deref() == Some("grpc://learner:50071"));
+    ensure!(flag(actor, "--id").as_deref() == Some("auto"));
+    let spread = &actor["spec"]["template"]["spec"]["topologySpreadConstraints"][0];
+    ensure!(
+        spread["topologyKey"] == "kubernetes.io/hostname",
+        "{name}: actors are not spread over nodes"
+    );
+
+    // Evaluator: the evaluator role, a curve on a volume.
+    let evaluator = r.find("Deployment", "evaluator")?;
+    ensure!(args(evaluator).first().map(String::as_str) == Some("evaluator"));
+    ensure!(flag(evaluator, "--weights").as_deref() == Some("grpc://learner:50071"));
+    ensure!(flag(evaluator, "--curve").is_some());
+
+    // Every workload: native gRPC probes on its serving port, the configs
+    // mounted, the config file and overrides from the generated ConfigMaps.
+    let generated: BTreeSet<&str> = r
+        .objects
+        .iter()
+        .filter(|o| o["kind"] == "ConfigMap")
+        .filter_map(|o| o["metadata"]["name"].as_str())
+        .collect();
+    let mut roles = BTreeSet::new();
+    for w in r.workloads() {
+        let wname = w["metadata"]["name"].as_str().unwrap_or("?");
+        let c = container(w);
+        let port = &c["ports"][0]["containerPort"];
+        ensure!(port.is_u64(), "{name}: {wname} has no container port");
+        for probe in ["readinessProbe", "livenessProbe", "startupProbe"] {
+            ensure!(
+                c[probe]["grpc"]["port"] == *port,
+                "{name}: {wname} {probe} is not a gRPC probe on port {port}"
+            );
+        }
+        ensure!(
+            flag(w, "--listen").is_some_and(|l| l.ends_with(&format!(":{port}"))),
+            "{name}: {wname} does not listen on its container port {port}"
+        );
+        ensure!(flag(w, "--config").as_deref() == Some("/etc/l2e/configs/$(CONFIG_FILE)"));
+        let env_from: Vec<&str> = c["envFrom"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e["configMapRef"]["name"].as_str())
+            .collect();
+        ensure!(env_from.len() == 2, "{name}: {wname} envFrom {env_from:?}");
+        for cm in env_from {
+            ensure!(generated.contains(cm), "{name}: {wname} refers to a missing ConfigMap {cm}");
+        }
+        let volumes = w["spec"]["template"]["spec"]["volumes"].as_array().context("volumes")?;
+        let configs_volume = volumes
+            .iter()
+            .find(|v| v["name"] == "configs")
+            .context("configs volume")?;
+        let cm = configs_volume["configMap"]["name"].as_str().unwrap_or_default();
+        ensure!(generated.contains(cm), "{name}: {wname} mounts a missing ConfigMap {cm}");
+        ensure!(
+            w["spec"]["template"]["metadata"]["labels"]["app.kubernetes.io/part-of"] == "l2e",
+            "{name}: {wname} pods lack the part-of label the NetworkPolicy admits"
+        );
+        roles.insert(args(w).first().cloned().unwrap_or_default());
+    }
+    let expected: BTreeSet<String> = ["planner", "replay", "learner", "actor", "evaluator"]
+        .map(str::to_owned)
+        .into();
+    ensure!(roles == expected, "{name}: roles {roles:?}");
+    Ok(())
+}
+
+#[test]
+fn k8s_base_and_overlays_render_validate_and_hold_the_topology() -> Result<()> {
+    let start = Instant::now();
+    check_k8s(&Rendered::load("k8s/base")?, true, 4, "maze-smoke.toml")?;
+    check_k8s(&Rendered::load("k8s/overlays/cpu")?, false, 2, "maze-smoke.toml")?;
+    check_k8s(&Rendered::load("k8s/overlays/paper-maze")?, true, 16, "maze.toml")?;
+    println!("k8s manifests checked in {:.1} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+// ---------------------------------------------------------------- compose
+
+/// `docker compose` (v2 plugin) when present, else `docker-compose` (v1).
+fn compose() -> Command {
+    static V2: OnceLock<bool> = OnceLock::new();
+    let v2 = *V2.get_or_init(|| {
+        Command::new("docker")
+            .args(["compose", "version"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    });
+    let mut cmd = if v2 {
+        let mut c = Command::new("docker");
+        c.arg("compose");
+        c
+    } else {
+        Command::new("docker-compose")
+    };
+    cmd.current_dir(deploy());
+    cmd
+}
+
+/// `docker compose config` of the given files, as JSON.
+fn compose_config(files: &[&str]) -> Result<Value> {
+    let mut cmd = compose();
+    for f in files {
+        cmd.arg("-f").arg(f);
+    }
+    let text = stdout(cmd.arg("config"))?;
+    yaml_docs(&text)?.into_iter().next().context("empty compose config")
+}
+
+/// A compose size (`1gb`, `512m`, bytes) in bytes.
+fn size_bytes(v: &Value) -> Result<u64> {
+    if let Some(n) = v.as_u64() {
+        return Ok(n);
+    }
+    let s = v.as_str().context("size")?.to_ascii_lowercase();
+    let digits: String = s.chars().take_while(char::is_ascii_digit).collect();
+    let n: u64 = digits.parse().with_context(|| format!("size {s}"))?;
+    let unit = s[digits.len()..].trim_end_matches('b');
+    Ok(n * match unit {
+        "" => 1,
+        "k" => 1 << 10,
+        "m" => 1 << 20,
+        "g" => 1 << 30,
+        other => bail!("unit {other} in {s}"),
+    })
+}
+
+/// Volume mounts of a compose service as (target -> source).
+fn mounts(service: &Value) -> BTreeMap<String, String> {
+    service["volumes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|v| match v {
+            Value::String(s) => {
+                let mut parts = s.split(':');
+                let source = parts.next()?.to_owned();
+                Some((parts.next()?.to_owned(), source))
+            }
+            obj => Some((
+                obj["target"].as_str()?.to_owned(),
+                obj["source"].as_str().unwrap_or_default().to_owned(),
+            )),
+        })
+        .collect()
+}
+
+fn command(service: &Value) -> Vec<String> {
+    service["command"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|v| v.as_str().map(str::to_owned))
+        .collect()
+}
+
+fn env(service: &Value, key: &str) -> Option<String> {
+    match &service["environment"] {
+        Value::Object(m) => m.get(key).and_then(|v| v.as_str().map(str::to_owned)),
+        Value::Array(a) => a.iter().find_map(|e| {
+            e.as_str()?
+                .strip_prefix(&format!("{key}="))
+                .map(str::to_owned)
+        }),
+        _ => None,
+    }
+}
+
+#[test]
+fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
+    let c = compose_config(&["docker-compose.yml"])?;
+    let services = c["services"].as_object().context("services")?;
+    let names: BTreeSet<&str> = services.keys().map(String::as_str).collect();
+    let expected: BTreeSet<&str> =
+        ["planner", "replay-0", "replay-1", "learner", "actor", "evaluator"].into();
+    ensure!(names == expected, "services {names:?}");
+
+    let smoke = deploy().join("configs/maze-smoke.toml");
+    for (name, s) in services {
+        // One image for all roles, chosen by the command's first word.
+        ensure!(s["image"].is_string(), "{name}: no image");
+        let role = command(s).first().cloned().unwrap_or_default();
+        ensure!(
+            name.starts_with(&role),
+            "{name}: command starts with {role:?}"
+        );
+        // Health check through the entrypoint's gRPC health probe on the listen port.
+        let test = s["healthcheck"]["test"].as_array().context("healthcheck")?;
+        let listen = command(s)
+            .iter()
+            .find_map(|a| a.strip_prefix("--listen=0.0.0.0:").map(str::to_owned))
+            .with_context(|| format!("{name}: no --listen=0.0.0.0:PORT"))?;
+        ensure!(
+            test.iter().any(|t| t == "health")
+                && test.iter().any(|t| *t == format!("127.0.0.1:{listen}").as_str()),
+            "{name}: healthcheck {test:?} does not probe port {listen}"
+        );
+        // The smoke config mounted where --config points.
+        let m = mounts(s);
+        ensure!(
+            m.get("/etc/l2e/config.toml").map(PathBuf::from) == Some(smoke.clone()),
+            "{name}: config mount {:?}",
+            m.get("/etc/l2e/config.toml")
+        );
+        ensure!(command(s).contains(&"--config=/etc/l2e/config.toml".to_owned()));
+        ensure!(
+            env(s, "L2E_CLUSTER_REPLAY_SHARDS").as_deref() == Some("2"),
+            "{name}: cluster.replay_shards override"
+        );
+        ensure!(env(s, "L2E_TOKEN").is_some(), "{name}: no L2E_TOKEN placeholder");
+    }
+
+    // Each shard has its own named volume at its --data-dir.
+    let volumes = c["volumes"].as_object().context("volumes")?;
+    for shard in ["replay-0", "replay-1"] {
+        let s = &services[shard];
+        let dir = command(s)
+            .iter()
+            .find_map(|a| a.strip_prefix("--data-dir=").map(str::to_owned))
+            .context("--data-dir")?;
+        let source = mounts(s).get(&dir).cloned().context("no volume at --data-dir")?;
+        ensure!(volumes.contains_key(&source), "{shard}: {source} is not a named volume");
+        ensure!(command(s).contains(&format!("--shard={}", &shard[7..])));
+    }
+
+    // The learner owns the IPC namespace with room for iceoryx2's segments;
+    // actors and the evaluator join it and share its /tmp/iceoryx2.
+    let learner = &services["learner"];
+    ensure!(learner["ipc"] == "shareable", "learner ipc {}", learner["ipc"]);
+    let shm = size_bytes(&learner["shm_size"])?;
+    ensure!(shm >= 256 << 20, "learner shm_size {shm} < 256 MiB");
+    let iox = mounts(learner).get("/tmp/iceoryx2").cloned().context("learner /tmp/iceoryx2")?;
+    ensure!(volumes.contains_key(&iox));
+    for name in ["actor", "evaluator"] {
+        let s = &services[name];
+        ensure!(s["ipc"] == "service:learner", "{name} ipc {}", s["ipc"]);
+        ensure!(
+            mounts(s).get("/tmp/iceoryx2") == Some(&iox),
+            "{name} does not share the learner's /tmp/iceoryx2"
+        );
+        ensure!(command(s).contains(&"--weights=shm".to_owned()));
+        ensure!(
+            s["depends_on"]["learner"]["condition"] == "service_healthy",
+            "{name} does not wait for a healthy learner"
+        );
+    }
+    // Scalable actors: no fixed name or host port, ids from the host name.
+    let actor = &services["actor"];
+    ensure!(actor.get("container_name").is_none());
+    ensure!(command(actor).contains(&"--id=auto".to_owned()));
+    for p in actor["ports"].as_array().into_iter().flatten() {
+        let published = match p {
+            Value::String(s) => s.matches(':').count() == 2 && s.contains("::"),
+            obj => obj.get("published").is_none_or(|v| v.is_null() || v == ""),
+        };
+        ensure!(published, "actor publishes a fixed host port: {p}");
+    }
+    ensure!(
+        mounts(&services["learner"]).contains_key("/var/lib/l2e/checkpoints"),
+        "learner checkpoints volume"
+    );
+    ensure!(mounts(&services["evaluator"]).contains_key("/var/lib/l2e/curves"));
+
+    // The GPU override reserves one NVIDIA GPU for the learner only.
+    let g = compose_config(&["docker-compose.yml", "docker-compose.gpu.yml"])?;
+    let dev = &g["services"]["learner"]["deploy"]["resources"]["reservations"]["devices"][0];
+    ensure!(dev["driver"] == "nvidia" && dev["capabilities"][0] == "gpu", "gpu reservation {dev}");
+    ensure!(env(&g["services"]["learner"], "L2E_SAC_DEVICE").as_deref() == Some("cuda"));
+    ensure!(g["services"]["actor"].get("deploy").is_none());
+    Ok(())
+}
+
+// ---------------------------------------------------------------- entrypoint
+
+/// The entrypoint, run with stub binaries that print their name and arguments.
+fn entrypoint(hostname: &str, args: &[&str], dir: &Path) -> Result<String> {
+    let out = stdout(
+        Command::new("bash")
+            .arg(deploy().join("entrypoint.sh"))
+            .args(args)
+            .env("L2E_BIN_DIR", dir)
+            .env("HOSTNAME", hostname),
+    )?;
+    Ok(out.trim().to_owned())
+}
+
+#[test]
+fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("l2e-entrypoint-test-{}", std::process::id()));
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin)?;
+    for b in ["l2e", "l2e-planner", "l2e-replay", "l2e-learner", "l2e-actor"] {
+        let path = bin.join(b);
+        std::fs::write(&path, "#!/bin/sh\necho \"$(basename \"$0\") $*\"\n")?;
+        run(Command::new("chmod").arg("+x").arg(&path))?;
+    }
+    let ck = dir.join("ck");
+    std::fs::create_dir_all(&ck)?;
+    std::fs::write(ck.join("sac.safetensors"), b"")?;
+    let ck = ck.display().to_string();
+    let e = |host: &str, args: &[&str]| entrypoint(host, args, &bin);
+
+    assert_eq!(e("h", &["planner", "--listen=x"])?, "l2e-planner --listen=x");
+    assert_eq!(e("replay-3", &["replay", "--shard=auto"])?, "l2e-replay --shard 3");
+    assert_eq!(e("replay-3", &["replay", "--shard", "1"])?, "l2e-replay --shard 1");
+    assert_eq!(
+        e("abc123", &["actor", "--id=auto", "--planner", "p"])?,
+        "l2e-actor --id abc123 --planner p"
+    );
+    assert_eq!(e("abc123", &["actor", "--planner", "p"])?, "l2e-actor --planner p --id abc123");
+    assert_eq!(e("a", &["actor", "--id", "a7"])?, "l2e-actor --id a7");
+    assert_eq!(
+        e("e", &["evaluator", "--curve", "c"])?,
+        "l2e-actor --evaluate --curve c --id evaluator"
+    );
+    assert_eq!(
+        e("l", &["learner", &format!("--resume-if-present={ck}"), "--listen", "a"])?,
+        format!("l2e-learner --listen a --resume {ck}")
+    );
+    assert_eq!(e("l", &["learner", "--resume-if-present", "/nonexistent"])?, "l2e-learner");
+    assert_eq!(e("h", &["echo", "plain", "command"])?, "plain command");
+    // A StatefulSet-less host name cannot give a shard index.
+    let bad = Command::new("bash")
+        .arg(deploy().join("entrypoint.sh"))
+        .args(["replay", "--shard", "auto"])
+        .env("L2E_BIN_DIR", &bin)
+        .env("HOSTNAME", "web")
+        .output()?;
+    assert_eq!(bad.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+    Ok(())
+}
+
+// ---------------------------------------------------------------- image
+
+/// Image tag of the tests (kept apart from a user's l2e:latest).
+const TEST_IMAGE: &str = "l2e:deploy-test";
+
+/// Builds the image once per test binary: base image (offline: made from
+/// Debian's packages), release build, stage, docker build.
+fn image() -> Result<&'static str> {
+    static BUILT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    let built = BUILT.get_or_init(|| {
+        let start = Instant::now();
+        let r = stdout(
+            Command::new("bash")
+                .arg(deploy().join("build-image.sh"))
+                .args(["--tag", TEST_IMAGE])
+                .stderr(Stdio::inherit()),
+        );
+        println!("image {TEST_IMAGE} built in {:.0} s", start.elapsed().as_secs_f64());
+        r.map(|_| ()).map_err(|e| format!("{e:#}"))
+    });
+    match built {
+        Ok(()) => Ok(TEST_IMAGE),
+        Err(e) => bail!("building the image: {e}"),
+    }
+}
+
+fn docker_run(image: &str, args: &[&str]) -> Result<String> {
+    stdout(
+        Command::new("docker")
+            .args(["run", "--rm", "--shm-size=256m"])
+            .arg(image)
+            .args(args),
+    )
+}
+
+#[test]
+#[ignore = "builds the release binaries and the image: minutes (cargo test --test deploy -- --ignored)"]
+fn image_builds_offline_and_loads_libtorch() -> Result<()> {
+    let start = Instant::now();
+    let image = image()?;
+    let help = docker_run(image, &["l2e-planner", "--help"])?;
+    ensure!(help.contains("--listen"), "l2e-planner --help: {help}");
+    let help = docker_run(image, &["replay", "--help"])?;
+    ensure!(help.contains("--data-dir"), "replay --help: {help}");
+    // The learner links libtorch: one SAC step proves it loads in the image.
+    let bench = docker_run(image, &["l2e-learner", "--bench", "--bench-steps", "1"])?;
+    let line = bench.lines().last().context("no bench output")?;
+    let v: Value = serde_json::from_str(line).with_context(|| format!("bench output {bench}"))?;
+    let ups = v["sac_updates_per_s_paper_nets"].as_f64().context("updates per second")?;
+    ensure!(ups > 0.0, "bench: {v}");
+    println!("in-image learner bench: {v}");
+    let status = Command::new("docker")
+        .args(["run", "--rm", image, "l2e", "status", "--endpoint", "127.0.0.1:1", "--timeout-s", "1"])
+        .output()?;
+    ensure!(!status.status.success(), "l2e status of nothing succeeded");
+    println!("image test done in {:.0} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+// ---------------------------------------------------------------- compose cluster
+
+/// A compose project that is taken down (with its volumes) when dropped.
+struct Project {
+    name: String,
+}
+
+impl Project {
+    fn cmd(&self) -> Command {
+        let mut c = compose();
+        c.args(["-f", "docker-compose.yml", "-p", &self.name])
+            .env("L2E_IMAGE", TEST_IMAGE);
+        c
+    }
+
+    fn exec(&self, service: &str, args: &[&str]) -> Result<String> {
+        stdout(self.cmd().args(["exec", "-T", service]).args(args))
+    }
+
+    fn logs(&self) -> String {
+        self.cmd()
+            .args(["logs", "--no-color", "--tail", "40"])
+            .output()
+            .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+            .unwrap_or_default()
+    }
+}
+
+impl Drop for Project {
+    fn drop(&mut self) {
+        let _ = self
+            .cmd()
+            .args(["down", "-v", "--remove-orphans", "-t", "30"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status();
+    }
+}
+
+#[test]
+#[ignore = "builds the image and trains a compose cluster: minutes (cargo test --test deploy -- --ignored)"]
+fn compose_cluster_trains_and_answers_status() -> Result<()> {
+    let start = Instant::now();
+    image()?;
+    let project = Project {
+        name: format!("l2etest{}", std::process::id()),
+    };
+    run(project.cmd().args(["up", "-d", "--no-build", "--scale", "actor=2"]))
+        .with_context(|| project.logs())?;
+    println!("cluster up in {:.0} s", start.elapsed().as_secs_f64());
+
+    // Endpoints inside the compose network: fixed services by name, actors by container name.
+    let ids = stdout(project.cmd().args(["ps", "-q", "actor"]))?;
+    let mut actors = Vec::new();
+    for id in ids.split_whitespace() {
+        let name = stdout(Command::new("docker").args(["inspect", "-f", "{{.Name}}", id]))?;
+        actors.push(format!("{}:50081", name.trim().trim_start_matches('/')));
+    }
+    ensure!(actors.len() == 2, "actor containers: {actors:?}");
+    let mut endpoints = vec![
+        "planner:50051".to_owned(),
+        "replay-0:50061".to_owned(),
+        "replay-1:50061".to_owned(),
+        "learner:50071".to_owned(),
+        "evaluator:50081".to_owned(),
+    ];
+    endpoints.extend(actors);
+
+    // Training: the learner makes updates and the evaluator writes a curve row.
+    let deadline = Instant::now() + Duration::from_secs(900);
+    let (mut steps, mut rows) = (0u64, 0usize);
+    while Instant::now() < deadline && (steps < 200 || rows < 1) {
+        std::thread::sleep(Duration::from_secs(10));
+        if let Ok(s) = project.exec(
+            "learner",
+            &["l2e", "status", "--json", "--endpoint", "learner:50071"],
+        ) {
+            let v: Value = serde_json::from_str(s.trim()).unwrap_or_default();
+            steps = v[0]["gradient_steps"].as_u64().unwrap_or(0);
+        }
+        rows = project
+            .exec("evaluator", &["cat", "/var/lib/l2e/curves/curve.csv"])
+            .map(|t| t.lines().skip(1).filter(|l| !l.trim().is_empty()).count())
+            .unwrap_or(0);
+        println!(
+            "{:>4.0} s: learner gradient_steps {steps}, curve rows {rows}",
+            start.elapsed().as_secs_f64()
+        );
+    }
+    ensure!(
+        steps >= 200 && rows >= 1,
+        "no training after {:.0} s (steps {steps}, curve rows {rows}):\n{}",
+        start.elapsed().as_secs_f64(),
+        project.logs()
+    );
+
+    // `l2e status` answers for every role.
+    let mut args = vec!["l2e", "status", "--json"];
+    for e in &endpoints {
+        args.extend(["--endpoint", e.as_str()]);
+    }
+    let out = project.exec("learner", &args).with_context(|| project.logs())?;
+    let rows: Vec<Value> = serde_json::from_str(out.trim())?;
+    let roles: BTreeSet<&str> = rows.iter().filter_map(|r| r["role"].as_str()).collect();
+    for role in ["planner", "replay", "learner", "actor", "evaluator"] {
+        ensure!(roles.contains(role), "no {role} in status: {out}");
+    }
+    ensure!(
+        rows.iter().all(|r| r["health"] == "SERVING"),
+        "not all SERVING: {out}"
+    );
+    println!("compose cluster test done in {:.0} s", start.elapsed().as_secs_f64());
+    Ok(())
+}

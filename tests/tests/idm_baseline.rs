@@ -1,0 +1,97 @@
+//! The inverse-dynamics baseline across crates: data collected from a real PushEnv (l2e-actor), the IDM trained with tch (l2e-learner), the actor's pure-Rust forward pass held equal to the tch one, and the IDM controller run through `evaluate`.
+
+use l2e_actor::baseline::{
+    IdmCollectConfig, IdmController, InverseDynamics, collect_idm, evaluate,
+};
+use l2e_actor::env::{EpisodeStart, PushEnv};
+use l2e_core::{RewardFn, Scenario};
+use l2e_learner::rng::NoiseRng;
+use l2e_learner::supervised::{IdmData, IdmSettings, train_idm};
+use l2e_planner::manhattan;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tch::Tensor;
+
+#[test]
+fn idm_from_push_rollouts_beats_the_mean_and_matches_in_pure_rust() {
+    let mut env = PushEnv::published(Scenario::PushBasic).unwrap();
+    let collected = collect_idm(&mut env, &IdmCollectConfig::published(20, 11)).unwrap();
+    assert_eq!(collected.len(), 20 * 250);
+    let data = IdmData::from_safetensors(&collected.to_safetensors().unwrap()).unwrap();
+    assert_eq!((data.obs_dim, data.action_dim), (10, 3));
+    let settings = IdmSettings {
+        hidden: vec![128, 128],
+        epochs: 30,
+        seed: 2,
+        ..IdmSettings::default()
+    };
+    let (idm, report) = train_idm(&data, &settings).unwrap();
+    eprintln!(
+        "idm: train {} held-out {} mean baseline {}",
+        report.train_mse, report.heldout_mse, report.heldout_mean_baseline_mse
+    );
+    assert!(
+        report.heldout_mse < 0.25 * report.heldout_mean_baseline_mse,
+        "held-out MSE {} vs mean-action MSE {}",
+        report.heldout_mse,
+        report.heldout_mean_baseline_mse
+    );
+
+    // Parity on random inputs (a wide spread, not only training-like observations).
+    let bytes = idm.safetensors().unwrap();
+    let mut rust = InverseDynamics::from_safetensors(&bytes).unwrap();
+    let n = 200;
+    let obs: Vec<f32> = NoiseRng::new(5).normals(n * 10);
+    let next: Vec<f32> = NoiseRng::new(6)
+        .normals(n * 10)
+        .iter()
+        .map(|v| 2.0 * v)
+        .collect();
+    let want = tch::no_grad(|| {
+        idm.forward(
+            &Tensor::from_slice(&obs).view([n as i64, 10]),
+            &Tensor::from_slice(&next).view([n as i64, 10]),
+        )
+    });
+    let want = Vec::<f32>::try_from(want.contiguous().view([-1])).unwrap();
+    let mut worst = 0.0f32;
+    let mut out = [0.0f32; 3];
+    for i in 0..n {
+        rust.predict(
+            &obs[i * 10..(i + 1) * 10],
+            &next[i * 10..(i + 1) * 10],
+            &mut out,
+        )
+        .unwrap();
+        for (g, w) in out.iter().zip(&want[i * 3..(i + 1) * 3]) {
+            worst = worst.max((g - w).abs());
+        }
+    }
+    assert!(worst < 1e-5, "pure-Rust and tch IDM differ by {worst}");
+
+    // A corrupt file names its tensor.
+    let e = InverseDynamics::from_safetensors(&bytes[..bytes.len() - 8]).unwrap_err();
+    assert!(e.to_string().contains("safetensors"), "{e}");
+
+    // The controller drives the environment through the evaluation loop.
+    let mut controller = IdmController::new(rust, Scenario::PushBasic).unwrap();
+    let reward = RewardFn::published(Scenario::PushBasic);
+    let plan_for = |start: &EpisodeStart, seed: u64| {
+        let EpisodeStart::Push {
+            finger,
+            box_pos,
+            goal,
+        } = start
+        else {
+            return Err("not a pushing episode".to_string());
+        };
+        let problem = manhattan::PushProblem::new(*finger, [box_pos[0], box_pos[1]], *goal);
+        manhattan::plan(&problem, 50, 0, false, &mut ChaCha8Rng::seed_from_u64(seed))
+            .map(|m| m.plan)
+            .map_err(|e| e.to_string())
+    };
+    let eval = evaluate(&mut env, &mut controller, &reward, 2, 60, 100, plan_for).unwrap();
+    eprintln!("idm controller: {eval:?}");
+    assert_eq!(eval.episodes, 2);
+    assert!(eval.mean_final_distance.is_finite());
+}
