@@ -22,6 +22,7 @@ ARG BASE=debian:bookworm-slim
 # Stage 1: the staged files on the base, checked: every binary must resolve all
 # of its libraries with the base's own loader, and start.
 FROM ${BASE} AS check
+LABEL l2e.build=1
 COPY .stage/rootfs/ /
 COPY entrypoint.sh /usr/local/bin/l2e-entrypoint
 RUN set -e; \
@@ -35,6 +36,9 @@ RUN set -e; \
 
 # Stage 2: the runtime image.
 FROM ${BASE} AS runtime
+LABEL l2e.build=1 \
+    org.opencontainers.image.title=l2e \
+    org.opencontainers.image.description="L2E distributed RL training: planner, replay, learner, actor, evaluator, CLI"
 # Depending on the check keeps BuildKit from skipping it.
 COPY --from=check /l2e-image-checked /usr/local/share/l2e/image-checked
 COPY .stage/rootfs/ /

@@ -40,5 +40,7 @@ fi
 bash "$here/stage.sh" "${build[@]}" --base "$base" >/dev/null
 echo "build-image: docker build FROM $base as $tag" >&2
 docker build -q --build-arg BASE="$base" -t "$tag" -f "$here/Dockerfile" "$here" >&2
+# Untagged leftovers of earlier builds of this image only (the check stage, replaced tags).
+docker image prune -f --filter label=l2e.build=1 >/dev/null || true
 echo "build-image: $tag ready in $((SECONDS - start)) s" >&2
 echo "$tag"

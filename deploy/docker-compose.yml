@@ -31,7 +31,6 @@ x-l2e: &l2e
     args:
       BASE: ${L2E_BASE_IMAGE:-debian:bookworm-slim}
   restart: on-failure
-  init: false
   environment: &l2e-env
     L2E_CLUSTER_REPLAY_SHARDS: "2"
     RUST_LOG: ${RUST_LOG:-info}

@@ -16,13 +16,19 @@ set -euo pipefail
 host="${HOSTNAME:-$(cat /etc/hostname 2>/dev/null || echo l2e)}"
 bin="${L2E_BIN_DIR:-/usr/local/bin}"
 
-# Placeholders: TLS and the shared token are not implemented by the binaries yet.
-if [ -n "${L2E_TOKEN:-}${L2E_TOKEN_FILE:-}" ]; then
-    echo "l2e-entrypoint: WARNING: L2E_TOKEN/L2E_TOKEN_FILE is set but the services do not check tokens yet; RPCs are NOT authenticated" >&2
-fi
-if [ -n "${L2E_TLS_DIR:-}" ] && [ -e "${L2E_TLS_DIR}/tls.crt" ]; then
-    echo "l2e-entrypoint: WARNING: TLS material found in $L2E_TLS_DIR but TLS is not implemented yet; traffic is plaintext" >&2
-fi
+# PLACEHOLDER: TLS and the shared token. The deployments pass L2E_TOKEN and
+# mount TLS material at $L2E_TLS_DIR (tls.crt, tls.key, ca.crt); the role's
+# binary is not given TLS flags here yet. Warn while a binary lacks the options.
+security_note() { # security_note BINARY
+    local help
+    help="$("$1" --help 2>/dev/null || true)"
+    if [ -n "${L2E_TOKEN:-}" ] && ! grep -q -- --token-file <<<"$help"; then
+        echo "l2e-entrypoint: WARNING: L2E_TOKEN is set but $(basename "$1") does not check tokens; RPCs are NOT authenticated" >&2
+    fi
+    if [ -n "${L2E_TLS_DIR:-}" ] && [ -e "$L2E_TLS_DIR/tls.crt" ]; then
+        echo "l2e-entrypoint: WARNING: TLS material in $L2E_TLS_DIR is not passed to $(basename "$1") yet; traffic is plaintext" >&2
+    fi
+}
 
 # with_id DEFAULT ARGS...: prints ARGS NUL-separated with `--id auto` replaced
 # by the host name, and `--id DEFAULT` added when no --id is given.
@@ -54,6 +60,7 @@ done
 set -- ${split[@]+"${split[@]}"}
 case "$role" in
     planner)
+        security_note "$bin"/l2e-planner
         exec "$bin"/l2e-planner "$@"
         ;;
     replay)
@@ -76,6 +83,7 @@ case "$role" in
             fi
             args+=("$a")
         done
+        security_note "$bin"/l2e-replay
         exec "$bin"/l2e-replay "${args[@]}"
         ;;
     learner)
@@ -97,14 +105,17 @@ case "$role" in
             echo "l2e-entrypoint: resuming from the checkpoint in $resume_dir" >&2
             args+=(--resume "$resume_dir")
         fi
+        security_note "$bin"/l2e-learner
         exec "$bin"/l2e-learner "${args[@]}"
         ;;
     actor)
         mapfile -d '' args < <(with_id "$host" "$@")
+        security_note "$bin"/l2e-actor
         exec "$bin"/l2e-actor "${args[@]}"
         ;;
     evaluator)
         mapfile -d '' args < <(with_id evaluator "$@")
+        security_note "$bin"/l2e-actor
         exec "$bin"/l2e-actor --evaluate "${args[@]}"
         ;;
     health)

@@ -108,7 +108,13 @@ manifest="$tmp/manifest.txt"
     echo "# deploy/stage.sh: $(date -u +%Y-%m-%dT%H:%M:%SZ), profile $profile, base $base"
 } >"$manifest"
 for b in "${bins[@]}"; do
-    place "$b" "$tmp/rootfs/usr/local/bin/$(basename "$b")"
+    # Without debug info (line tables only; symbols stay for backtraces): a quarter of the size.
+    dest="$tmp/rootfs/usr/local/bin/$(basename "$b")"
+    if command -v strip >/dev/null 2>&1; then
+        strip --strip-debug -o "$dest" "$b"
+    else
+        place "$b" "$dest"
+    fi
     echo "bin /usr/local/bin/$(basename "$b")" >>"$manifest"
     ldd_out="$(ldd "$b")"
     if grep -q 'not found' <<<"$ldd_out"; then

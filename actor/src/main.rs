@@ -68,7 +68,9 @@ struct Args {
 
 fn load_config(args: &Args) -> Result<RunConfig> {
     let mut source = match &args.config {
-        Some(path) => ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?,
+        Some(path) => {
+            ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?
+        }
         None => {
             let mut s = ConfigSource::new();
             s.set("run.scenario", Scenario::PushBasic.name())?;
@@ -90,11 +92,19 @@ async fn main() -> Result<()> {
     let args = Args::parse();
     l2e_core::telemetry::init(args.log_format);
     let run = load_config(&args)?;
-    let mut config = ActorConfig::new(run, args.id.clone(), args.planner.clone(), args.replay.clone());
+    let mut config = ActorConfig::new(
+        run,
+        args.id.clone(),
+        args.planner.clone(),
+        args.replay.clone(),
+    );
     config.weights = args.weights.parse::<WeightsSource>()?;
     if args.evaluate {
         config.mode = Mode::Evaluate {
-            curve: args.curve.clone().context("--evaluate needs --curve FILE")?,
+            curve: args
+                .curve
+                .clone()
+                .context("--evaluate needs --curve FILE")?,
         };
     }
     config.max_env_steps = args.max_env_steps;
@@ -104,7 +114,8 @@ async fn main() -> Result<()> {
         .context("--drain-timeout-s must be a non-negative number of seconds")?;
     let actor = match &args.vae {
         Some(path) => {
-            let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+            let bytes =
+                std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
             Actor::with_vae(config, bytes)?
         }
         None => Actor::new(config)?,

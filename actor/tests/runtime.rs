@@ -30,7 +30,10 @@ fn assert_exactly_once(seqs: &BTreeMap<u64, usize>, what: &str) -> u64 {
     let n = seqs.len() as u64;
     assert!(n > 0, "{what}: no episodes");
     for (i, (&s, &c)) in seqs.iter().enumerate() {
-        assert_eq!(s, i as u64, "{what}: sequence numbers not contiguous at {i}");
+        assert_eq!(
+            s, i as u64,
+            "{what}: sequence numbers not contiguous at {i}"
+        );
         assert_eq!(c, 1, "{what}: sequence {s} stored {c} times");
     }
     n
@@ -55,8 +58,18 @@ async fn two_actors_two_shards_every_episode_in_exactly_one_shard() -> Result<()
     for id in &ids {
         actors.push(spawn_actor(
             &[
-                "--id", id, "--planner", &planner, "--replay", &replay, "--config", cfg,
-                "--weights", "none", "--max-env-steps", "1000",
+                "--id",
+                id,
+                "--planner",
+                &planner,
+                "--replay",
+                &replay,
+                "--config",
+                cfg,
+                "--weights",
+                "none",
+                "--max-env-steps",
+                "1000",
             ],
             id,
         )?);
@@ -82,7 +95,10 @@ async fn two_actors_two_shards_every_episode_in_exactly_one_shard() -> Result<()
         let eps = logged_episodes(&dirs[s], s as u32)?;
         let n = assert_exactly_once(&sequences(&eps, &ids[s]), &ids[s]);
         assert_eq!(n, want);
-        assert!(eps.iter().all(|e| e.actor_id == ids[s] && e.steps == 50 && e.weights_version == 0));
+        assert!(
+            eps.iter()
+                .all(|e| e.actor_id == ids[s] && e.steps == 50 && e.weights_version == 0)
+        );
     }
     Ok(())
 }
@@ -99,8 +115,18 @@ async fn killed_shard_episodes_spool_and_arrive_exactly_once() -> Result<()> {
     let id = "killer-0";
     let mut actor = spawn_actor(
         &[
-            "--id", id, "--planner", &planner, "--replay", &addr, "--config",
-            config.to_str().unwrap(), "--weights", "none", "--spool-episodes", "8",
+            "--id",
+            id,
+            "--planner",
+            &planner,
+            "--replay",
+            &addr,
+            "--config",
+            config.to_str().unwrap(),
+            "--weights",
+            "none",
+            "--spool-episodes",
+            "8",
         ],
         id,
     )?;
@@ -112,14 +138,20 @@ async fn killed_shard_episodes_spool_and_arrive_exactly_once() -> Result<()> {
     .await?;
     shard.kill();
     // The spool fills and stepping pauses.
-    let paused = wait_for(Duration::from_secs(20), "a full spool", || async {
+    wait_for(Duration::from_secs(20), "a full spool", || async {
         let (s, _) = actor_status(&a).await.ok()?;
         (s.spool_depth == 8).then_some(s)
     })
     .await?;
+    // The wave in progress when the spool filled ends at its first push.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let (paused, _) = actor_status(&a).await?;
     tokio::time::sleep(Duration::from_millis(500)).await;
     let (still, _) = actor_status(&a).await?;
-    assert_eq!(still.env_steps, paused.env_steps, "stepping goes on with a full spool");
+    assert_eq!(
+        still.env_steps, paused.env_steps,
+        "stepping goes on with a full spool"
+    );
     assert_eq!(still.spool_depth, 8);
     // Restart on the same port with the same log.
     shard = spawn_replay(&config, 0, &data, &addr)?;
@@ -138,12 +170,20 @@ async fn killed_shard_episodes_spool_and_arrive_exactly_once() -> Result<()> {
     assert_eq!(counters["episodes_rejected"], 0.0);
     assert!(counters["insert_streams"] >= 2.0, "the actor reconnected");
     assert!(actor.terminate(Duration::from_secs(20))?.success());
-    let stored = replay_status(&shard.addr).await?.actor_episodes.get(id).copied().unwrap_or(0);
+    let stored = replay_status(&shard.addr)
+        .await?
+        .actor_episodes
+        .get(id)
+        .copied()
+        .unwrap_or(0);
     shard.kill();
     let eps = logged_episodes(&data, 0)?;
     let n = assert_exactly_once(&sequences(&eps, id), id);
     assert_eq!(n, stored, "the shard's count and its log agree");
-    assert!(n > paused.episodes, "episodes spooled during the outage arrived");
+    assert!(
+        n > paused.episodes,
+        "episodes spooled during the outage arrived"
+    );
     Ok(())
 }
 
@@ -163,8 +203,16 @@ async fn new_weights_on_shared_memory_reach_the_actor_and_its_episodes() -> Resu
     let id = "shm-0";
     let mut actor = spawn_actor(
         &[
-            "--id", id, "--planner", &planner, "--replay", &shard.addr,
-            "--config", config.to_str().unwrap(), "--weights", "shm",
+            "--id",
+            id,
+            "--planner",
+            &planner,
+            "--replay",
+            &shard.addr,
+            "--config",
+            config.to_str().unwrap(),
+            "--weights",
+            "shm",
         ],
         id,
     )?;
@@ -178,20 +226,30 @@ async fn new_weights_on_shared_memory_reach_the_actor_and_its_episodes() -> Resu
         .await?;
         let (s, _) = actor_status(&a).await?;
         let after = s.episodes + 8;
-        wait_for(Duration::from_secs(20), "episodes under the new version", || async {
-            let (s, _) = actor_status(&a).await.ok()?;
-            (s.episodes_acked >= after).then_some(())
-        })
+        wait_for(
+            Duration::from_secs(20),
+            "episodes under the new version",
+            || async {
+                let (s, _) = actor_status(&a).await.ok()?;
+                (s.episodes_acked >= after).then_some(())
+            },
+        )
         .await?;
     }
     actor.terminate(Duration::from_secs(20))?;
     shard.kill();
     let eps = logged_episodes(&data, 0)?;
     assert_exactly_once(&sequences(&eps, id), id);
-    let mut by_seq: Vec<_> = eps.iter().map(|e| (e.sequence, e.weights_version)).collect();
+    let mut by_seq: Vec<_> = eps
+        .iter()
+        .map(|e| (e.sequence, e.weights_version))
+        .collect();
     by_seq.sort();
     let versions: Vec<u64> = by_seq.iter().map(|&(_, v)| v).collect();
-    assert!(versions.windows(2).all(|w| w[0] <= w[1]), "versions go back: {versions:?}");
+    assert!(
+        versions.windows(2).all(|w| w[0] <= w[1]),
+        "versions go back: {versions:?}"
+    );
     let counts: HashMap<u64, usize> = versions.iter().fold(HashMap::new(), |mut m, &v| {
         *m.entry(v).or_default() += 1;
         m
@@ -201,7 +259,10 @@ async fn new_weights_on_shared_memory_reach_the_actor_and_its_episodes() -> Resu
     assert!(counts.keys().all(|v| [0, 7, 9].contains(v)), "{counts:?}");
     // One version per wave of 4 episodes: weights change only at episode starts.
     for wave in by_seq.chunks(4) {
-        assert!(wave.iter().all(|&(_, v)| v == wave[0].1), "a wave mixes versions: {wave:?}");
+        assert!(
+            wave.iter().all(|&(_, v)| v == wave[0].1),
+            "a wave mixes versions: {wave:?}"
+        );
     }
     Ok(())
 }
@@ -218,9 +279,21 @@ async fn evaluator_appends_curve_rows_and_sends_nothing() -> Result<()> {
     let curve = dir.path().join("curve.csv");
     let mut evaluator = spawn_actor(
         &[
-            "--id", "eval-0", "--planner", &planner, "--replay", &shard.addr, "--config", cfg,
-            "--weights", "none", "--evaluate", "--curve", curve.to_str().unwrap(),
-            "--max-env-steps", "1200",
+            "--id",
+            "eval-0",
+            "--planner",
+            &planner,
+            "--replay",
+            &shard.addr,
+            "--config",
+            cfg,
+            "--weights",
+            "none",
+            "--evaluate",
+            "--curve",
+            curve.to_str().unwrap(),
+            "--max-env-steps",
+            "1600",
         ],
         "evaluator",
     )?;
@@ -229,8 +302,18 @@ async fn evaluator_appends_curve_rows_and_sends_nothing() -> Result<()> {
     for (id, steps, evaluations) in [("train-0", "400", 1u64), ("train-1", "1200", 2)] {
         let mut actor = spawn_actor(
             &[
-                "--id", id, "--planner", &planner, "--replay", &shard.addr, "--config", cfg,
-                "--weights", "none", "--max-env-steps", steps,
+                "--id",
+                id,
+                "--planner",
+                &planner,
+                "--replay",
+                &shard.addr,
+                "--config",
+                cfg,
+                "--weights",
+                "none",
+                "--max-env-steps",
+                steps,
             ],
             id,
         )?;
@@ -246,18 +329,45 @@ async fn evaluator_appends_curve_rows_and_sends_nothing() -> Result<()> {
     assert!(evaluator.wait(Duration::from_secs(40))?.success());
     let rows = read_rows(&curve)?;
     assert!(rows.len() >= 2, "{rows:?}");
-    assert!(rows.windows(2).all(|w| w[0].env_steps < w[1].env_steps), "{rows:?}");
+    assert!(
+        rows.windows(2).all(|w| w[0].env_steps < w[1].env_steps),
+        "{rows:?}"
+    );
     assert!(rows[0].env_steps >= 400);
-    assert!(rows.last().unwrap().env_steps >= 1200);
     for r in &rows {
         assert!((0.0..=1.0).contains(&r.success_rate) && r.mean_return.is_finite());
         assert_eq!(r.weight_version, 0);
     }
     let r = replay_status(&shard.addr).await?;
-    assert!(!r.actor_episodes.contains_key("eval-0"), "the evaluator sent episodes");
+    assert!(
+        !r.actor_episodes.contains_key("eval-0"),
+        "the evaluator sent episodes"
+    );
     assert_eq!(r.actor_episodes.get("train-0").copied(), Some(8));
     assert_eq!(r.actor_episodes.get("train-1").copied(), Some(24));
     assert_eq!(rows[0].env_steps, 400);
     assert_eq!(rows.last().unwrap().env_steps, 1600);
     Ok(())
+}
+
+#[test]
+fn actor_bench_reports_rates_and_shares() {
+    for scenario in [l2e_core::Scenario::Maze, l2e_core::Scenario::PushBasic] {
+        let b = l2e_actor::actor_bench(scenario, Some(2), 1, 3).unwrap();
+        assert_eq!(b.env_steps, 2 * scenario.episode_len() as u64, "{b:?}");
+        assert_eq!(b.episodes_acked, 2, "{b:?}");
+        assert!(b.steps_per_s > 0.0 && b.steps_per_s.is_finite(), "{b:?}");
+        let shares = b.planner_wait_share + b.shard_wait_share + b.step_share;
+        assert!(shares > 0.5 && shares <= 1.0 + 1e-6, "{b:?}");
+    }
+}
+
+/// `cargo test -p l2e-actor --test runtime actor_bench_report -- --ignored --nocapture`
+#[test]
+#[ignore = "timing report, run by hand"]
+fn actor_bench_report() {
+    for scenario in [l2e_core::Scenario::PushBasic, l2e_core::Scenario::Maze] {
+        let b = l2e_actor::actor_bench(scenario, None, 20_000, 0).unwrap();
+        println!("{}", serde_json::to_string(&b).unwrap());
+    }
 }

@@ -188,8 +188,10 @@ pub struct PlanEncoder {
 }
 
 impl PlanEncoder {
-    /// Validates the combination; the VAE is rejected here (it needs weights:
-    /// use [`PlanEncoder::with_vae`]).
+    /// Validates the combination. For the VAE this gives an encoder without
+    /// weights: it has the latent's dimension and checks plans that arrive
+    /// encoded (the replay server), but `encode` fails until built with
+    /// [`PlanEncoder::with_vae`] (the actors).
     pub fn new(
         encoding: Encoding,
         scenario: Scenario,
@@ -197,9 +199,6 @@ impl PlanEncoder {
         keyframes: usize,
         random_finger_start: bool,
     ) -> Result<Self> {
-        if encoding == Encoding::Vae {
-            return Err(vae_needs_weights());
-        }
         let dim = encoding_dim(encoding, scenario, plan_len, keyframes, random_finger_start)?;
         Ok(PlanEncoder {
             encoding,
@@ -444,7 +443,11 @@ mod tests {
         let e = enc.encode(&maze_plan(19), &mut out).unwrap_err();
         assert!(e.to_string().contains("plan.length"), "{e}");
 
-        assert!(PlanEncoder::new(Encoding::Vae, Scenario::PushBasic, 50, 0, false).is_err());
+        // without weights the vae encoder has its dimension but cannot encode
+        let vae = PlanEncoder::new(Encoding::Vae, Scenario::PushBasic, 50, 0, false).unwrap();
+        assert_eq!(vae.dim(), VAE_LATENT_DIM);
+        let plan = push_plan(Scenario::PushBasic, 50, vec![]);
+        assert!(vae.encode(&plan, &mut Vec::new()).is_err());
         assert!(PlanEncoder::new(Encoding::Analytical, Scenario::Maze, 20, 0, false).is_err());
     }
 

@@ -33,6 +33,8 @@ pub struct PipelineSettings {
     pub seed: u64,
     /// Learner step the pipeline starts at (a resumed run's step).
     pub start_step: u64,
+    /// TLS and token of the connections to the shards.
+    pub security: l2e_proto::security::ClientSecurity,
 }
 
 /// Per-shard counters the status reports.
@@ -138,15 +140,11 @@ async fn feed_shard(
     let mut backoff = Duration::from_millis(100);
     let mut attempt = 0u64;
     loop {
-        let url = l2e_proto::serve::endpoint_url(&endpoint);
         let result = async {
-            let channel = tonic::transport::Endpoint::from_shared(url)?
-                .connect_timeout(Duration::from_secs(5))
-                .tcp_nodelay(true)
-                .connect()
-                .await?;
-            let mut client = ReplayClient::new(channel)
-                .max_decoding_message_size(crate::server::MAX_MESSAGE_BYTES);
+            let channel = l2e_proto::security::connect(&endpoint, &settings.security).await?;
+            let mut client =
+                ReplayClient::with_interceptor(channel, settings.security.interceptor())
+                    .max_decoding_message_size(crate::server::MAX_MESSAGE_BYTES);
             let request = pb::SampleRequest {
                 batch_size: settings.batch_size,
                 num_batches: 0,

@@ -41,6 +41,9 @@ pub struct LearnerConfig {
     pub prefetch: usize,
     /// Instance name in the status.
     pub instance: String,
+    /// TLS and the token check of the server; its token and CA bundle are
+    /// also what the sample streams to the replay shards use.
+    pub security: l2e_proto::security::ServerSecurity,
 }
 
 impl LearnerConfig {
@@ -57,6 +60,7 @@ impl LearnerConfig {
             max_steps: None,
             prefetch: 8,
             instance: "learner-0".to_owned(),
+            security: l2e_proto::security::ServerSecurity::plain(),
         }
     }
 
@@ -132,6 +136,7 @@ pub async fn serve(
         prefetch: config.prefetch,
         seed: config.run.run().seed,
         start_step,
+        security: config.security.client(),
     });
     let shared = Shared::new();
     let service = LearnerService::new(
@@ -191,8 +196,20 @@ pub async fn serve(
         let joined = stopped.await;
         let _ = joined_tx.send(joined);
     };
-    info!(%addr, %device, shards, start_step, "learner serving");
-    let served = tonic::transport::Server::builder()
+    info!(
+        %addr,
+        %device,
+        shards,
+        start_step,
+        tls = config.security.tls.is_some(),
+        token = config.security.token.is_some(),
+        "learner serving"
+    );
+    let builder = config
+        .security
+        .server_builder()
+        .map_err(|e| Error::Grpc(format!("TLS setup: {e}")))?;
+    let served = builder
         .add_service(health)
         .add_service(reflection)
         .add_service(

@@ -256,7 +256,7 @@ pub fn train_loop(
             checkpoint(&sac, &settings, &shared)?;
             checkpointed_at = steps;
         }
-        if steps % 1000 == 0 {
+        if steps.is_multiple_of(1000) {
             info!(
                 step = steps,
                 critic_loss = losses.critic,
@@ -269,11 +269,11 @@ pub fn train_loop(
     if sac.steps() > published_at || (sac.steps() > 0 && shared.weights.borrow().is_none()) {
         publish(&sac, &mut publisher, &shared)?;
     }
-    if sac.steps() > checkpointed_at || settings.checkpoint_dir.is_some() {
-        if let Err(e) = checkpoint(&sac, &settings, &shared) {
-            error!(error = %e, "final checkpoint failed");
-            return Err(e);
-        }
+    if (sac.steps() > checkpointed_at || settings.checkpoint_dir.is_some())
+        && let Err(e) = checkpoint(&sac, &settings, &shared)
+    {
+        error!(error = %e, "final checkpoint failed");
+        return Err(e);
     }
     info!(step = sac.steps(), "training stopped");
     Ok(sac)

@@ -30,6 +30,8 @@ pub struct PlannerConfig {
     /// closed (a client that never answers the server's GOAWAY would
     /// otherwise hold the shutdown up).
     pub drain_timeout: Duration,
+    /// TLS and the token check of the server (default: plain).
+    pub security: l2e_proto::security::ServerSecurity,
 }
 
 impl PlannerConfig {
@@ -41,6 +43,7 @@ impl PlannerConfig {
             max_batch: DEFAULT_MAX_BATCH,
             max_plan_len: DEFAULT_MAX_PLAN_LEN,
             drain_timeout: DEFAULT_DRAIN_TIMEOUT,
+            security: l2e_proto::security::ServerSecurity::plain(),
         }
     }
 

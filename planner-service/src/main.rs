@@ -36,6 +36,11 @@ struct Args {
     /// connections are closed.
     #[arg(long, default_value_t = l2e_planner::config::DEFAULT_DRAIN_TIMEOUT.as_secs_f64())]
     drain_timeout_s: f64,
+    /// Serve Prometheus metrics (GET /metrics) on this address; default: off.
+    #[arg(long, value_name = "ADDR")]
+    metrics_listen: Option<String>,
+    #[command(flatten)]
+    security: l2e_proto::security::SecurityArgs,
 }
 
 #[tokio::main]
@@ -55,10 +60,14 @@ async fn main() -> Result<()> {
     config.max_batch = args.max_batch;
     config.drain_timeout = Duration::try_from_secs_f64(args.drain_timeout_s)
         .context("--drain-timeout-s must be a non-negative number of seconds")?;
+    config.security = args.security.load()?;
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await
         .with_context(|| format!("binding {}", args.listen))?;
     let addr = listener.local_addr()?;
+    if let Some(m) = &args.metrics_listen {
+        l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Planner, addr, &config.security).await?;
+    }
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "listening on {addr}")?;
     stdout.flush()?;

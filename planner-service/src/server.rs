@@ -17,7 +17,8 @@ pub const MAX_REQUEST_BYTES: usize = 64 << 20;
 pub const SERVICE_NAME: &str = <PlannerServer<PlannerService> as NamedService>::NAME;
 
 /// Serves `l2e.v1.Planner`, `grpc.health.v1.Health` (SERVING for
-/// `l2e.v1.Planner` and `""`) and reflection (v1) on `listener` until
+/// `l2e.v1.Planner` and `""`) and reflection (v1) on `listener`, with TLS and
+/// the token check of `config.security` (health stays open), until
 /// `shutdown` completes; then health turns NOT_SERVING, in-flight calls
 /// finish (connections still open after `config.drain_timeout` are closed)
 /// and the function returns.
@@ -42,9 +43,18 @@ pub async fn run(
         let _ = began.send(());
         l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
     };
-    info!(%addr, workers = config.workers, digest = %config.run.digest(), "planner serving");
+    info!(
+        %addr,
+        workers = config.workers,
+        digest = %config.run.digest(),
+        tls = config.security.tls.is_some(),
+        token = config.security.token.is_some(),
+        "planner serving"
+    );
     let incoming = l2e_proto::serve::incoming(listener);
-    let serve = tonic::transport::Server::builder()
+    let serve = config
+        .security
+        .server_builder()?
         .add_service(health)
         .add_service(reflection)
         .add_service(PlannerServer::new(service).max_decoding_message_size(MAX_REQUEST_BYTES))

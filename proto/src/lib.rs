@@ -7,6 +7,8 @@
 
 pub mod conv;
 pub mod error;
+pub mod metrics;
+pub mod security;
 pub mod serve;
 pub mod shape;
 

@@ -24,6 +24,8 @@ pub struct ShardConfig {
     pub workers: usize,
     /// Size limits of one episode.
     pub limits: Limits,
+    /// TLS and the token check of the server (default: plain).
+    pub security: l2e_proto::security::ServerSecurity,
 }
 
 impl ShardConfig {
@@ -38,6 +40,7 @@ impl ShardConfig {
                 max_steps: MAX_HER_STEPS,
                 max_episode_bytes: DEFAULT_MAX_EPISODE_BYTES,
             },
+            security: l2e_proto::security::ServerSecurity::plain(),
         }
     }
 
@@ -72,11 +75,6 @@ impl ShardConfig {
         if self.limits.max_steps == 0 || self.limits.max_episode_bytes == 0 {
             return Err(Error::Config {
                 reason: "episode limits must be >= 1".into(),
-            });
-        }
-        if self.run.plan().encoding == l2e_core::encoder::Encoding::Vae {
-            return Err(Error::Config {
-                reason: "plan.encoding = vae cannot encode plans yet".into(),
             });
         }
         Ok(())

@@ -123,6 +123,9 @@ impl From<l2e_proto::Error> for Error {
                 Error::InvalidArgument { field, reason }
             }
             P::UnknownScenario { .. } => Error::invalid("scenario", e.to_string()),
+            P::Security { .. } | P::Metrics { .. } => Error::Config {
+                reason: e.to_string(),
+            },
             _ => Error::invalid("message", e.to_string()),
         }
     }

@@ -4,6 +4,7 @@ use crate::error::{Error, Result};
 use crate::validate::proto_scenario;
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
+use l2e_proto::security::{AuthChannel, ClientSecurity};
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
 use rand::{Rng, SeedableRng};
@@ -37,10 +38,26 @@ pub async fn connect(endpoint: &str) -> Result<ReplayClient<Channel>> {
         .max_encoding_message_size(crate::MAX_MESSAGE_BYTES))
 }
 
+/// Connects a Replay client to `endpoint` with TLS and the token of `security`.
+pub async fn connect_with(
+    endpoint: &str,
+    security: &ClientSecurity,
+) -> Result<ReplayClient<AuthChannel>> {
+    let channel = l2e_proto::security::connect_authed(endpoint, security).await?;
+    Ok(ReplayClient::new(channel)
+        .max_decoding_message_size(crate::MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(crate::MAX_MESSAGE_BYTES))
+}
+
 /// The Status of the server at `endpoint` (for `l2e status`; the replay
 /// detail is `status.detail = Some(Detail::Replay(..))`).
 pub async fn fetch_status(endpoint: &str) -> Result<pb::Status> {
-    let mut client = connect(endpoint).await?;
+    fetch_status_with(endpoint, &ClientSecurity::plain()).await
+}
+
+/// [`fetch_status`] with TLS and the token of `security`.
+pub async fn fetch_status_with(endpoint: &str, security: &ClientSecurity) -> Result<pb::Status> {
+    let mut client = connect_with(endpoint, security).await?;
     Ok(client.status(pb::StatusRequest {}).await?.into_inner())
 }
 
@@ -129,10 +146,22 @@ pub async fn run_load_with(
     run: &RunConfig,
     seed: u64,
 ) -> Result<LoadReport> {
+    run_load_secured(endpoint, episodes, actors, run, seed, &ClientSecurity::plain()).await
+}
+
+/// [`run_load_with`] against a shard that wants TLS and a token.
+pub async fn run_load_secured(
+    endpoint: &str,
+    episodes: usize,
+    actors: usize,
+    run: &RunConfig,
+    seed: u64,
+    security: &ClientSecurity,
+) -> Result<LoadReport> {
     if actors == 0 {
         return Err(Error::invalid("actors", "must be at least 1"));
     }
-    let client = connect(endpoint).await?;
+    let client = connect_with(endpoint, security).await?;
     let started = Instant::now();
     let mut tasks = Vec::new();
     for k in 0..actors {

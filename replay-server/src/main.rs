@@ -36,6 +36,11 @@ struct Args {
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
+    /// Serve Prometheus metrics (GET /metrics) on this address; default: off.
+    #[arg(long, value_name = "ADDR")]
+    metrics_listen: Option<String>,
+    #[command(flatten)]
+    security: l2e_proto::security::SecurityArgs,
 }
 
 fn load_config(args: &Args) -> Result<RunConfig> {
@@ -67,11 +72,15 @@ async fn main() -> Result<()> {
     let mut config = ShardConfig::new(run, args.shard);
     config.workers = args.workers;
     config.data_dir = args.data_dir.clone();
+    config.security = args.security.load()?;
     config.validate()?;
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await
         .with_context(|| format!("binding {}", args.listen))?;
     let addr = listener.local_addr()?;
+    if let Some(m) = &args.metrics_listen {
+        l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Replay, addr, &config.security).await?;
+    }
     tracing::info!(%addr, shard = args.shard, digest = %config.run.digest(), "listening");
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "listening on {addr}")?;

@@ -8,10 +8,13 @@
 //! the operation, so some side may always go ahead (no deadlock, whatever the
 //! episode and batch sizes) and the ratio overshoots its band by at most one
 //! episode or one batch. Switched off, only the warm-up holds samples back.
+//! Waits are counted (calls that had to wait, and the seconds waited) for
+//! the status and the metrics.
 
 use l2e_proto::v1 as pb;
 use std::sync::Mutex;
-use std::time::Duration;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::time::{Duration, Instant};
 use tokio::sync::Notify;
 
 /// Longest a waiter sleeps before it checks again (a guard against a missed wakeup).
@@ -32,6 +35,51 @@ pub struct RateLimiter {
     min_size: u64,
     counts: Mutex<Counts>,
     notify: Notify,
+    insert_waits: Wait,
+    sample_waits: Wait,
+}
+
+/// Calls that had to wait and the microseconds they waited (a cancelled wait counts too).
+#[derive(Debug, Default)]
+struct Wait {
+    calls: AtomicU64,
+    micros: AtomicU64,
+}
+
+/// Adds the time since it started to a [`Wait`] when dropped.
+struct WaitTimer<'a> {
+    wait: &'a Wait,
+    started: Instant,
+}
+
+impl<'a> WaitTimer<'a> {
+    fn start(wait: &'a Wait) -> Self {
+        wait.calls.fetch_add(1, Relaxed);
+        WaitTimer {
+            wait,
+            started: Instant::now(),
+        }
+    }
+}
+
+impl Drop for WaitTimer<'_> {
+    fn drop(&mut self) {
+        let us = u64::try_from(self.started.elapsed().as_micros()).unwrap_or(u64::MAX);
+        self.wait.micros.fetch_add(us, Relaxed);
+    }
+}
+
+/// How often and how long each side waited since start.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct Waits {
+    /// Inserts that had to wait.
+    pub inserts: u64,
+    /// Seconds inserts waited in all.
+    pub insert_seconds: f64,
+    /// Sample batches that had to wait (for the ratio or the warm-up).
+    pub samples: u64,
+    /// Seconds sample batches waited in all.
+    pub sample_seconds: f64,
 }
 
 impl RateLimiter {
@@ -45,6 +93,8 @@ impl RateLimiter {
             min_size,
             counts: Mutex::new(Counts::default()),
             notify: Notify::new(),
+            insert_waits: Wait::default(),
+            sample_waits: Wait::default(),
         }
     }
 
@@ -73,6 +123,7 @@ impl RateLimiter {
 
     /// Waits until an insert of `steps` transitions may go ahead and counts it.
     pub async fn acquire_insert(&self, steps: u64) {
+        let mut timer = None;
         loop {
             let notified = self.notify.notified();
             {
@@ -84,6 +135,7 @@ impl RateLimiter {
                     return;
                 }
             }
+            timer.get_or_insert_with(|| WaitTimer::start(&self.insert_waits));
             let _ = tokio::time::timeout(RECHECK, notified).await;
         }
     }
@@ -100,6 +152,7 @@ impl RateLimiter {
     /// `min_size` real transitions, as `stored_real` reports, and the ratio
     /// allows it) and counts it.
     pub async fn acquire_sample(&self, rows: u64, min_size: u64, stored_real: impl Fn() -> u64) {
+        let mut timer = None;
         loop {
             let notified = self.notify.notified();
             if stored_real() >= min_size.max(self.min_size).max(1) {
@@ -111,7 +164,19 @@ impl RateLimiter {
                     return;
                 }
             }
+            timer.get_or_insert_with(|| WaitTimer::start(&self.sample_waits));
             let _ = tokio::time::timeout(RECHECK, notified).await;
+        }
+    }
+
+    /// How often and how long inserts and samples waited since start.
+    pub fn waits(&self) -> Waits {
+        let secs = |w: &Wait| w.micros.load(Relaxed) as f64 / 1e6;
+        Waits {
+            inserts: self.insert_waits.calls.load(Relaxed),
+            insert_seconds: secs(&self.insert_waits),
+            samples: self.sample_waits.calls.load(Relaxed),
+            sample_seconds: secs(&self.sample_waits),
         }
     }
 
@@ -172,6 +237,10 @@ mod tests {
                 .is_err()
         );
         assert_eq!(rl.state(6).throttle, pb::Throttle::Inserts as i32);
+        let waits = rl.waits();
+        assert_eq!(waits.inserts, 1, "the refused insert waited");
+        assert!(waits.insert_seconds >= 0.1, "{waits:?}");
+        assert_eq!(waits.samples, 0);
         // sampling unblocks inserts; sampling too far runs into the lower bound
         for _ in 0..12 {
             tokio::time::timeout(Duration::from_millis(200), rl.acquire_sample(2, 0, || 6))

@@ -23,7 +23,8 @@ pub const SERVICE_NAME: &str = <ReplayServer<ReplayService> as NamedService>::NA
 
 /// Opens the shard (restoring its log, off the runtime), then serves
 /// `l2e.v1.Replay`, `grpc.health.v1.Health` (SERVING for `l2e.v1.Replay` and
-/// `""` once restored) and reflection on `listener` until `shutdown`
+/// `""` once restored) and reflection on `listener`, with TLS and the token
+/// check of `config.security` (health stays open), until `shutdown`
 /// completes; then health turns NOT_SERVING, in-flight calls finish, the log
 /// is flushed to disk and the function returns.
 pub async fn run(
@@ -89,8 +90,20 @@ pub async fn serve(
         l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
     };
     let (shard_id, strategy) = (shard.config().shard_id, shard.strategy().to_string());
-    info!(%addr, shard = shard_id, %strategy, durable = shard.is_durable(), "replay shard serving");
-    let served = tonic::transport::Server::builder()
+    let security = &shard.config().security;
+    info!(
+        %addr,
+        shard = shard_id,
+        %strategy,
+        durable = shard.is_durable(),
+        tls = security.tls.is_some(),
+        token = security.token.is_some(),
+        "replay shard serving"
+    );
+    let served = shard
+        .config()
+        .security
+        .server_builder()?
         .add_service(health)
         .add_service(reflection)
         .add_service(

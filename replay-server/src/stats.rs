@@ -217,6 +217,7 @@ impl Stats {
             strategy: strategy.to_string(),
         };
         let mem = store.memory();
+        let waits = self.limiter.waits();
         let counters: HashMap<String, f64> = [
             ("episodes", replay.episodes as f64),
             ("transitions", replay.real_transitions as f64),
@@ -236,6 +237,10 @@ impl Stats {
             ("stored_plans", store.plans().len() as f64),
             ("real_bytes", mem.real_bytes as f64),
             ("relabelled_bytes", mem.relabelled_bytes as f64),
+            ("rate_limiter_insert_waits", waits.inserts as f64),
+            ("rate_limiter_insert_wait_seconds", waits.insert_seconds),
+            ("rate_limiter_sample_waits", waits.samples as f64),
+            ("rate_limiter_sample_wait_seconds", waits.sample_seconds),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))

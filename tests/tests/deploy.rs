@@ -59,8 +59,12 @@ fn stdout(cmd: &mut Command) -> Result<String> {
 fn py_tools() -> Result<&'static Path> {
     static BIN: OnceLock<std::result::Result<PathBuf, String>> = OnceLock::new();
     let bin = BIN.get_or_init(|| {
-        let out = stdout(Command::new("bash").arg(repo().join("scripts/py-tools.sh")))
-            .map_err(|e| format!("scripts/py-tools.sh could not install the Python tools (pip needs PyPI): {e:#}"))?;
+        let out =
+            stdout(Command::new("bash").arg(repo().join("scripts/py-tools.sh"))).map_err(|e| {
+                format!(
+                    "scripts/py-tools.sh could not install the Python tools (pip needs PyPI): {e:#}"
+                )
+            })?;
         let line = out.lines().last().unwrap_or_default().trim().to_owned();
         Ok(PathBuf::from(line))
     });
@@ -107,7 +111,11 @@ fn yaml_docs(text: &str) -> Result<Vec<Value>> {
 const K8S_VERSIONS: [&str; 2] = ["1.30.0", "1.37.0"];
 
 fn kustomize(dir: &str) -> Result<String> {
-    stdout(Command::new("kubectl").arg("kustomize").arg(deploy().join(dir)))
+    stdout(
+        Command::new("kubectl")
+            .arg("kustomize")
+            .arg(deploy().join(dir)),
+    )
 }
 
 /// Schema-validates rendered manifests (strict: unknown fields are errors).
@@ -175,7 +183,11 @@ fn container(workload: &Value) -> &Value {
 fn args(workload: &Value) -> Vec<String> {
     container(workload)["args"]
         .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_str().map(str::to_owned)).collect())
+        .map(|a| {
+            a.iter()
+                .filter_map(|v| v.as_str().map(str::to_owned))
+                .collect()
+        })
         .unwrap_or_default()
 }
 
@@ -231,18 +243,27 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
         vct.len() == 1 && vct[0]["metadata"]["name"] == "data",
         "{name}: replay volumeClaimTemplates: {vct:?}"
     );
-    let mounts = container(replay)["volumeMounts"].as_array().context("mounts")?;
+    let mounts = container(replay)["volumeMounts"]
+        .as_array()
+        .context("mounts")?;
     let data_dir = flag(replay, "--data-dir").context("replay --data-dir")?;
     ensure!(
-        mounts.iter().any(|m| m["name"] == "data" && m["mountPath"] == data_dir.as_str()),
+        mounts
+            .iter()
+            .any(|m| m["name"] == "data" && m["mountPath"] == data_dir.as_str()),
         "{name}: the shard volume is not mounted at --data-dir {data_dir}"
     );
     ensure!(flag(replay, "--shard").as_deref() == Some("auto"));
     let headless = r.find("Service", "replay")?;
-    ensure!(headless["spec"]["clusterIP"] == "None", "{name}: replay Service is not headless");
+    ensure!(
+        headless["spec"]["clusterIP"] == "None",
+        "{name}: replay Service is not headless"
+    );
 
     // The shard list every client uses names every shard, in order.
-    let expected_replay: Vec<String> = (0..shards).map(|i| format!("replay-{i}.replay:50061")).collect();
+    let expected_replay: Vec<String> = (0..shards)
+        .map(|i| format!("replay-{i}.replay:50061"))
+        .collect();
     for w in ["learner", "actor", "evaluator"] {
         let obj = r.find("Deployment", w)?;
         let list = flag(obj, "--replay").with_context(|| format!("{w} --replay"))?;
@@ -266,7 +287,11 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
             limits.get("nvidia.com/gpu").is_none(),
             "{name}: learner asks for a GPU"
         );
-        ensure!(learner["spec"]["template"]["spec"].get("tolerations").is_none());
+        ensure!(
+            learner["spec"]["template"]["spec"]
+                .get("tolerations")
+                .is_none()
+        );
         ensure!(overrides["data"]["L2E_SAC_DEVICE"] == "cpu");
     }
     let ckpt = flag(learner, "--checkpoint-dir").context("learner --checkpoint-dir")?;
@@ -290,7 +315,10 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
 
     // Actors: spread over nodes, weights over gRPC, ids from pod names.
     let actor = r.find("Deployment", "actor")?;
-    ensure!(actor["spec"]["replicas"] == actors, "{name}: actor replicas");
+    ensure!(
+        actor["spec"]["replicas"] == actors,
+        "{name}: actor replicas"
+    );
     ensure!(flag(actor, "--weights").as_deref() == Some("grpc://learner:50071"));
     ensure!(flag(actor, "--id").as_deref() == Some("auto"));
     let spread = &actor["spec"]["template"]["spec"]["topologySpreadConstraints"][0];
@@ -338,15 +366,25 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
             .collect();
         ensure!(env_from.len() == 2, "{name}: {wname} envFrom {env_from:?}");
         for cm in env_from {
-            ensure!(generated.contains(cm), "{name}: {wname} refers to a missing ConfigMap {cm}");
+            ensure!(
+                generated.contains(cm),
+                "{name}: {wname} refers to a missing ConfigMap {cm}"
+            );
         }
-        let volumes = w["spec"]["template"]["spec"]["volumes"].as_array().context("volumes")?;
+        let volumes = w["spec"]["template"]["spec"]["volumes"]
+            .as_array()
+            .context("volumes")?;
         let configs_volume = volumes
             .iter()
             .find(|v| v["name"] == "configs")
             .context("configs volume")?;
-        let cm = configs_volume["configMap"]["name"].as_str().unwrap_or_default();
-        ensure!(generated.contains(cm), "{name}: {wname} mounts a missing ConfigMap {cm}");
+        let cm = configs_volume["configMap"]["name"]
+            .as_str()
+            .unwrap_or_default();
+        ensure!(
+            generated.contains(cm),
+            "{name}: {wname} mounts a missing ConfigMap {cm}"
+        );
         ensure!(
             w["spec"]["template"]["metadata"]["labels"]["app.kubernetes.io/part-of"] == "l2e",
             "{name}: {wname} pods lack the part-of label the NetworkPolicy admits"
@@ -364,9 +402,22 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
 fn k8s_base_and_overlays_render_validate_and_hold_the_topology() -> Result<()> {
     let start = Instant::now();
     check_k8s(&Rendered::load("k8s/base")?, true, 4, "maze-smoke.toml")?;
-    check_k8s(&Rendered::load("k8s/overlays/cpu")?, false, 2, "maze-smoke.toml")?;
-    check_k8s(&Rendered::load("k8s/overlays/paper-maze")?, true, 16, "maze.toml")?;
-    println!("k8s manifests checked in {:.1} s", start.elapsed().as_secs_f64());
+    check_k8s(
+        &Rendered::load("k8s/overlays/cpu")?,
+        false,
+        2,
+        "maze-smoke.toml",
+    )?;
+    check_k8s(
+        &Rendered::load("k8s/overlays/paper-maze")?,
+        true,
+        16,
+        "maze.toml",
+    )?;
+    println!(
+        "k8s manifests checked in {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 
@@ -401,7 +452,10 @@ fn compose_config(files: &[&str]) -> Result<Value> {
         cmd.arg("-f").arg(f);
     }
     let text = stdout(cmd.arg("config"))?;
-    yaml_docs(&text)?.into_iter().next().context("empty compose config")
+    yaml_docs(&text)?
+        .into_iter()
+        .next()
+        .context("empty compose config")
 }
 
 /// A compose size (`1gb`, `512m`, bytes) in bytes.
@@ -468,8 +522,15 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
     let c = compose_config(&["docker-compose.yml"])?;
     let services = c["services"].as_object().context("services")?;
     let names: BTreeSet<&str> = services.keys().map(String::as_str).collect();
-    let expected: BTreeSet<&str> =
-        ["planner", "replay-0", "replay-1", "learner", "actor", "evaluator"].into();
+    let expected: BTreeSet<&str> = [
+        "planner",
+        "replay-0",
+        "replay-1",
+        "learner",
+        "actor",
+        "evaluator",
+    ]
+    .into();
     ensure!(names == expected, "services {names:?}");
 
     let smoke = deploy().join("configs/maze-smoke.toml");
@@ -489,7 +550,9 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
             .with_context(|| format!("{name}: no --listen=0.0.0.0:PORT"))?;
         ensure!(
             test.iter().any(|t| t == "health")
-                && test.iter().any(|t| *t == format!("127.0.0.1:{listen}").as_str()),
+                && test
+                    .iter()
+                    .any(|t| *t == format!("127.0.0.1:{listen}").as_str()),
             "{name}: healthcheck {test:?} does not probe port {listen}"
         );
         // The smoke config mounted where --config points.
@@ -504,7 +567,10 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
             env(s, "L2E_CLUSTER_REPLAY_SHARDS").as_deref() == Some("2"),
             "{name}: cluster.replay_shards override"
         );
-        ensure!(env(s, "L2E_TOKEN").is_some(), "{name}: no L2E_TOKEN placeholder");
+        ensure!(
+            env(s, "L2E_TOKEN").is_some(),
+            "{name}: no L2E_TOKEN placeholder"
+        );
     }
 
     // Each shard has its own named volume at its --data-dir.
@@ -515,18 +581,31 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
             .iter()
             .find_map(|a| a.strip_prefix("--data-dir=").map(str::to_owned))
             .context("--data-dir")?;
-        let source = mounts(s).get(&dir).cloned().context("no volume at --data-dir")?;
-        ensure!(volumes.contains_key(&source), "{shard}: {source} is not a named volume");
+        let source = mounts(s)
+            .get(&dir)
+            .cloned()
+            .context("no volume at --data-dir")?;
+        ensure!(
+            volumes.contains_key(&source),
+            "{shard}: {source} is not a named volume"
+        );
         ensure!(command(s).contains(&format!("--shard={}", &shard[7..])));
     }
 
     // The learner owns the IPC namespace with room for iceoryx2's segments;
     // actors and the evaluator join it and share its /tmp/iceoryx2.
     let learner = &services["learner"];
-    ensure!(learner["ipc"] == "shareable", "learner ipc {}", learner["ipc"]);
+    ensure!(
+        learner["ipc"] == "shareable",
+        "learner ipc {}",
+        learner["ipc"]
+    );
     let shm = size_bytes(&learner["shm_size"])?;
     ensure!(shm >= 256 << 20, "learner shm_size {shm} < 256 MiB");
-    let iox = mounts(learner).get("/tmp/iceoryx2").cloned().context("learner /tmp/iceoryx2")?;
+    let iox = mounts(learner)
+        .get("/tmp/iceoryx2")
+        .cloned()
+        .context("learner /tmp/iceoryx2")?;
     ensure!(volumes.contains_key(&iox));
     for name in ["actor", "evaluator"] {
         let s = &services[name];
@@ -561,7 +640,10 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
     // The GPU override reserves one NVIDIA GPU for the learner only.
     let g = compose_config(&["docker-compose.yml", "docker-compose.gpu.yml"])?;
     let dev = &g["services"]["learner"]["deploy"]["resources"]["reservations"]["devices"][0];
-    ensure!(dev["driver"] == "nvidia" && dev["capabilities"][0] == "gpu", "gpu reservation {dev}");
+    ensure!(
+        dev["driver"] == "nvidia" && dev["capabilities"][0] == "gpu",
+        "gpu reservation {dev}"
+    );
     ensure!(env(&g["services"]["learner"], "L2E_SAC_DEVICE").as_deref() == Some("cuda"));
     ensure!(g["services"]["actor"].get("deploy").is_none());
     Ok(())
@@ -586,7 +668,13 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
     let dir = std::env::temp_dir().join(format!("l2e-entrypoint-test-{}", std::process::id()));
     let bin = dir.join("bin");
     std::fs::create_dir_all(&bin)?;
-    for b in ["l2e", "l2e-planner", "l2e-replay", "l2e-learner", "l2e-actor"] {
+    for b in [
+        "l2e",
+        "l2e-planner",
+        "l2e-replay",
+        "l2e-learner",
+        "l2e-actor",
+    ] {
         let path = bin.join(b);
         std::fs::write(&path, "#!/bin/sh\necho \"$(basename \"$0\") $*\"\n")?;
         run(Command::new("chmod").arg("+x").arg(&path))?;
@@ -597,24 +685,47 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
     let ck = ck.display().to_string();
     let e = |host: &str, args: &[&str]| entrypoint(host, args, &bin);
 
-    assert_eq!(e("h", &["planner", "--listen=x"])?, "l2e-planner --listen=x");
-    assert_eq!(e("replay-3", &["replay", "--shard=auto"])?, "l2e-replay --shard 3");
-    assert_eq!(e("replay-3", &["replay", "--shard", "1"])?, "l2e-replay --shard 1");
+    assert_eq!(
+        e("h", &["planner", "--listen=x"])?,
+        "l2e-planner --listen=x"
+    );
+    assert_eq!(
+        e("replay-3", &["replay", "--shard=auto"])?,
+        "l2e-replay --shard 3"
+    );
+    assert_eq!(
+        e("replay-3", &["replay", "--shard", "1"])?,
+        "l2e-replay --shard 1"
+    );
     assert_eq!(
         e("abc123", &["actor", "--id=auto", "--planner", "p"])?,
         "l2e-actor --id abc123 --planner p"
     );
-    assert_eq!(e("abc123", &["actor", "--planner", "p"])?, "l2e-actor --planner p --id abc123");
+    assert_eq!(
+        e("abc123", &["actor", "--planner", "p"])?,
+        "l2e-actor --planner p --id abc123"
+    );
     assert_eq!(e("a", &["actor", "--id", "a7"])?, "l2e-actor --id a7");
     assert_eq!(
         e("e", &["evaluator", "--curve", "c"])?,
         "l2e-actor --evaluate --curve c --id evaluator"
     );
     assert_eq!(
-        e("l", &["learner", &format!("--resume-if-present={ck}"), "--listen", "a"])?,
+        e(
+            "l",
+            &[
+                "learner",
+                &format!("--resume-if-present={ck}"),
+                "--listen",
+                "a"
+            ]
+        )?,
         format!("l2e-learner --listen a --resume {ck}")
     );
-    assert_eq!(e("l", &["learner", "--resume-if-present", "/nonexistent"])?, "l2e-learner");
+    assert_eq!(
+        e("l", &["learner", "--resume-if-present", "/nonexistent"])?,
+        "l2e-learner"
+    );
     assert_eq!(e("h", &["echo", "plain", "command"])?, "plain command");
     // A StatefulSet-less host name cannot give a shard index.
     let bad = Command::new("bash")
@@ -645,7 +756,10 @@ fn image() -> Result<&'static str> {
                 .args(["--tag", TEST_IMAGE])
                 .stderr(Stdio::inherit()),
         );
-        println!("image {TEST_IMAGE} built in {:.0} s", start.elapsed().as_secs_f64());
+        println!(
+            "image {TEST_IMAGE} built in {:.0} s",
+            start.elapsed().as_secs_f64()
+        );
         r.map(|_| ()).map_err(|e| format!("{e:#}"))
     });
     match built {
@@ -676,11 +790,23 @@ fn image_builds_offline_and_loads_libtorch() -> Result<()> {
     let bench = docker_run(image, &["l2e-learner", "--bench", "--bench-steps", "1"])?;
     let line = bench.lines().last().context("no bench output")?;
     let v: Value = serde_json::from_str(line).with_context(|| format!("bench output {bench}"))?;
-    let ups = v["sac_updates_per_s_paper_nets"].as_f64().context("updates per second")?;
+    let ups = v["sac_updates_per_s_paper_nets"]
+        .as_f64()
+        .context("updates per second")?;
     ensure!(ups > 0.0, "bench: {v}");
     println!("in-image learner bench: {v}");
     let status = Command::new("docker")
-        .args(["run", "--rm", image, "l2e", "status", "--endpoint", "127.0.0.1:1", "--timeout-s", "1"])
+        .args([
+            "run",
+            "--rm",
+            image,
+            "l2e",
+            "status",
+            "--endpoint",
+            "127.0.0.1:1",
+            "--timeout-s",
+            "1",
+        ])
         .output()?;
     ensure!(!status.status.success(), "l2e status of nothing succeeded");
     println!("image test done in {:.0} s", start.elapsed().as_secs_f64());
@@ -734,8 +860,10 @@ fn compose_cluster_trains_and_answers_status() -> Result<()> {
     let project = Project {
         name: format!("l2etest{}", std::process::id()),
     };
-    run(project.cmd().args(["up", "-d", "--no-build", "--scale", "actor=2"]))
-        .with_context(|| project.logs())?;
+    run(project
+        .cmd()
+        .args(["up", "-d", "--no-build", "--scale", "actor=2"]))
+    .with_context(|| project.logs())?;
     println!("cluster up in {:.0} s", start.elapsed().as_secs_f64());
 
     // Endpoints inside the compose network: fixed services by name, actors by container name.
@@ -788,7 +916,9 @@ fn compose_cluster_trains_and_answers_status() -> Result<()> {
     for e in &endpoints {
         args.extend(["--endpoint", e.as_str()]);
     }
-    let out = project.exec("learner", &args).with_context(|| project.logs())?;
+    let out = project
+        .exec("learner", &args)
+        .with_context(|| project.logs())?;
     let rows: Vec<Value> = serde_json::from_str(out.trim())?;
     let roles: BTreeSet<&str> = rows.iter().filter_map(|r| r["role"].as_str()).collect();
     for role in ["planner", "replay", "learner", "actor", "evaluator"] {
@@ -798,6 +928,9 @@ fn compose_cluster_trains_and_answers_status() -> Result<()> {
         rows.iter().all(|r| r["health"] == "SERVING"),
         "not all SERVING: {out}"
     );
-    println!("compose cluster test done in {:.0} s", start.elapsed().as_secs_f64());
+    println!(
+        "compose cluster test done in {:.0} s",
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }

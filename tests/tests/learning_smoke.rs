@@ -144,7 +144,7 @@ impl Evaluator {
 
     fn policy(&mut self, policy: &mut Policy) -> Result<EvalReport> {
         let mut c = Deterministic {
-            encoder: self.encoder,
+            encoder: self.encoder.clone(),
             input: Vec::with_capacity(policy.input_dim()),
             out: vec![0.0; policy.action_dim()],
             policy,
@@ -197,7 +197,7 @@ fn plan_conditioned_policy_learns_the_maze() -> Result<()> {
     let mut evaluator = Evaluator {
         env: MazeEnv::new(maze)?,
         reward,
-        encoder,
+        encoder: encoder.clone(),
         episodes: config.run().eval_episodes,
         steps: episode_len,
         seed: env_seed(seed, EVAL_EPISODES as usize),

@@ -2,8 +2,8 @@
 
 use crate::error::{Error, Result};
 use crate::policy::synthetic_export;
-use crate::runtime::config::{ActorConfig, WeightsSource};
 use crate::runtime::Actor;
+use crate::runtime::config::{ActorConfig, WeightsSource};
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
 use std::sync::Arc;
@@ -41,7 +41,12 @@ pub struct ActorBench {
 /// (rate limiter off: no learner samples) started in process on
 /// 127.0.0.1:0, for at least `min_env_steps` steps, and reports its rate and
 /// where its time went. `envs` overrides `cluster.envs_per_actor` when given.
-pub fn actor_bench(scenario: Scenario, envs: Option<usize>, min_env_steps: u64, seed: u64) -> Result<ActorBench> {
+pub fn actor_bench(
+    scenario: Scenario,
+    envs: Option<usize>,
+    min_env_steps: u64,
+    seed: u64,
+) -> Result<ActorBench> {
     let mut run = RunConfig::default_for(scenario);
     run.apply_override("replay.rate_limiter", "false")?;
     run.apply_override("run.seed", &seed.to_string())?;
@@ -60,7 +65,9 @@ pub fn actor_bench(scenario: Scenario, envs: Option<usize>, min_env_steps: u64, 
                 .map_err(|e| Error::io("127.0.0.1:0", &e))
         };
         let (planner_l, replay_l, actor_l) = (bind().await?, bind().await?, bind().await?);
-        let planner_addr = planner_l.local_addr().map_err(|e| Error::io("planner", &e))?;
+        let planner_addr = planner_l
+            .local_addr()
+            .map_err(|e| Error::io("planner", &e))?;
         let replay_addr = replay_l.local_addr().map_err(|e| Error::io("replay", &e))?;
         let stop = crate::runtime::Stop::new();
         let (s1, s2) = (stop.clone(), stop.clone());

@@ -48,7 +48,8 @@ pub fn append_row(path: &Path, row: &CurveRow) -> Result<()> {
 
 /// Reads a curve file back (for tests and `l2e plot`): the rows after the header.
 pub fn read_rows(path: &Path) -> Result<Vec<CurveRow>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path.display().to_string(), &e))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| Error::io(path.display().to_string(), &e))?;
     let mut lines = text.lines();
     match lines.next() {
         Some(HEADER) => {}
@@ -62,7 +63,12 @@ pub fn read_rows(path: &Path) -> Result<Vec<CurveRow>> {
     lines
         .enumerate()
         .map(|(i, line)| {
-            let bad = || Error::invalid("curve", format!("{}: row {} is malformed: {line:?}", path.display(), i + 1));
+            let bad = || {
+                Error::invalid(
+                    "curve",
+                    format!("{}: row {} is malformed: {line:?}", path.display(), i + 1),
+                )
+            };
             let f: Vec<&str> = line.split(',').collect();
             if f.len() != 5 {
                 return Err(bad());
@@ -94,7 +100,14 @@ mod tests {
             wall_time_s: 1.5,
         };
         append_row(&path, &row).unwrap();
-        append_row(&path, &CurveRow { env_steps: 1000, ..row }).unwrap();
+        append_row(
+            &path,
+            &CurveRow {
+                env_steps: 1000,
+                ..row
+            },
+        )
+        .unwrap();
         let rows = read_rows(&path).unwrap();
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0], row);

@@ -64,7 +64,9 @@ impl Actor {
         let run = &config.run;
         let plan = run.plan();
         let encoder = match (plan.encoding, &vae) {
-            (Encoding::Vae, Some(bytes)) => PlanEncoder::with_vae(run.scenario(), plan.length, bytes)?,
+            (Encoding::Vae, Some(bytes)) => {
+                PlanEncoder::with_vae(run.scenario(), plan.length, bytes)?
+            }
             (Encoding::Vae, None) => {
                 return Err(Error::invalid(
                     "plan.encoding",
@@ -94,7 +96,11 @@ impl Actor {
     /// on `listener`, steps the environments on their own thread and (training)
     /// streams episodes to the shard; at the end the spool gets
     /// `drain_timeout` to be acknowledged, then the server stops.
-    pub async fn run(self, listener: TcpListener, shutdown: impl Future<Output = ()> + Send) -> Result<()> {
+    pub async fn run(
+        self,
+        listener: TcpListener,
+        shutdown: impl Future<Output = ()> + Send,
+    ) -> Result<()> {
         let config = self.config.clone();
         let addr = listener
             .local_addr()
@@ -140,7 +146,8 @@ impl Actor {
         );
 
         // Episode streaming (training actors only).
-        let spool = (!config.is_evaluator()).then(|| Arc::new(Spool::new(config.spool_episodes, counters.clone())));
+        let spool = (!config.is_evaluator())
+            .then(|| Arc::new(Spool::new(config.spool_episodes, counters.clone())));
         let sender = spool.clone().map(|s| {
             tokio::spawn(spool::run_sender(
                 s,
@@ -206,7 +213,9 @@ impl Actor {
             match tokio::time::timeout(config.drain_timeout, &mut sender).await {
                 Ok(_) => info!(
                     acked = counters.acked(),
-                    rejected = counters.episodes_rejected.load(std::sync::atomic::Ordering::Relaxed),
+                    rejected = counters
+                        .episodes_rejected
+                        .load(std::sync::atomic::Ordering::Relaxed),
                     "spool drained"
                 ),
                 Err(_) => {

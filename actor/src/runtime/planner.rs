@@ -2,13 +2,13 @@
 
 use crate::env::EpisodeStart;
 use crate::error::{Error, Result};
-use crate::runtime::spool::{MAX_BACKOFF, MIN_BACKOFF, MAX_MESSAGE_BYTES, connect_channel};
+use crate::runtime::spool::{MAX_BACKOFF, MAX_MESSAGE_BYTES, MIN_BACKOFF, connect_channel};
+use crate::runtime::stop::Stop;
+use l2e_core::Plan;
 use l2e_core::Scenario;
 use l2e_core::encoder::PlanEncoder;
-use l2e_core::Plan;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::planner_client::PlannerClient as Client;
-use crate::runtime::stop::Stop;
 use std::time::Duration;
 use tonic::Code;
 use tonic::transport::Channel;
@@ -94,11 +94,18 @@ pub fn decode(
         episode: 0,
         message: format!("the planner's plan is invalid: {e}"),
     };
-    let keyframes = message
+    // The message lists every box keyframe (start, intermediate ones, corner,
+    // goal); the core plan keeps the intermediate ones.
+    let all: Vec<[f32; 2]> = message
         .keyframes
         .chunks_exact(2)
         .map(|c| [c[0], c[1]])
         .collect();
+    let keyframes = if all.len() >= 3 {
+        all[1..all.len() - 2].to_vec()
+    } else {
+        Vec::new()
+    };
     let plan = Plan::new(scenario, message.states.clone(), message.dim as usize)
         .and_then(|p| p.with_keyframes(keyframes))
         .map_err(bad)?;
@@ -185,7 +192,10 @@ impl PlannerClient {
                 Err(status)
                     if matches!(
                         status.code(),
-                        Code::Unavailable | Code::DeadlineExceeded | Code::Unknown | Code::Cancelled
+                        Code::Unavailable
+                            | Code::DeadlineExceeded
+                            | Code::Unknown
+                            | Code::Cancelled
                     ) =>
                 {
                     failures += 1;

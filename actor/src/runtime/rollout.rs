@@ -69,14 +69,18 @@ pub(crate) fn run_thread(ctx: Ctx) -> Result<()> {
             drift: env.drift,
             random_finger_start: env.random_finger_start,
         };
-        let envs = (0..m).map(|_| PushEnv::new(cfg)).collect::<Result<Vec<_>>>()?;
+        let envs = (0..m)
+            .map(|_| PushEnv::new(cfg))
+            .collect::<Result<Vec<_>>>()?;
         Rollout::new(ctx, EnvBatch::new(envs)?)?.run()
     } else {
         let cfg = MazeConfig {
             obstacles: env.maze_obstacles,
             action_noise: env.action_noise,
         };
-        let envs = (0..m).map(|_| MazeEnv::new(cfg)).collect::<Result<Vec<_>>>()?;
+        let envs = (0..m)
+            .map(|_| MazeEnv::new(cfg))
+            .collect::<Result<Vec<_>>>()?;
         Rollout::new(ctx, EnvBatch::new(envs)?)?.run()
     }
 }
@@ -185,7 +189,10 @@ impl<E: Env> Rollout<E> {
         match checked {
             Ok(p) => {
                 if p.use_sde() != self.ctx.config.run.sac().use_sde {
-                    warn!(policy_sde = p.use_sde(), "the weights' exploration differs from sac.use_sde; following the weights");
+                    warn!(
+                        policy_sde = p.use_sde(),
+                        "the weights' exploration differs from sac.use_sde; following the weights"
+                    );
                 }
                 info!(version = w.version, previous = self.version, "new weights");
                 self.version = w.version;
@@ -209,7 +216,12 @@ impl<E: Env> Rollout<E> {
 
     /// Resets environments `0..active` from stream `(stream, index)` and plans
     /// them in batched calls, redrawing the starts the planner cannot plan.
-    fn start_wave(&mut self, stream: Stream, index: u64, active: usize) -> Result<Vec<PlannedEpisode>> {
+    fn start_wave(
+        &mut self,
+        stream: Stream,
+        index: u64,
+        active: usize,
+    ) -> Result<Vec<PlannedEpisode>> {
         let wave_seed = self.seeds.seed(stream, index);
         let planner_seed = self.seeds.seed(Stream::Planner, wave_seed);
         let plan = self.ctx.config.run.plan();
@@ -225,7 +237,13 @@ impl<E: Env> Rollout<E> {
                 .iter()
                 .map(|&i| {
                     let seed = splitmix64(env_seed(planner_seed, i) ^ redraw);
-                    problem(self.scenario, self.batch.env(i).start(), length, keyframes, seed)
+                    problem(
+                        self.scenario,
+                        self.batch.env(i).start(),
+                        length,
+                        keyframes,
+                        seed,
+                    )
                 })
                 .collect();
             let t0 = Instant::now();
@@ -247,7 +265,10 @@ impl<E: Env> Rollout<E> {
                 }
             }
             if failed.is_empty() {
-                return Ok(plans.into_iter().map(|p| p.expect("every start planned")).collect());
+                return Ok(plans
+                    .into_iter()
+                    .map(|p| p.expect("every start planned"))
+                    .collect());
             }
             c.redraws.fetch_add(failed.len() as u64, Relaxed);
             pending = failed.iter().map(|(i, _)| *i).collect();
@@ -267,7 +288,12 @@ impl<E: Env> Rollout<E> {
     }
 
     /// The normalised action of environment `i` for `input` into `out`.
-    fn act(&mut self, i: usize, deterministic: bool, out_range: std::ops::Range<usize>) -> Result<()> {
+    fn act(
+        &mut self,
+        i: usize,
+        deterministic: bool,
+        out_range: std::ops::Range<usize>,
+    ) -> Result<()> {
         let out = &mut self.norm[out_range];
         let learned = self.version >= 1;
         let Some(policy) = self.policy.as_mut().filter(|_| learned) else {
@@ -309,9 +335,18 @@ impl<E: Env> Rollout<E> {
     }
 
     /// Steps environments `0..active` through one episode under `plans`.
-    fn run_wave(&mut self, plans: &[PlannedEpisode], deterministic: bool, end_at_goal: bool) -> Result<Vec<Record>> {
+    fn run_wave(
+        &mut self,
+        plans: &[PlannedEpisode],
+        deterministic: bool,
+        end_at_goal: bool,
+    ) -> Result<Vec<Record>> {
         let active = plans.len();
-        let (od, ad, sd) = (self.scenario.obs_dim(), self.scenario.action_dim(), self.scenario.state_dim());
+        let (od, ad, sd) = (
+            self.scenario.obs_dim(),
+            self.scenario.action_dim(),
+            self.scenario.state_dim(),
+        );
         let t_max = self.steps;
         let mut records: Vec<Record> = (0..active)
             .map(|i| {
@@ -346,7 +381,8 @@ impl<E: Env> Rollout<E> {
                     continue;
                 }
                 self.input.clear();
-                self.input.extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
+                self.input
+                    .extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
                 self.input.extend_from_slice(&plans[i].message.encoding);
                 self.act(i, deterministic, i * ad..(i + 1) * ad)?;
                 for k in i * ad..(i + 1) * ad {
@@ -361,10 +397,14 @@ impl<E: Env> Rollout<E> {
                 }
                 stepped += 1;
                 let g = &self.batch.achieved_goals()[i * sd..(i + 1) * sd];
-                rec.obs.extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
-                rec.actions.extend_from_slice(&self.norm[i * ad..(i + 1) * ad]);
+                rec.obs
+                    .extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
+                rec.actions
+                    .extend_from_slice(&self.norm[i * ad..(i + 1) * ad]);
                 rec.achieved.extend_from_slice(g);
-                rec.ret += self.reward.reward(plans[i].plan.as_slice(), Some(&rec.prev), g);
+                rec.ret += self
+                    .reward
+                    .reward(plans[i].plan.as_slice(), Some(&rec.prev), g);
                 rec.prev.copy_from_slice(g);
                 if self.batch.success(i) {
                     rec.success = true;
@@ -386,7 +426,11 @@ impl<E: Env> Rollout<E> {
 
     /// The training actor's loop: waves of M episodes, each streamed to the shard.
     fn train(&mut self) -> Result<()> {
-        let spool = self.ctx.spool.clone().ok_or_else(|| Error::internal("training without a spool"))?;
+        let spool = self
+            .ctx
+            .spool
+            .clone()
+            .ok_or_else(|| Error::internal("training without a spool"))?;
         let m = self.batch.len();
         let mut wave = 0u64;
         while !self.limit_reached() {
@@ -413,7 +457,10 @@ impl<E: Env> Rollout<E> {
             }
             wave += 1;
         }
-        info!(env_steps = self.ctx.counters.env_steps.load(Relaxed), "step limit reached");
+        info!(
+            env_steps = self.ctx.counters.env_steps.load(Relaxed),
+            "step limit reached"
+        );
         Ok(())
     }
 

@@ -71,10 +71,15 @@ async fn ask(
     let c = match client {
         Some(c) => c,
         None => client.insert(ReplayClient::new(
-            connect_channel(endpoint, timeout).await.map_err(|e| e.to_string())?,
+            connect_channel(endpoint, timeout)
+                .await
+                .map_err(|e| e.to_string())?,
         )),
     };
     let mut req = tonic::Request::new(pb::StatusRequest {});
     req.set_timeout(timeout.min(Duration::from_secs(10)));
-    c.status(req).await.map(|r| r.into_inner()).map_err(|s| s.to_string())
+    c.status(req)
+        .await
+        .map(|r| r.into_inner())
+        .map_err(|s| s.to_string())
 }

@@ -16,10 +16,10 @@
 
 use crate::error::{Error, Result};
 use crate::runtime::status::Counters;
+use crate::runtime::stop::Stop;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
 use std::collections::VecDeque;
-use crate::runtime::stop::Stop;
 use std::sync::atomic::Ordering::Relaxed;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -121,7 +121,10 @@ impl Spool {
                 .0;
         }
         if warned {
-            info!(waited_s = t0.elapsed().as_secs_f64(), "spool has room again: stepping");
+            info!(
+                waited_s = t0.elapsed().as_secs_f64(),
+                "spool has room again: stepping"
+            );
         }
         inner.queue.push_back(Entry {
             sequence: episode.sequence,
@@ -175,10 +178,14 @@ impl Spool {
 
     /// Releases the acknowledged episode.
     fn ack(&self, ack: &pb::InsertAck) {
-        let status = pb::InsertStatus::try_from(ack.status).unwrap_or(pb::InsertStatus::Unspecified);
+        let status =
+            pb::InsertStatus::try_from(ack.status).unwrap_or(pb::InsertStatus::Unspecified);
         let mut inner = self.lock();
         let Some(i) = inner.queue.iter().position(|e| e.sequence == ack.sequence) else {
-            debug!(sequence = ack.sequence, "ack for an episode no longer spooled");
+            debug!(
+                sequence = ack.sequence,
+                "ack for an episode no longer spooled"
+            );
             return;
         };
         let entry = inner.queue.remove(i).expect("index found");
@@ -258,7 +265,8 @@ pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeo
             .max_decoding_message_size(MAX_MESSAGE_BYTES)
             .max_encoding_message_size(MAX_MESSAGE_BYTES);
         let (tx, rx) = mpsc::channel::<pb::InsertEpisodesRequest>(IN_FLIGHT);
-        let opened = tokio::time::timeout(timeout, client.insert_episodes(ReceiverStream::new(rx))).await;
+        let opened =
+            tokio::time::timeout(timeout, client.insert_episodes(ReceiverStream::new(rx))).await;
         let mut acks = match opened {
             Ok(Ok(r)) => r.into_inner(),
             Ok(Err(status)) => {
@@ -317,5 +325,77 @@ pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeo
                 backoff = (backoff * 2).min(MAX_BACKOFF);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(sequence: u64) -> pb::Episode {
+        pb::Episode {
+            actor_id: "a".into(),
+            sequence,
+            ..Default::default()
+        }
+    }
+
+    fn ack(sequence: u64, status: pb::InsertStatus) -> pb::InsertAck {
+        pb::InsertAck {
+            actor_id: "a".into(),
+            sequence,
+            status: status as i32,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn episodes_leave_only_when_acked_and_are_resent_after_a_rewind() {
+        let c = Arc::new(Counters::default());
+        let spool = Spool::new(3, c.clone());
+        let stop = Stop::new();
+        for s in 0..3 {
+            spool.push(episode(s), &stop).unwrap();
+        }
+        assert_eq!(c.spool_depth.load(Relaxed), 3);
+        assert_eq!(spool.next_unsent().unwrap().sequence, 0);
+        assert_eq!(spool.next_unsent().unwrap().sequence, 1);
+        spool.ack(&ack(0, pb::InsertStatus::Stored));
+        assert_eq!(spool.depth(), 2);
+        // The stream broke: 1 was sent and is sent again, 2 was never sent.
+        spool.rewind();
+        assert_eq!(c.episodes_resent.load(Relaxed), 1);
+        assert_eq!(spool.next_unsent().unwrap().sequence, 1);
+        spool.ack(&ack(1, pb::InsertStatus::Duplicate));
+        assert_eq!(spool.next_unsent().unwrap().sequence, 2);
+        assert!(spool.next_unsent().is_none());
+        spool.ack(&ack(2, pb::InsertStatus::Rejected));
+        assert_eq!(spool.depth(), 0);
+        assert_eq!(
+            (
+                c.episodes_stored.load(Relaxed),
+                c.episodes_duplicate.load(Relaxed),
+                c.episodes_rejected.load(Relaxed)
+            ),
+            (1, 1, 1)
+        );
+        spool.close();
+        assert!(spool.finished());
+    }
+
+    #[test]
+    fn a_full_spool_blocks_until_stopped() {
+        let spool = Spool::new(1, Arc::new(Counters::default()));
+        let stop = Stop::new();
+        spool.push(episode(0), &stop).unwrap();
+        let s2 = stop.clone();
+        let t = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(100));
+            s2.raise();
+        });
+        let t0 = Instant::now();
+        assert!(spool.push(episode(1), &stop).is_none());
+        assert!(t0.elapsed() >= Duration::from_millis(90));
+        t.join().unwrap();
     }
 }

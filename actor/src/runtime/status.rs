@@ -3,8 +3,8 @@
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::agent_server::Agent;
 use std::collections::{HashMap, VecDeque};
-use std::sync::Mutex;
 use std::sync::Arc;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::time::Instant;
 use tonic::{Request, Response, Status};

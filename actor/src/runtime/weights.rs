@@ -52,8 +52,8 @@ impl Feed {
             }
             WeightsSource::Grpc(_) => Feed::Slot(slot.clone()),
             WeightsSource::File(path) => {
-                let data = std::fs::read(path)
-                    .map_err(|e| Error::io(path.display().to_string(), &e))?;
+                let data =
+                    std::fs::read(path).map_err(|e| Error::io(path.display().to_string(), &e))?;
                 let version = Policy::from_safetensors(&data)?.version();
                 Feed::Once(Some(Weights {
                     version,
@@ -100,7 +100,8 @@ pub async fn run_grpc_subscription(endpoint: String, slot: Slot, timeout: Durati
     while !stop.is_raised() {
         let attempt = async {
             let channel = connect_channel(&endpoint, timeout).await?;
-            let mut client = LearnerClient::new(channel).max_decoding_message_size(MAX_MESSAGE_BYTES);
+            let mut client =
+                LearnerClient::new(channel).max_decoding_message_size(MAX_MESSAGE_BYTES);
             let mut stream = client
                 .subscribe_weights(pb::SubscribeWeightsRequest { after_version: 0 })
                 .await

@@ -135,12 +135,18 @@ fn spawn_listening(mut cmd: Command, name: &str) -> Result<Proc> {
 /// A replay shard in a child process (this test binary running `replay_child`), its log in `dir`.
 pub fn spawn_replay(config: &Path, shard: u32, dir: &Path, listen: &str) -> Result<Proc> {
     let mut cmd = Command::new(std::env::current_exe()?);
-    cmd.args(["--exact", "replay_child", "--ignored", "--nocapture", "--test-threads=1"])
-        .env(ENV_CONFIG, config)
-        .env(ENV_SHARD, shard.to_string())
-        .env(ENV_DIR, dir)
-        .env(ENV_LISTEN, listen)
-        .env("RUST_LOG", "warn");
+    cmd.args([
+        "--exact",
+        "replay_child",
+        "--ignored",
+        "--nocapture",
+        "--test-threads=1",
+    ])
+    .env(ENV_CONFIG, config)
+    .env(ENV_SHARD, shard.to_string())
+    .env(ENV_DIR, dir)
+    .env(ENV_LISTEN, listen)
+    .env("RUST_LOG", "warn");
     spawn_listening(cmd, &format!("replay-{shard}"))
 }
 

@@ -1,9 +1,9 @@
 //! `l2e status`: one row per service (role, address, health, version, key counters), as a table or JSON.
 
 use anyhow::Result;
+use l2e_proto::security::{AuthChannel, ClientSecurity};
 use l2e_proto::v1 as pb;
 use std::time::Duration;
-use tonic::transport::{Channel, Endpoint};
 
 /// Flags of `l2e status`.
 #[derive(clap::Args)]
@@ -20,11 +20,27 @@ pub struct StatusArgs {
     /// Seconds to wait for each service.
     #[arg(long, default_value_t = 5.0)]
     timeout_s: f64,
+    /// File holding the services' shared token (default: the L2E_TOKEN
+    /// environment variable; neither: no token is sent).
+    #[arg(long, value_name = "FILE")]
+    token_file: Option<std::path::PathBuf>,
+    /// PEM CA bundle (or self-signed certificate) of the services: TLS on.
+    #[arg(long, value_name = "FILE")]
+    tls_ca: Option<std::path::PathBuf>,
+    /// Name the services' certificates must be valid for (default: each
+    /// endpoint's host).
+    #[arg(long, value_name = "NAME", requires = "tls_ca")]
+    tls_domain: Option<String>,
 }
 
 /// Queries every endpoint and prints the rows; exits non-zero when one is unreachable.
 pub fn run(args: &StatusArgs) -> Result<bool> {
     let timeout = Duration::from_secs_f64(args.timeout_s.max(0.1));
+    let security = ClientSecurity::load(
+        args.token_file.as_deref(),
+        args.tls_ca.as_deref(),
+        args.tls_domain.clone(),
+    )?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
@@ -37,7 +53,7 @@ pub fn run(args: &StatusArgs) -> Result<bool> {
     let rows: Vec<serde_json::Value> = rt.block_on(async {
         let mut rows = Vec::with_capacity(endpoints.len());
         for e in &endpoints {
-            rows.push(query(e, timeout).await);
+            rows.push(query_with(e, timeout, &security).await);
         }
         rows
     });
@@ -52,11 +68,20 @@ pub fn run(args: &StatusArgs) -> Result<bool> {
 
 /// One service's row: its Status (from whichever l2e.v1 service answers there) and its gRPC health.
 pub(crate) async fn query(endpoint: &str, timeout: Duration) -> serde_json::Value {
+    query_with(endpoint, timeout, &ClientSecurity::plain()).await
+}
+
+/// [`query`] with TLS and the token of `security`.
+pub(crate) async fn query_with(
+    endpoint: &str,
+    timeout: Duration,
+    security: &ClientSecurity,
+) -> serde_json::Value {
     let unreachable = |why: String| serde_json::json!({"role": "unknown", "address": endpoint, "health": "UNREACHABLE", "error": why});
-    let channel = match Endpoint::from_shared(l2e_proto::serve::endpoint_url(endpoint)) {
+    let channel = match security.endpoint(endpoint) {
         Ok(e) => match e.connect_timeout(timeout).timeout(timeout).connect().await {
-            Ok(c) => c,
-            Err(e) => return unreachable(e.to_string()),
+            Ok(c) => security.wrap(c),
+            Err(e) => return unreachable(error_chain(&e)),
         },
         Err(e) => return unreachable(e.to_string()),
     };
@@ -69,7 +94,7 @@ pub(crate) async fn query(endpoint: &str, timeout: Duration) -> serde_json::Valu
 }
 
 /// Asks the services in turn; the first that implements Status answers.
-async fn fetch_status(channel: Channel) -> Result<pb::Status, String> {
+async fn fetch_status(channel: AuthChannel) -> Result<pb::Status, String> {
     let req = || pb::StatusRequest {};
     macro_rules! ask {
         ($client:ty) => {
@@ -80,14 +105,26 @@ async fn fetch_status(channel: Channel) -> Result<pb::Status, String> {
             }
         };
     }
-    ask!(pb::replay_client::ReplayClient<Channel>);
-    ask!(pb::planner_client::PlannerClient<Channel>);
-    ask!(pb::learner_client::LearnerClient<Channel>);
-    ask!(pb::agent_client::AgentClient<Channel>);
+    ask!(pb::replay_client::ReplayClient<AuthChannel>);
+    ask!(pb::planner_client::PlannerClient<AuthChannel>);
+    ask!(pb::learner_client::LearnerClient<AuthChannel>);
+    ask!(pb::agent_client::AgentClient<AuthChannel>);
     Err("no l2e.v1 service (replay, planner, learner, agent) answers Status there".to_owned())
 }
 
-async fn health(channel: Channel) -> String {
+/// An error with its sources (a TLS failure's reason is in a source).
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        out.push_str(": ");
+        out.push_str(&s.to_string());
+        source = s.source();
+    }
+    out
+}
+
+async fn health(channel: AuthChannel) -> String {
     use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
     match HealthClient::new(channel)
         .check(HealthCheckRequest {

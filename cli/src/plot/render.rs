@@ -254,7 +254,7 @@ fn step_labels(ticks: &[f64], step: f64) -> Vec<String> {
 
 /// Tick positions and labels on [0, x_hi] that fit `width_px` without overlapping.
 fn x_ticks(x_hi: f64, width_px: f64) -> (Vec<f64>, Vec<String>) {
-    let mut step = nice_step(x_hi / 6.0);
+    let mut step = nice_step(x_hi / 8.0);
     loop {
         let n = (x_hi / step + 1e-9).floor() as usize;
         let ticks: Vec<f64> = (0..=n).map(|k| k as f64 * step).collect();

@@ -141,7 +141,6 @@ fn bad_values_name_the_field() {
             "[run]\nscenario = \"maze\"\n[plan]\nencoding = \"analytical\"\n",
             "plan.encoding",
         ),
-        ("[plan]\nencoding = \"vae\"\n", "plan.encoding"),
         (
             "[run]\nscenario = \"maze\"\n[plan]\nkeyframes = 1\n",
             "plan.keyframes",

@@ -2,7 +2,7 @@
 
 use super::RunConfig;
 use super::sections::{CapacityCounts, EntCoef, Fsync, Strategy, TargetEntropy};
-use crate::encoder::{Encoding, encoding_dim};
+use crate::encoder::encoding_dim;
 use crate::error::{Error, Result};
 use crate::reward::RewardFn;
 
@@ -99,13 +99,6 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
         c.plan.keyframes,
         c.env.random_finger_start,
     )?;
-    if c.plan.encoding == Encoding::Vae {
-        return Err(Error::invalid(
-            "plan.encoding",
-            "the learned (vae) encoding needs trained encoder weights, which this version \
-             cannot load yet; use \"analytical\" or \"none\"",
-        ));
-    }
 
     // [reward]
     RewardFn::new(scenario, c.reward)?;

@@ -35,6 +35,10 @@ pub struct UpArgs {
     /// Overrides one config key, as `section.key=value` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
+    /// VAE plan-encoder weights for `plan.encoding = "vae"` (from
+    /// `l2e-train vae`), handed to the actors and the evaluator.
+    #[arg(long)]
+    vae: Option<PathBuf>,
     /// Folder of the service binaries; default: this binary's folder.
     #[arg(long)]
     bin_dir: Option<PathBuf>,
@@ -139,7 +143,13 @@ fn spec(dir: &RunDir, bins: &Path, role: &'static str, instance: String, bin: &s
     }
 }
 
-fn start_cluster(run: &RunConfig, dir: RunDir, launch: u32, bins: &Path) -> Result<Cluster> {
+fn start_cluster(
+    run: &RunConfig,
+    dir: RunDir,
+    launch: u32,
+    bins: &Path,
+    vae: Option<&Path>,
+) -> Result<Cluster> {
     let cfg = dir.config().display().to_string();
     let c = run.cluster();
     let common = |mut v: Vec<String>| {
@@ -192,7 +202,7 @@ fn start_cluster(run: &RunConfig, dir: RunDir, launch: u32, bins: &Path) -> Resu
         START_TIMEOUT,
     )?;
     let actor_args = |id: String| {
-        common(vec![
+        let mut v = common(vec![
             "--id".into(),
             id,
             "--planner".into(),
@@ -201,7 +211,15 @@ fn start_cluster(run: &RunConfig, dir: RunDir, launch: u32, bins: &Path) -> Resu
             replay.clone(),
             "--weights".into(),
             "shm".into(),
-        ])
+            // a short spool: while the shard's rate limiter holds inserts back
+            // the actor pauses instead of collecting far ahead with old weights
+            "--spool-episodes".into(),
+            (2 * c.envs_per_actor.max(1)).to_string(),
+        ]);
+        if let Some(p) = vae {
+            v.extend(["--vae".into(), p.display().to_string()]);
+        }
+        v
     };
     let mut actors = Vec::new();
     for i in 0..c.actors.max(1) {
@@ -315,7 +333,7 @@ pub fn run(args: &UpArgs) -> Result<()> {
         dir.root.display(),
         run.digest()
     );
-    let mut cluster = start_cluster(&run, dir, launch, &bins)?;
+    let mut cluster = start_cluster(&run, dir, launch, &bins, args.vae.as_deref())?;
     let addrs = Addrs {
         shards: cluster.shards.iter().map(|s| s.addr.clone()).collect(),
         learner: cluster.learner.addr.clone(),
@@ -365,11 +383,10 @@ pub fn run(args: &UpArgs) -> Result<()> {
                     p.spec.log.display()
                 );
                 if p.spec.role == "learner" {
-                    let ckpt = cluster_ckpt(&p.spec);
-                    if let Some(ckpt) = ckpt {
-                        if !p.spec.args.iter().any(|a| a == "--resume") {
-                            p.spec.args.extend(["--resume".into(), ckpt]);
-                        }
+                    if let Some(ckpt) = cluster_ckpt(&p.spec)
+                        && !p.spec.args.iter().any(|a| a == "--resume")
+                    {
+                        p.spec.args.extend(["--resume".into(), ckpt]);
                     }
                 }
                 if p.spec.role == "actor" {
@@ -417,15 +434,15 @@ pub fn run(args: &UpArgs) -> Result<()> {
             eprintln!("{line}");
             last_line = now;
         }
-        if let Some(m) = max {
-            if progress.env_steps >= m {
-                reached = true;
-                if tty {
-                    eprintln!();
-                }
-                eprintln!("l2e up: {} environment steps reached; draining", progress.env_steps);
-                break;
+        if let Some(m) = max
+            && progress.env_steps >= m
+        {
+            reached = true;
+            if tty {
+                eprintln!();
             }
+            eprintln!("l2e up: {} environment steps reached; draining", progress.env_steps);
+            break;
         }
         std::thread::sleep(Duration::from_secs(1));
     }
@@ -462,11 +479,11 @@ fn cluster_ckpt(spec: &Spec) -> Option<String> {
 
 /// A restarted actor gets a new id (`...-rN`): its sequence numbers restart.
 fn bump_actor_id(args: &mut [String], restart: u32) {
-    if let Some(i) = args.iter().position(|a| a == "--id") {
-        if let Some(id) = args.get_mut(i + 1) {
-            let base = id.split("-r").next().unwrap_or(id).to_owned();
-            *id = format!("{base}-r{restart}");
-        }
+    if let Some(i) = args.iter().position(|a| a == "--id")
+        && let Some(id) = args.get_mut(i + 1)
+    {
+        let base = id.split("-r").next().unwrap_or(id).to_owned();
+        *id = format!("{base}-r{restart}");
     }
 }
 

@@ -1,0 +1,149 @@
+//! Fault tests on a running `l2e up` cluster: SIGKILL an actor, the replay shard, the learner and the planner in turn while training runs; each is restarted on its address, training goes on (environment steps and updates keep rising), the shard keeps every acknowledged episode (restored from its log), and the learner resumes from its checkpoint.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn l2e() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_l2e"))
+}
+
+fn bin_dir() -> PathBuf {
+    Path::new(env!("CARGO_BIN_EXE_l2e"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn services(run_dir: &Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(run_dir.join("services.json")).ok()?).ok()
+}
+
+fn service<'a>(s: &'a Value, instance: &str) -> &'a Value {
+    s["services"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["instance"] == instance)
+        .unwrap_or_else(|| panic!("no {instance} in {s}"))
+}
+
+/// `l2e status --json` rows by instance.
+fn status(run_dir: &Path) -> Vec<Value> {
+    let out = l2e()
+        .args(["status", "--json", "--timeout-s", "3", "--run-dir"])
+        .arg(run_dir)
+        .output()
+        .unwrap();
+    serde_json::from_slice::<Value>(&out.stdout)
+        .ok()
+        .and_then(|v| v.as_array().cloned())
+        .unwrap_or_default()
+}
+
+fn counter(rows: &[Value], role: &str, key: &str) -> u64 {
+    rows.iter()
+        .filter(|r| r["role"] == role && r["health"] == "SERVING")
+        .filter_map(|r| r[key].as_u64())
+        .sum()
+}
+
+struct Up(Child);
+
+impl Drop for Up {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.0.id().to_string()])
+            .status();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let _ = self.0.kill();
+    }
+}
+
+/// Waits until `cond` holds over fresh status rows.
+fn wait_for(run_dir: &Path, what: &str, secs: u64, cond: impl Fn(&[Value]) -> bool) -> Vec<Value> {
+    let deadline = Instant::now() + Duration::from_secs(secs);
+    loop {
+        let rows = status(run_dir);
+        if cond(&rows) {
+            return rows;
+        }
+        assert!(Instant::now() < deadline, "timed out waiting for {what}: {rows:?}");
+        std::thread::sleep(Duration::from_millis(500));
+    }
+}
+
+fn kill_and_wait_restart(run_dir: &Path, instance: &str) {
+    let before = services(run_dir).unwrap();
+    let pid = service(&before, instance)["pid"].as_u64().unwrap();
+    assert!(Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        if let Some(s) = services(run_dir) {
+            let e = service(&s, instance);
+            if e["pid"].as_u64() != Some(pid) && e["restarts"].as_u64() >= Some(1) {
+                return;
+            }
+        }
+        assert!(Instant::now() < deadline, "{instance} was not restarted");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn training_survives_sigkill_of_each_service() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("run");
+    let child = l2e()
+        .args(["up", "--max-env-steps", "1000000", "--run-dir"])
+        .arg(&run_dir)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .args(["--set", "sac.checkpoint_every=200", "--set", "run.eval_interval=100000000"])
+        .args(["--progress-every-s", "1000"])
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let _up = Up(child);
+    let rows = wait_for(&run_dir, "first updates", 300, |r| {
+        counter(r, "learner", "gradient_steps") > 300
+    });
+    let mut steps = counter(&rows, "replay", "env_steps");
+
+    for instance in ["actor-0", "replay-0", "learner-0", "planner"] {
+        let before = status(&run_dir);
+        let episodes_before = counter(&before, "replay", "episodes_inserted");
+        let updates_before = counter(&before, "learner", "gradient_steps");
+        kill_and_wait_restart(&run_dir, instance);
+        let rows = wait_for(&run_dir, &format!("progress after killing {instance}"), 300, |r| {
+            counter(r, "replay", "env_steps") > steps + 500
+                && counter(r, "learner", "gradient_steps") > 0
+                && r.iter().all(|x| x["health"] == "SERVING")
+        });
+        // every episode the shard had acknowledged is still there (restored from its log)
+        assert!(
+            counter(&rows, "replay", "episodes_inserted") >= episodes_before,
+            "{instance}: episodes {} < {episodes_before}",
+            counter(&rows, "replay", "episodes_inserted")
+        );
+        if instance == "learner-0" {
+            // resumed from its checkpoint, not from zero
+            let updates = counter(&rows, "learner", "gradient_steps");
+            assert!(updates >= 200 && updates + 250 >= updates_before, "{updates} vs {updates_before}");
+            let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
+            assert!(log.contains("resumed from checkpoint"), "learner log lacks the resume");
+        }
+        steps = counter(&rows, "replay", "env_steps");
+    }
+}
