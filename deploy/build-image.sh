@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Builds the l2e image end to end: base image, host build, stage, docker build.
 #
-#   bash deploy/build-image.sh [--base IMAGE] [--tag TAG] [--no-build]
+#   bash deploy/build-image.sh [--base IMAGE] [--tag TAG] [--no-build] [--profile release|debug]
 #
 # The base is --base, else $L2E_BASE_IMAGE, else debian:bookworm-slim when it
 # is present or can be pulled, else one made from Debian's packages by
 # deploy/base-image.sh (l2e-base:bookworm; machines without a registry).
-# --no-build stages the binaries already built instead of running cargo.
+# --no-build stages the binaries already built instead of running cargo;
+# --profile picks whose (default release; the tests stage their debug build).
 # Prints the image tag on its last stdout line.
 set -euo pipefail
 
@@ -14,13 +15,15 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 base="${L2E_BASE_IMAGE:-}"
 tag="${L2E_IMAGE:-l2e:latest}"
 build=(--build)
+profile=release
 while [ $# -gt 0 ]; do
     case "$1" in
         --base) base="$2"; shift ;;
         --tag) tag="$2"; shift ;;
         --no-build) build=() ;;
+        --profile) profile="$2"; shift ;;
         -h | --help) sed -n '2,11p' "$0"; exit 0 ;;
-        *) echo "usage: $0 [--base IMAGE] [--tag TAG] [--no-build]" >&2; exit 2 ;;
+        *) echo "usage: $0 [--base IMAGE] [--tag TAG] [--no-build] [--profile release|debug]" >&2; exit 2 ;;
     esac
     shift
 done
@@ -37,7 +40,7 @@ if [ -z "$base" ]; then
 elif [ "${base#l2e-base:}" != "$base" ]; then
     bash "$here/base-image.sh" "$base" >/dev/null
 fi
-bash "$here/stage.sh" "${build[@]}" --base "$base" >/dev/null
+bash "$here/stage.sh" "${build[@]}" --profile "$profile" --base "$base" >/dev/null
 echo "build-image: docker build FROM $base as $tag" >&2
 docker build -q --build-arg BASE="$base" -t "$tag" -f "$here/Dockerfile" "$here" >&2
 # Untagged leftovers of earlier builds of this image only (the check stage, replaced tags).

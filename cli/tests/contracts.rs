@@ -268,6 +268,8 @@ fn bench_json_has_the_contract_keys() {
         "sac_updates_per_s_paper_nets",
         "weights_shm_latency_us",
         "weights_grpc_latency_ms",
+        "actor_push_steps_per_s",
+        "actor_maze_steps_per_s",
     ] {
         let v = out[key]
             .as_f64()

@@ -19,8 +19,8 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
 
-/// Roles that answer `l2e status --run-dir` with SERVING.
-fn serving_roles(run_dir: &Path) -> Vec<String> {
+/// `l2e status --run-dir --json` rows that answer SERVING.
+fn serving(run_dir: &Path) -> Vec<serde_json::Value> {
     let out = l2e()
         .args(["status", "--json", "--run-dir"])
         .arg(run_dir)
@@ -30,12 +30,7 @@ fn serving_roles(run_dir: &Path) -> Vec<String> {
         return vec![];
     };
     rows.as_array()
-        .map(|a| {
-            a.iter()
-                .filter(|r| r["health"] == "SERVING")
-                .filter_map(|r| Some(r["role"].as_str()?.to_owned()))
-                .collect()
-        })
+        .map(|a| a.iter().filter(|r| r["health"] == "SERVING").cloned().collect())
         .unwrap_or_default()
 }
 
@@ -51,22 +46,57 @@ fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
         .arg("--bin-dir")
         .arg(bin_dir())
         .args(["--set", "run.eval_interval=2000", "--set", "run.eval_episodes=5"])
+        .args(["--set", "cluster.replay_shards=2", "--set", "cluster.actors=2"])
         .args(["--progress-every-s", "5"])
         .stdin(Stdio::null())
         .spawn()
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(600);
     let mut seen: std::collections::BTreeSet<String> = Default::default();
+    // per actor id: the first weight version seen over shared memory, and the latest
+    let mut versions: std::collections::BTreeMap<String, (u64, u64)> = Default::default();
+    let mut placement_checked = false;
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
         assert!(Instant::now() < deadline, "l2e up did not stop by itself");
-        if run_dir.join("services.json").exists() && seen.len() < 5 {
-            seen.extend(serving_roles(&run_dir));
+        if run_dir.join("services.json").exists() {
+            let rows = serving(&run_dir);
+            for r in &rows {
+                seen.insert(r["role"].as_str().unwrap_or("?").to_owned());
+                if r["role"] == "actor" {
+                    let v = r["weight_version"].as_u64().unwrap_or(0);
+                    let id = r["actor_id"].as_str().unwrap_or("?").to_owned();
+                    if v > 0 {
+                        let e = versions.entry(id).or_insert((v, v));
+                        e.1 = e.1.max(v);
+                    }
+                }
+            }
+            // every actor's episodes go to exactly one of the two shards
+            let shards: Vec<_> = rows.iter().filter(|r| r["role"] == "replay").collect();
+            if shards.len() == 2 {
+                let mut owners: std::collections::BTreeMap<String, usize> = Default::default();
+                for s in &shards {
+                    for (actor, n) in s["actor_episodes"].as_object().into_iter().flatten() {
+                        if n.as_u64().unwrap_or(0) > 0 {
+                            *owners.entry(actor.clone()).or_default() += 1;
+                        }
+                    }
+                }
+                assert!(owners.values().all(|&k| k == 1), "an actor's episodes in two shards: {owners:?}");
+                placement_checked |= owners.len() == 2;
+            }
         }
         std::thread::sleep(Duration::from_millis(500));
     };
+    assert!(placement_checked, "never saw both actors' episodes in the shards");
+    assert_eq!(versions.len(), 2, "weights over shared memory reached {versions:?}");
+    assert!(
+        versions.values().all(|(first, last)| last > first),
+        "weight versions did not advance: {versions:?}"
+    );
     assert!(status.success(), "l2e up exited {status:?}");
     for role in ["planner", "replay", "learner", "actor", "evaluator"] {
         assert!(seen.contains(role), "{role} never answered l2e status: {seen:?}");

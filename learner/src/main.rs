@@ -106,7 +106,11 @@ async fn serve(args: Args) -> Result<()> {
     if let Some(dir) = &config.resume {
         let file = dir.join(l2e_learner::checkpoint::CHECKPOINT_FILE);
         if !file.exists() {
-            bail!("--resume {}: no checkpoint ({} is missing)", dir.display(), file.display());
+            bail!(
+                "--resume {}: no checkpoint ({} is missing)",
+                dir.display(),
+                file.display()
+            );
         }
     }
     if args.no_shm {
@@ -144,7 +148,13 @@ fn bench(steps: usize) -> Result<()> {
     let shm_us = l2e_core::weights_bus::shm_latency_us(policy.len(), 20);
     let grpc_ms = grpc_weights_latency_ms(&policy, 20)?;
     // JSON numbers; a figure that could not be measured is null
-    let num = |x: f64| if x.is_finite() { x.to_string() } else { "null".into() };
+    let num = |x: f64| {
+        if x.is_finite() {
+            x.to_string()
+        } else {
+            "null".into()
+        }
+    };
     let out = format!(
         "{{\"sac_updates_per_s_paper_nets\":{},\"sac_bench_steps\":{steps},\"policy_bytes_paper_nets\":{},\"weights_shm_latency_us\":{},\"weights_grpc_latency_ms\":{}}}",
         num(updates),

@@ -205,7 +205,7 @@ pub async fn serve(
         token = config.security.token.is_some(),
         "learner serving"
     );
-    let builder = config
+    let mut builder = config
         .security
         .server_builder()
         .map_err(|e| Error::Grpc(format!("TLS setup: {e}")))?;

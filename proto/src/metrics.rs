@@ -103,17 +103,9 @@ impl StatusSource for GrpcStatus {
             let ch = self.channel.clone();
             let req = pb::StatusRequest {};
             let reply = match self.role {
-                pb::Role::Planner => {
-                    pb::planner_client::PlannerClient::new(ch)
-                        .status(req)
-                        .await
-                }
+                pb::Role::Planner => pb::planner_client::PlannerClient::new(ch).status(req).await,
                 pb::Role::Replay => pb::replay_client::ReplayClient::new(ch).status(req).await,
-                pb::Role::Learner => {
-                    pb::learner_client::LearnerClient::new(ch)
-                        .status(req)
-                        .await
-                }
+                pb::Role::Learner => pb::learner_client::LearnerClient::new(ch).status(req).await,
                 pb::Role::Actor | pb::Role::Evaluator => {
                     pb::agent_client::AgentClient::new(ch).status(req).await
                 }
@@ -190,7 +182,9 @@ async fn answer(mut stream: TcpStream, source: &dyn StatusSource) -> std::io::Re
         return respond(&mut stream, 404, "text/plain", "not found\n", with_body).await;
     }
     match tokio::time::timeout(STATUS_TIMEOUT, source.status()).await {
-        Ok(Ok(status)) => respond(&mut stream, 200, CONTENT_TYPE, &render(&status), with_body).await,
+        Ok(Ok(status)) => {
+            respond(&mut stream, 200, CONTENT_TYPE, &render(&status), with_body).await
+        }
         Ok(Err(e)) => {
             warn!(error = %e, "metrics scrape without a status");
             let body = format!("status unavailable: {e}\n");
@@ -348,7 +342,11 @@ impl Exposition {
             let _ = writeln!(out, "# TYPE {name} {kind}");
             for (labels, v) in &f.samples {
                 let mut all: Vec<&(String, String)> = self.base.iter().collect();
-                all.extend(labels.iter().filter(|(k, _)| !self.base.iter().any(|(b, _)| b == k)));
+                all.extend(
+                    labels
+                        .iter()
+                        .filter(|(k, _)| !self.base.iter().any(|(b, _)| b == k)),
+                );
                 let rendered: Vec<String> = all
                     .iter()
                     .map(|(k, v)| format!("{k}=\"{}\"", escape_value(v)))
@@ -415,7 +413,11 @@ pub fn render(status: &pb::Status) -> String {
 }
 
 fn replay(x: &mut Exposition, r: &pb::ReplayStatus) {
-    x.gauge("l2e_replay_episodes", "Episodes stored now.", r.episodes as f64);
+    x.gauge(
+        "l2e_replay_episodes",
+        "Episodes stored now.",
+        r.episodes as f64,
+    );
     x.gauge(
         "l2e_replay_real_transitions",
         "Real (recorded) transitions stored now.",
@@ -489,7 +491,10 @@ fn replay(x: &mut Exposition, r: &pb::ReplayStatus) {
             pb::Throttle::Samples,
             pb::Throttle::Warmup,
         ] {
-            let name = t.as_str_name().trim_start_matches("THROTTLE_").to_lowercase();
+            let name = t
+                .as_str_name()
+                .trim_start_matches("THROTTLE_")
+                .to_lowercase();
             x.add(
                 "l2e_replay_rate_limiter_throttle",
                 Kind::Gauge,
@@ -544,7 +549,11 @@ fn learner(x: &mut Exposition, l: &pb::LearnerStatus) {
         l.updates_per_second,
     );
     x.gauge("l2e_learner_actor_loss", "Latest actor loss.", l.actor_loss);
-    x.gauge("l2e_learner_critic_loss", "Latest critic loss.", l.critic_loss);
+    x.gauge(
+        "l2e_learner_critic_loss",
+        "Latest critic loss.",
+        l.critic_loss,
+    );
     x.gauge(
         "l2e_learner_entropy_coefficient",
         "Current entropy coefficient (alpha).",
@@ -681,7 +690,10 @@ mod tests {
 
     #[test]
     fn names_are_sanitised() {
-        assert_eq!(sanitize_name("episodes-inserted.total"), "episodes_inserted_total");
+        assert_eq!(
+            sanitize_name("episodes-inserted.total"),
+            "episodes_inserted_total"
+        );
         assert_eq!(sanitize_name("9lives"), "_9lives");
         assert_eq!(sanitize_name("a:b"), "a:b");
         assert_eq!(sanitize_label("a:b"), "a_b");
@@ -700,9 +712,12 @@ mod tests {
             version: "0.1.0".into(),
             uptime_seconds: 12.5,
             config_digest: "abc".into(),
-            counters: [("episodes_inserted".to_owned(), 3.0), ("odd-name".to_owned(), 1.5)]
-                .into_iter()
-                .collect(),
+            counters: [
+                ("episodes_inserted".to_owned(), 3.0),
+                ("odd-name".to_owned(), 1.5),
+            ]
+            .into_iter()
+            .collect(),
             labels: [("strategy".to_owned(), "uniform".to_owned())]
                 .into_iter()
                 .collect(),
@@ -738,10 +753,15 @@ mod tests {
             "# TYPE l2e_replay_episodes_inserted_total counter".to_owned(),
             "# TYPE l2e_odd_name gauge".to_owned(),
         ] {
-            assert!(text.lines().any(|l| l == line), "missing {line:?} in\n{text}");
+            assert!(
+                text.lines().any(|l| l == line),
+                "missing {line:?} in\n{text}"
+            );
         }
         // every family once
-        let types = text.lines().filter(|l| l.starts_with("# TYPE l2e_replay_rate_limiter_throttle "));
+        let types = text
+            .lines()
+            .filter(|l| l.starts_with("# TYPE l2e_replay_rate_limiter_throttle "));
         assert_eq!(types.count(), 1);
     }
 
@@ -764,7 +784,10 @@ mod tests {
             format!("l2e_learner_shard_lag_seconds{{{base},shard=\"0\"}} 0.5"),
             format!("l2e_learner_shard_lag_seconds{{{base},shard=\"1\"}} 1"),
         ] {
-            assert!(text.lines().any(|l| l == line), "missing {line:?} in\n{text}");
+            assert!(
+                text.lines().any(|l| l == line),
+                "missing {line:?} in\n{text}"
+            );
         }
     }
 }

@@ -93,7 +93,11 @@ impl Token {
         if given.len() != want.len() {
             return false;
         }
-        given.iter().zip(want).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+        given
+            .iter()
+            .zip(want)
+            .fold(0u8, |acc, (a, b)| acc | (a ^ b))
+            == 0
     }
 }
 
@@ -213,9 +217,8 @@ impl ServerSecurity {
                 identity.cert.certificates("--tls-cert")?;
                 {
                     use rustls_pki_types::pem::PemObject as _;
-                    rustls_pki_types::PrivateKeyDer::from_pem_slice(&identity.key.pem).map_err(
-                        |e| Error::security(format!("--tls-key {}", key.display()), e),
-                    )?;
+                    rustls_pki_types::PrivateKeyDer::from_pem_slice(&identity.key.pem)
+                        .map_err(|e| Error::security(format!("--tls-key {}", key.display()), e))?;
                 }
                 // builds the rustls acceptor once: a key that does not match
                 // the certificate fails here, at start-up
@@ -261,8 +264,10 @@ impl ServerSecurity {
     /// check; add the services to it as to `Server::builder()`.
     pub fn server_builder(
         &self,
-    ) -> Result<Server<tower_layer::Stack<TokenLayer, tower_layer::Identity>>, tonic::transport::Error>
-    {
+    ) -> Result<
+        Server<tower_layer::Stack<TokenLayer, tower_layer::Identity>>,
+        tonic::transport::Error,
+    > {
         let mut builder = Server::builder();
         if let Some(tls) = &self.tls {
             builder = builder.tls_config(tls.server_tls_config())?;
@@ -486,7 +491,10 @@ impl fmt::Debug for TokenInterceptor {
 }
 
 impl Interceptor for TokenInterceptor {
-    fn call(&mut self, mut request: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
+    fn call(
+        &mut self,
+        mut request: tonic::Request<()>,
+    ) -> Result<tonic::Request<()>, tonic::Status> {
         if let Some(h) = &self.header {
             request.metadata_mut().insert(AUTHORIZATION, h.clone());
         }
@@ -553,8 +561,8 @@ where
         {
             return Box::pin(self.inner.call(request));
         }
-        let peer = peer_addr(request.extensions())
-            .map_or_else(|| "unknown".to_owned(), |a| a.to_string());
+        let peer =
+            peer_addr(request.extensions()).map_or_else(|| "unknown".to_owned(), |a| a.to_string());
         warn!(
             %peer,
             method = %path,

@@ -164,7 +164,10 @@ async fn a_client_without_the_token_is_refused_and_logged() {
                 && l.contains("token=\"missing\"")
         })
         .unwrap_or_else(|| panic!("no refusal logged:\n{logs}"));
-    assert!(line.contains("WARN") && line.contains("peer=127.0.0.1:"), "{line}");
+    assert!(
+        line.contains("WARN") && line.contains("peer=127.0.0.1:"),
+        "{line}"
+    );
 
     // health stays open without the token
     assert_eq!(
@@ -184,7 +187,9 @@ async fn a_client_without_the_token_is_refused_and_logged() {
             .await
             .unwrap(),
     );
-    c.status(pb::StatusRequest {}).await.expect("authed channel");
+    c.status(pb::StatusRequest {})
+        .await
+        .expect("authed channel");
 }
 
 #[tokio::test]

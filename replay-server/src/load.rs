@@ -146,7 +146,15 @@ pub async fn run_load_with(
     run: &RunConfig,
     seed: u64,
 ) -> Result<LoadReport> {
-    run_load_secured(endpoint, episodes, actors, run, seed, &ClientSecurity::plain()).await
+    run_load_secured(
+        endpoint,
+        episodes,
+        actors,
+        run,
+        seed,
+        &ClientSecurity::plain(),
+    )
+    .await
 }
 
 /// [`run_load_with`] against a shard that wants TLS and a token.

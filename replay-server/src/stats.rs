@@ -76,14 +76,7 @@ impl Stats {
     }
 
     /// Records a stored episode and the store's contents after it.
-    pub fn stored(
-        &self,
-        actor: &Arc<str>,
-        steps: u64,
-        success: bool,
-        store: &Store,
-        evicted: u64,
-    ) {
+    pub fn stored(&self, actor: &Arc<str>, steps: u64, success: bool, store: &Store, evicted: u64) {
         self.inserted.fetch_add(1, Relaxed);
         self.env_steps.fetch_add(steps, Relaxed);
         self.evicted.fetch_add(evicted, Relaxed);

@@ -77,8 +77,8 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
         .await
         .unwrap();
 
-    let client = ClientSecurity::load_with_env(None, Some(&cert), None, Some("replay-token"))
-        .unwrap();
+    let client =
+        ClientSecurity::load_with_env(None, Some(&cert), None, Some("replay-token")).unwrap();
     let endpoint = format!("localhost:{}", addr.port());
     // wait until the shard is restored and serving
     let mut before = None;
@@ -104,7 +104,10 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     let e = l2e_replay::load::run_load_secured(&endpoint, 2, 1, &run, 1, &no_token)
         .await
         .unwrap_err();
-    assert!(e.to_string().contains("Unauthenticated") || format!("{e:?}").contains("Unauthenticated"), "{e:?}");
+    assert!(
+        e.to_string().contains("Unauthenticated") || format!("{e:?}").contains("Unauthenticated"),
+        "{e:?}"
+    );
     // a wrong token: refused too
     let wrong = ClientSecurity {
         token: Some(Token::new("guess", "test").unwrap()),
@@ -128,7 +131,9 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     assert_eq!(report.acked, 12, "{report:?}");
 
     // two batches of 16 transitions
-    let mut replay = l2e_replay::load::connect_with(&endpoint, &client).await.unwrap();
+    let mut replay = l2e_replay::load::connect_with(&endpoint, &client)
+        .await
+        .unwrap();
     let mut stream = replay
         .sample(pb::SampleRequest {
             batch_size: 16,
@@ -149,17 +154,35 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     assert_eq!(code, 200);
     assert_eq!(value(&after, &inserted), 12.0);
     assert_eq!(value(&after, &served), 32.0);
-    assert_eq!(value(&after, &format!("l2e_replay_batches_served_total{{{base}}}")), 2.0);
-    assert_eq!(value(&after, &format!("l2e_replay_real_transitions{{{base}}}")), 240.0);
+    assert_eq!(
+        value(
+            &after,
+            &format!("l2e_replay_batches_served_total{{{base}}}")
+        ),
+        2.0
+    );
+    assert_eq!(
+        value(&after, &format!("l2e_replay_real_transitions{{{base}}}")),
+        240.0
+    );
     assert!(value(&after, &format!("l2e_replay_relabel_p50_ms{{{base}}}")) > 0.0);
     assert!(value(&after, &format!("l2e_replay_relabel_p99_ms{{{base}}}")) > 0.0);
     assert_eq!(
-        value(&after, &format!("l2e_replay_rate_limiter_throttle{{{base},throttle=\"open\"}}")),
+        value(
+            &after,
+            &format!("l2e_replay_rate_limiter_throttle{{{base},throttle=\"open\"}}")
+        ),
         1.0
     );
-    value(&after, &format!("l2e_replay_rate_limiter_current_ratio{{{base}}}"));
+    value(
+        &after,
+        &format!("l2e_replay_rate_limiter_current_ratio{{{base}}}"),
+    );
     value(&after, &format!("l2e_rate_limiter_insert_waits{{{base}}}"));
-    value(&after, &format!("l2e_rate_limiter_sample_wait_seconds{{{base}}}"));
+    value(
+        &after,
+        &format!("l2e_rate_limiter_sample_wait_seconds{{{base}}}"),
+    );
     value(&after, &format!("l2e_env_steps{{{base}}}"));
     assert!(after.contains("# TYPE l2e_replay_episodes_inserted_total counter"));
 }
@@ -206,7 +229,10 @@ fn the_binary_serves_metrics_and_logs_a_refused_client() {
     let mut line = String::new();
     while metrics.is_none() {
         line.clear();
-        assert!(stderr.read_line(&mut line).unwrap() > 0, "no `metrics on` line");
+        assert!(
+            stderr.read_line(&mut line).unwrap() > 0,
+            "no `metrics on` line"
+        );
         if let Some((_, rest)) = line.split_once("metrics on ") {
             let a: SocketAddr = rest.split_whitespace().next().unwrap().parse().unwrap();
             metrics = Some(a);
@@ -240,9 +266,17 @@ fn the_binary_serves_metrics_and_logs_a_refused_client() {
                 _ => tokio::time::sleep(Duration::from_millis(50)).await,
             }
         };
-        assert!(body.contains("l2e_replay_episodes_inserted_total{"), "{body}");
-        let plain = l2e_replay::load::fetch_status(&addr.to_string()).await.unwrap_err();
-        assert!(format!("{plain:?}").contains("Unauthenticated"), "{plain:?}");
+        assert!(
+            body.contains("l2e_replay_episodes_inserted_total{"),
+            "{body}"
+        );
+        let plain = l2e_replay::load::fetch_status(&addr.to_string())
+            .await
+            .unwrap_err();
+        assert!(
+            format!("{plain:?}").contains("Unauthenticated"),
+            "{plain:?}"
+        );
         let with = ClientSecurity::load_with_env(Some(&token_file), None, None, None).unwrap();
         let s = l2e_replay::load::fetch_status_with(&addr.to_string(), &with)
             .await

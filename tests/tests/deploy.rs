@@ -1,16 +1,16 @@
 //! Deployment tests: the Kubernetes manifests (kustomize) render and pass schema
 //! validation with the topology the architecture asks for; the compose file
 //! validates and shares shared memory with the learner; the image entrypoint
-//! maps roles to binaries; the image builds offline and loads libtorch (ignored by
-//! default: minutes); a compose cluster trains (ignored by default: minutes).
+//! maps roles to binaries; the image builds offline from the binaries this test
+//! run built and loads libtorch; a compose cluster trains and answers status.
 //!
 //! Tools: `kubectl` (kustomize), `docker` with compose (v2 plugin or v1
 //! `docker-compose`), and Python tools installed by `scripts/py-tools.sh` into a
 //! venv under the cache (kubernetes-validate, PyYAML). A missing tool fails the
 //! test, naming the tool.
 //!
-//! Run the slow ones with
-//! `cargo test -p l2e-tests --test deploy -- --ignored --nocapture`.
+//! The image and compose tests take a minute or two when the base image
+//! exists (`deploy/base-image.sh` makes it once, about 80 s).
 
 use anyhow::{Context, Result, bail, ensure};
 use serde_json::Value;
@@ -750,10 +750,20 @@ fn image() -> Result<&'static str> {
     static BUILT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     let built = BUILT.get_or_init(|| {
         let start = Instant::now();
+        // the binaries this test run built (cargo test builds every binary
+        // of the workspace): target/<profile>/deps/deploy-HASH
+        let exe = std::env::current_exe().expect("test binary path");
+        let profile = exe
+            .parent()
+            .and_then(|d| d.parent())
+            .and_then(|d| d.file_name())
+            .and_then(|n| n.to_str())
+            .unwrap_or("debug")
+            .to_owned();
         let r = stdout(
             Command::new("bash")
                 .arg(deploy().join("build-image.sh"))
-                .args(["--tag", TEST_IMAGE])
+                .args(["--tag", TEST_IMAGE, "--no-build", "--profile", &profile])
                 .stderr(Stdio::inherit()),
         );
         println!(
@@ -778,7 +788,6 @@ fn docker_run(image: &str, args: &[&str]) -> Result<String> {
 }
 
 #[test]
-#[ignore = "builds the release binaries and the image: minutes (cargo test --test deploy -- --ignored)"]
 fn image_builds_offline_and_loads_libtorch() -> Result<()> {
     let start = Instant::now();
     let image = image()?;
@@ -853,7 +862,6 @@ impl Drop for Project {
 }
 
 #[test]
-#[ignore = "builds the image and trains a compose cluster: minutes (cargo test --test deploy -- --ignored)"]
 fn compose_cluster_trains_and_answers_status() -> Result<()> {
     let start = Instant::now();
     image()?;

@@ -195,6 +195,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             what: "numpy ms / l2e ms, S^bias_{100,1000}",
         });
     }
+    actor_rows(args, &mut rows)?;
     learner_rows(args, &mut rows)?;
     let kernel = KernelKind::detect().name();
     if args.json {
@@ -321,4 +322,41 @@ fn sb3_anchor_steps_per_s(python: &PathBuf, dir: &std::path::Path, steps: usize)
         .find(|w| w[1] == "gradient" && w[2].starts_with("steps/s"))
         .and_then(|w| w[0].parse().ok())
         .with_context(|| format!("no 'gradient steps/s' figure in the anchor's output: {text}"))
+}
+
+/// One actor process against a planner and a replay shard on loopback, with
+/// the paper's policy size: environment steps per second and where an
+/// episode's time goes.
+fn actor_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
+    let steps = if args.quick { 400 } else { 20_000 };
+    let push = l2e_actor::actor_bench(Scenario::PushBasic, None, steps, args.seed)
+        .context("actor push bench")?;
+    let maze =
+        l2e_actor::actor_bench(Scenario::Maze, None, steps, args.seed).context("actor maze bench")?;
+    rows.push(Row {
+        key: "actor_push_steps_per_s",
+        value: push.steps_per_s,
+        unit: "steps/s",
+        what: "one actor, push-basic, policy [1024..32], planner + shard on loopback",
+    });
+    rows.push(Row {
+        key: "actor_maze_steps_per_s",
+        value: maze.steps_per_s,
+        unit: "steps/s",
+        what: "one actor, maze, policy [512..32], planner + shard on loopback",
+    });
+    for (key, value, what) in [
+        ("actor_push_planner_wait_share", push.planner_wait_share, "share of push episode time waiting on the planner"),
+        ("actor_push_shard_wait_share", push.shard_wait_share, "share of push episode time waiting on the shard"),
+        ("actor_maze_planner_wait_share", maze.planner_wait_share, "share of maze episode time waiting on the planner"),
+        ("actor_maze_shard_wait_share", maze.shard_wait_share, "share of maze episode time waiting on the shard"),
+    ] {
+        rows.push(Row {
+            key,
+            value,
+            unit: "share",
+            what,
+        });
+    }
+    Ok(())
 }

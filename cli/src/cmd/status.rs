@@ -154,6 +154,20 @@ fn row(endpoint: &str, s: &pb::Status, health: &str) -> serde_json::Value {
     for (k, v) in counters {
         map.entry(k.clone()).or_insert_with(|| number(*v));
     }
+    match &s.detail {
+        Some(pb::status::Detail::Replay(r)) => {
+            map.insert("shard_id".into(), serde_json::json!(r.shard_id));
+            map.insert("actor_episodes".into(), serde_json::json!(r.actor_episodes));
+        }
+        Some(pb::status::Detail::Learner(l)) => {
+            map.insert("shard_batches".into(), serde_json::json!(l.shard_batches));
+            map.insert("shard_lag_seconds".into(), serde_json::json!(l.shard_lag_seconds));
+        }
+        Some(pb::status::Detail::Actor(a)) => {
+            map.insert("actor_id".into(), serde_json::json!(a.actor_id));
+        }
+        _ => {}
+    }
     obj
 }
 

@@ -382,12 +382,11 @@ pub fn run(args: &UpArgs) -> Result<()> {
                     p.addr,
                     p.spec.log.display()
                 );
-                if p.spec.role == "learner" {
-                    if let Some(ckpt) = cluster_ckpt(&p.spec)
-                        && !p.spec.args.iter().any(|a| a == "--resume")
-                    {
-                        p.spec.args.extend(["--resume".into(), ckpt]);
-                    }
+                if p.spec.role == "learner"
+                    && let Some(ckpt) = cluster_ckpt(&p.spec)
+                    && !p.spec.args.iter().any(|a| a == "--resume")
+                {
+                    p.spec.args.extend(["--resume".into(), ckpt]);
                 }
                 if p.spec.role == "actor" {
                     bump_actor_id(&mut p.spec.args, p.restarts + 1);
