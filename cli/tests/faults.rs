@@ -75,7 +75,10 @@ fn wait_for(run_dir: &Path, what: &str, secs: u64, cond: impl Fn(&[Value]) -> bo
         if cond(&rows) {
             return rows;
         }
-        assert!(Instant::now() < deadline, "timed out waiting for {what}: {rows:?}");
+        assert!(
+            Instant::now() < deadline,
+            "timed out waiting for {what}: {rows:?}"
+        );
         std::thread::sleep(Duration::from_millis(500));
     }
 }
@@ -83,11 +86,13 @@ fn wait_for(run_dir: &Path, what: &str, secs: u64, cond: impl Fn(&[Value]) -> bo
 fn kill_and_wait_restart(run_dir: &Path, instance: &str) {
     let before = services(run_dir).unwrap();
     let pid = service(&before, instance)["pid"].as_u64().unwrap();
-    assert!(Command::new("kill")
-        .args(["-KILL", &pid.to_string()])
-        .status()
-        .unwrap()
-        .success());
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
     let deadline = Instant::now() + Duration::from_secs(120);
     loop {
         if let Some(s) = services(run_dir) {
@@ -110,7 +115,12 @@ fn training_survives_sigkill_of_each_service() {
         .arg(&run_dir)
         .arg("--bin-dir")
         .arg(bin_dir())
-        .args(["--set", "sac.checkpoint_every=200", "--set", "run.eval_interval=100000000"])
+        .args([
+            "--set",
+            "sac.checkpoint_every=200",
+            "--set",
+            "run.eval_interval=100000000",
+        ])
         .args(["--progress-every-s", "1000"])
         .stdin(Stdio::null())
         .spawn()
@@ -126,11 +136,16 @@ fn training_survives_sigkill_of_each_service() {
         let episodes_before = counter(&before, "replay", "episodes_inserted");
         let updates_before = counter(&before, "learner", "gradient_steps");
         kill_and_wait_restart(&run_dir, instance);
-        let rows = wait_for(&run_dir, &format!("progress after killing {instance}"), 300, |r| {
-            counter(r, "replay", "env_steps") > steps + 500
-                && counter(r, "learner", "gradient_steps") > 0
-                && r.iter().all(|x| x["health"] == "SERVING")
-        });
+        let rows = wait_for(
+            &run_dir,
+            &format!("progress after killing {instance}"),
+            300,
+            |r| {
+                counter(r, "replay", "env_steps") > steps + 500
+                    && counter(r, "learner", "gradient_steps") > 0
+                    && r.iter().all(|x| x["health"] == "SERVING")
+            },
+        );
         // every episode the shard had acknowledged is still there (restored from its log)
         assert!(
             counter(&rows, "replay", "episodes_inserted") >= episodes_before,
@@ -140,9 +155,15 @@ fn training_survives_sigkill_of_each_service() {
         if instance == "learner-0" {
             // resumed from its checkpoint, not from zero
             let updates = counter(&rows, "learner", "gradient_steps");
-            assert!(updates >= 200 && updates + 250 >= updates_before, "{updates} vs {updates_before}");
+            assert!(
+                updates >= 200 && updates + 250 >= updates_before,
+                "{updates} vs {updates_before}"
+            );
             let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
-            assert!(log.contains("resumed from checkpoint"), "learner log lacks the resume");
+            assert!(
+                log.contains("resumed from checkpoint"),
+                "learner log lacks the resume"
+            );
         }
         steps = counter(&rows, "replay", "env_steps");
     }

@@ -16,7 +16,10 @@ fn bin_dir() -> PathBuf {
 }
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 /// `l2e status --run-dir --json` rows that answer SERVING.
@@ -30,7 +33,12 @@ fn serving(run_dir: &Path) -> Vec<serde_json::Value> {
         return vec![];
     };
     rows.as_array()
-        .map(|a| a.iter().filter(|r| r["health"] == "SERVING").cloned().collect())
+        .map(|a| {
+            a.iter()
+                .filter(|r| r["health"] == "SERVING")
+                .cloned()
+                .collect()
+        })
         .unwrap_or_default()
 }
 
@@ -45,8 +53,18 @@ fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
         .arg(&run_dir)
         .arg("--bin-dir")
         .arg(bin_dir())
-        .args(["--set", "run.eval_interval=2000", "--set", "run.eval_episodes=5"])
-        .args(["--set", "cluster.replay_shards=2", "--set", "cluster.actors=2"])
+        .args([
+            "--set",
+            "run.eval_interval=2000",
+            "--set",
+            "run.eval_episodes=5",
+        ])
+        .args([
+            "--set",
+            "cluster.replay_shards=2",
+            "--set",
+            "cluster.actors=2",
+        ])
         .args(["--progress-every-s", "5"])
         .stdin(Stdio::null())
         .spawn()
@@ -85,26 +103,46 @@ fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
                         }
                     }
                 }
-                assert!(owners.values().all(|&k| k == 1), "an actor's episodes in two shards: {owners:?}");
+                assert!(
+                    owners.values().all(|&k| k == 1),
+                    "an actor's episodes in two shards: {owners:?}"
+                );
                 placement_checked |= owners.len() == 2;
             }
         }
         std::thread::sleep(Duration::from_millis(500));
     };
-    assert!(placement_checked, "never saw both actors' episodes in the shards");
-    assert_eq!(versions.len(), 2, "weights over shared memory reached {versions:?}");
+    assert!(
+        placement_checked,
+        "never saw both actors' episodes in the shards"
+    );
+    assert_eq!(
+        versions.len(),
+        2,
+        "weights over shared memory reached {versions:?}"
+    );
     assert!(
         versions.values().all(|(first, last)| last > first),
         "weight versions did not advance: {versions:?}"
     );
     assert!(status.success(), "l2e up exited {status:?}");
     for role in ["planner", "replay", "learner", "actor", "evaluator"] {
-        assert!(seen.contains(role), "{role} never answered l2e status: {seen:?}");
+        assert!(
+            seen.contains(role),
+            "{role} never answered l2e status: {seen:?}"
+        );
     }
     let curve = std::fs::read_to_string(run_dir.join("curve.csv")).unwrap();
     let rows: Vec<&str> = curve.lines().skip(1).filter(|l| !l.is_empty()).collect();
     assert!(!rows.is_empty(), "no learning-curve rows:\n{curve}");
-    let last_steps: u64 = rows.last().unwrap().split(',').next().unwrap().parse().unwrap();
+    let last_steps: u64 = rows
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!(last_steps >= 6000, "last evaluation at {last_steps}");
     assert!(run_dir.join("curve.png").exists());
     assert!(run_dir.join("config.toml").exists());
@@ -126,7 +164,10 @@ fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
         String::from_utf8_lossy(&out.stderr)
     );
     let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
-    assert!(log.contains("resumed from checkpoint"), "learner log:\n{log}");
+    assert!(
+        log.contains("resumed from checkpoint"),
+        "learner log:\n{log}"
+    );
 }
 
 #[test]

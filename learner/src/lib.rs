@@ -18,9 +18,9 @@ pub mod nets;
 pub mod pipeline;
 pub mod rng;
 pub mod sac;
-pub mod supervised;
 pub mod server;
 pub mod service;
+pub mod supervised;
 pub mod train;
 pub mod weights;
 

@@ -141,7 +141,11 @@ async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints
         if let Some(w) = sub.try_latest().unwrap() {
             seen = w.version;
             if w.version == newer.version {
-                assert_eq!(w.data, newer.data.to_vec(), "shm and gRPC carry the same bytes");
+                assert_eq!(
+                    w.data,
+                    newer.data.to_vec(),
+                    "shm and gRPC carry the same bytes"
+                );
             }
         } else {
             tokio::time::sleep(Duration::from_millis(20)).await;
@@ -160,14 +164,23 @@ async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints
         _ => panic!("learner status"),
     };
     let pid = learner.child.id().to_string();
-    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
     let mut learner = learner;
     let deadline = Instant::now() + Duration::from_secs(60);
     let code = loop {
         if let Some(s) = learner.child.try_wait().unwrap() {
             break s;
         }
-        assert!(Instant::now() < deadline, "the learner did not stop on SIGTERM");
+        assert!(
+            Instant::now() < deadline,
+            "the learner did not stop on SIGTERM"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     assert!(code.success(), "exit {code:?}");
@@ -186,7 +199,10 @@ fn bad_flags_are_named() {
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--resume") && err.contains("/nonexistent/ckpt"), "{err}");
+    assert!(
+        err.contains("--resume") && err.contains("/nonexistent/ckpt"),
+        "{err}"
+    );
     let out = Command::new(env!("CARGO_BIN_EXE_l2e-learner"))
         .args(["--listen", "127.0.0.1:0", "--replay", "127.0.0.1:1"])
         .args(["--set", "sac.batch_size=many"])

@@ -110,7 +110,11 @@ async fn trains_from_every_shard_serves_weights_and_resumes() {
     assert_eq!(first.format, "safetensors");
     assert!(first.version >= 5, "version {}", first.version);
     let st = safetensors::SafeTensors::deserialize(&first.data).expect("valid safetensors");
-    assert!(st.names().iter().any(|n| n.contains("mu")), "{:?}", st.names());
+    assert!(
+        st.names().iter().any(|n| n.contains("mu")),
+        "{:?}",
+        st.names()
+    );
     let second = tokio::time::timeout(Duration::from_secs(60), stream.message())
         .await
         .expect("second weights in time")
@@ -163,7 +167,11 @@ async fn trains_from_every_shard_serves_weights_and_resumes() {
     }
     assert!(ended, "the weight stream ends when the learner stops");
     let saved = checkpoint_step(dir.path());
-    assert!(saved >= status.gradient_steps, "{saved} < {}", status.gradient_steps);
+    assert!(
+        saved >= status.gradient_steps,
+        "{saved} < {}",
+        status.gradient_steps
+    );
 
     // resume: the counters continue, the weights are served at once, the step limit holds
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();

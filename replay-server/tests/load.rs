@@ -49,7 +49,8 @@ async fn thirty_two_streams_stay_within_capacity() {
         let s = l2e_replay::load::fetch_status(&addr).await.unwrap();
         let total = s.counters["transitions"] + s.counters["relabelled"];
         peak_transitions = peak_transitions.max(total as u64);
-        peak_bytes = peak_bytes.max((s.counters["real_bytes"] + s.counters["relabelled_bytes"]) as u64);
+        peak_bytes =
+            peak_bytes.max((s.counters["real_bytes"] + s.counters["relabelled_bytes"]) as u64);
     }
     assert_eq!(acked, sent, "every episode acknowledged");
     let s = l2e_replay::load::fetch_status(&addr).await.unwrap();

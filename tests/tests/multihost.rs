@@ -14,12 +14,19 @@ fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let dir = exe.parent().unwrap().parent().unwrap();
     let p = dir.join(name);
-    assert!(p.exists(), "{} is not built (cargo build --bins)", p.display());
+    assert!(
+        p.exists(),
+        "{} is not built (cargo build --bins)",
+        p.display()
+    );
     p
 }
 
 fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 fn sh(args: &[&str]) {
@@ -54,16 +61,40 @@ impl Netns {
             host_ip,
             ns_ip,
         };
-        sh(&["ip", "link", "add", &ns.host_if, "type", "veth", "peer", "name", &ns_if]);
+        sh(&[
+            "ip",
+            "link",
+            "add",
+            &ns.host_if,
+            "type",
+            "veth",
+            "peer",
+            "name",
+            &ns_if,
+        ]);
         sh(&["ip", "link", "set", &ns_if, "netns", &ns.name]);
-        sh(&["ip", "addr", "add", &format!("{}/24", ns.host_ip), "dev", &ns.host_if]);
+        sh(&[
+            "ip",
+            "addr",
+            "add",
+            &format!("{}/24", ns.host_ip),
+            "dev",
+            &ns.host_if,
+        ]);
         sh(&["ip", "link", "set", &ns.host_if, "up"]);
         let exec = |cmd: &[&str]| {
             let mut v = vec!["ip", "netns", "exec", &ns.name];
             v.extend_from_slice(cmd);
             sh(&v);
         };
-        exec(&["ip", "addr", "add", &format!("{}/24", ns.ns_ip), "dev", &ns_if]);
+        exec(&[
+            "ip",
+            "addr",
+            "add",
+            &format!("{}/24", ns.ns_ip),
+            "dev",
+            &ns_if,
+        ]);
         exec(&["ip", "link", "set", &ns_if, "up"]);
         exec(&["ip", "link", "set", "lo", "up"]);
         ns
@@ -72,8 +103,12 @@ impl Netns {
 
 impl Drop for Netns {
     fn drop(&mut self) {
-        let _ = Command::new("ip").args(["netns", "del", &self.name]).status();
-        let _ = Command::new("ip").args(["link", "del", &self.host_if]).status();
+        let _ = Command::new("ip")
+            .args(["netns", "del", &self.name])
+            .status();
+        let _ = Command::new("ip")
+            .args(["link", "del", &self.host_if])
+            .status();
     }
 }
 
@@ -143,12 +178,14 @@ fn a_remote_actor_takes_weights_over_grpc_and_feeds_the_shard() {
     let ns = Netns::new();
     let listen = format!("{}:0", ns.host_ip);
     let mut c = Command::new(bin("l2e-planner"));
-    c.args(["--listen", &listen]);
-    with_config(&mut c);
+    // the planner takes the config file only (it plans what it is asked)
+    c.args(["--listen", &listen, "--config"])
+        .arg(repo().join("deploy/configs/maze-smoke.toml"));
     let planner = start(c);
     let dir = std::env::temp_dir().join(format!("l2e-multihost-{}", std::process::id()));
     let mut c = Command::new(bin("l2e-replay"));
-    c.args(["--listen", &listen, "--shard", "0", "--data-dir"]).arg(&dir);
+    c.args(["--listen", &listen, "--shard", "0", "--data-dir"])
+        .arg(&dir);
     with_config(&mut c);
     let replay = start(c);
     let mut c = Command::new(bin("l2e-learner"));
@@ -160,12 +197,21 @@ fn a_remote_actor_takes_weights_over_grpc_and_feeds_the_shard() {
     // the actor runs inside the namespace: only the veth addresses reach the services
     let mut c = Command::new("ip");
     c.args(["netns", "exec", &ns.name]).arg(bin("l2e-actor"));
-    c.args(["--id", "remote-actor", "--listen", &format!("{}:0", ns.ns_ip)]);
+    c.args([
+        "--id",
+        "remote-actor",
+        "--listen",
+        &format!("{}:0", ns.ns_ip),
+    ]);
     c.args(["--planner", &planner.addr, "--replay", &replay.addr]);
     c.args(["--weights", &format!("grpc://{}", learner.addr)]);
     with_config(&mut c);
     let actor = start(c);
-    assert!(actor.addr.starts_with(&ns.ns_ip), "actor bound {}", actor.addr);
+    assert!(
+        actor.addr.starts_with(&ns.ns_ip),
+        "actor bound {}",
+        actor.addr
+    );
 
     let deadline = Instant::now() + Duration::from_secs(240);
     let mut first_version = None;

@@ -262,10 +262,18 @@ fn learner_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
         );
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().rev().find(|l| l.starts_with('{')).unwrap_or("");
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or("");
     let v: serde_json::Value = serde_json::from_str(line)
         .with_context(|| format!("{} --bench printed no JSON: {text}", bin.display()))?;
-    let get = |k: &str| v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(f64::NAN);
+    let get = |k: &str| {
+        v.get(k)
+            .and_then(serde_json::Value::as_f64)
+            .unwrap_or(f64::NAN)
+    };
     let ours = get("sac_updates_per_s_paper_nets");
     rows.push(Row {
         key: "sac_updates_per_s_paper_nets",
@@ -286,7 +294,8 @@ fn learner_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
         what: "paper policy publish to receive, SubscribeWeights on loopback, median",
     });
     if let Some(python) = &args.sb3_python {
-        let sb3 = sb3_anchor_steps_per_s(python, &args.anchors_dir, if args.quick { 5 } else { 100 })?;
+        let sb3 =
+            sb3_anchor_steps_per_s(python, &args.anchors_dir, if args.quick { 5 } else { 100 })?;
         rows.push(Row {
             key: "sb3_sac_updates_per_s",
             value: sb3,
@@ -313,7 +322,10 @@ fn sb3_anchor_steps_per_s(python: &PathBuf, dir: &std::path::Path, steps: usize)
         .output()
         .with_context(|| format!("running {} {}", python.display(), script.display()))?;
     if !out.status.success() {
-        bail!("SB3 anchor failed: {}", String::from_utf8_lossy(&out.stderr).trim());
+        bail!(
+            "SB3 anchor failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
     }
     let text = String::from_utf8_lossy(&out.stdout);
     let words: Vec<&str> = text.split_whitespace().collect();
@@ -331,8 +343,8 @@ fn actor_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
     let steps = if args.quick { 400 } else { 20_000 };
     let push = l2e_actor::actor_bench(Scenario::PushBasic, None, steps, args.seed)
         .context("actor push bench")?;
-    let maze =
-        l2e_actor::actor_bench(Scenario::Maze, None, steps, args.seed).context("actor maze bench")?;
+    let maze = l2e_actor::actor_bench(Scenario::Maze, None, steps, args.seed)
+        .context("actor maze bench")?;
     rows.push(Row {
         key: "actor_push_steps_per_s",
         value: push.steps_per_s,
@@ -346,10 +358,26 @@ fn actor_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
         what: "one actor, maze, policy [512..32], planner + shard on loopback",
     });
     for (key, value, what) in [
-        ("actor_push_planner_wait_share", push.planner_wait_share, "share of push episode time waiting on the planner"),
-        ("actor_push_shard_wait_share", push.shard_wait_share, "share of push episode time waiting on the shard"),
-        ("actor_maze_planner_wait_share", maze.planner_wait_share, "share of maze episode time waiting on the planner"),
-        ("actor_maze_shard_wait_share", maze.shard_wait_share, "share of maze episode time waiting on the shard"),
+        (
+            "actor_push_planner_wait_share",
+            push.planner_wait_share,
+            "share of push episode time waiting on the planner",
+        ),
+        (
+            "actor_push_shard_wait_share",
+            push.shard_wait_share,
+            "share of push episode time waiting on the shard",
+        ),
+        (
+            "actor_maze_planner_wait_share",
+            maze.planner_wait_share,
+            "share of maze episode time waiting on the planner",
+        ),
+        (
+            "actor_maze_shard_wait_share",
+            maze.shard_wait_share,
+            "share of maze episode time waiting on the shard",
+        ),
     ] {
         rows.push(Row {
             key,

@@ -161,7 +161,10 @@ fn row(endpoint: &str, s: &pb::Status, health: &str) -> serde_json::Value {
         }
         Some(pb::status::Detail::Learner(l)) => {
             map.insert("shard_batches".into(), serde_json::json!(l.shard_batches));
-            map.insert("shard_lag_seconds".into(), serde_json::json!(l.shard_lag_seconds));
+            map.insert(
+                "shard_lag_seconds".into(),
+                serde_json::json!(l.shard_lag_seconds),
+            );
         }
         Some(pb::status::Detail::Actor(a)) => {
             map.insert("actor_id".into(), serde_json::json!(a.actor_id));

@@ -389,7 +389,13 @@ impl Shard {
             }
         })?;
         pool.push(&plan.states, &plan.encoding)?;
-        stats.stored(&actor, steps, success, store, store.evicted() - evicted_before);
+        stats.stored(
+            &actor,
+            steps,
+            success,
+            store,
+            store.evicted() - evicted_before,
+        );
         Ok(eid)
     }
 

@@ -53,14 +53,16 @@ fn load_config(args: &UpArgs) -> Result<(RunConfig, PathBuf, u32)> {
     let (mut source, root, launch) = match &args.resume {
         Some(dir) => {
             let path = dir.join(rundir::CONFIG_FILE);
-            let source = ConfigSource::load(&path)
-                .with_context(|| format!("--resume {}: loading {}", dir.display(), path.display()))?;
+            let source = ConfigSource::load(&path).with_context(|| {
+                format!("--resume {}: loading {}", dir.display(), path.display())
+            })?;
             (source, dir.clone(), rundir::next_launch(dir))
         }
         None => {
             let source = match &args.config {
-                Some(p) => ConfigSource::load(p)
-                    .with_context(|| format!("--config {}", p.display()))?,
+                Some(p) => {
+                    ConfigSource::load(p).with_context(|| format!("--config {}", p.display()))?
+                }
                 None => ConfigSource::from_toml_str(DEFAULT_CONFIG)?,
             };
             (source, PathBuf::new(), 1)
@@ -132,7 +134,14 @@ impl Cluster {
     }
 }
 
-fn spec(dir: &RunDir, bins: &Path, role: &'static str, instance: String, bin: &str, args: Vec<String>) -> Spec {
+fn spec(
+    dir: &RunDir,
+    bins: &Path,
+    role: &'static str,
+    instance: String,
+    bin: &str,
+    args: Vec<String>,
+) -> Spec {
     Spec {
         role,
         log: dir.log(&instance),
@@ -163,7 +172,10 @@ fn start_cluster(
             "planner",
             "planner".into(),
             "l2e-planner",
-            common(vec!["--workers".into(), c.planner_workers.max(1).to_string()]),
+            common(vec![
+                "--workers".into(),
+                c.planner_workers.max(1).to_string(),
+            ]),
         ),
         START_TIMEOUT,
     )?;
@@ -186,7 +198,11 @@ fn start_cluster(
             START_TIMEOUT,
         )?);
     }
-    let replay = shards.iter().map(|s| s.addr.clone()).collect::<Vec<_>>().join(",");
+    let replay = shards
+        .iter()
+        .map(|s| s.addr.clone())
+        .collect::<Vec<_>>()
+        .join(",");
     let ckpt = dir.checkpoints();
     let mut learner_args = common(vec![
         "--replay".into(),
@@ -198,7 +214,14 @@ fn start_cluster(
         learner_args.extend(["--resume".into(), ckpt.display().to_string()]);
     }
     let learner = procs::start(
-        &spec(&dir, bins, "learner", "learner-0".into(), "l2e-learner", learner_args),
+        &spec(
+            &dir,
+            bins,
+            "learner",
+            "learner-0".into(),
+            "l2e-learner",
+            learner_args,
+        ),
         START_TIMEOUT,
     )?;
     let actor_args = |id: String| {
@@ -227,7 +250,14 @@ fn start_cluster(
         // and the shards would take a reused (id, sequence) for a duplicate
         let id = format!("actor-{i}-l{launch}");
         actors.push(procs::start(
-            &spec(&dir, bins, "actor", format!("actor-{i}"), "l2e-actor", actor_args(id)),
+            &spec(
+                &dir,
+                bins,
+                "actor",
+                format!("actor-{i}"),
+                "l2e-actor",
+                actor_args(id),
+            ),
             START_TIMEOUT,
         )?);
     }
@@ -242,7 +272,14 @@ fn start_cluster(
             args.extend(["--max-env-steps".into(), n.to_string()]);
         }
         Some(procs::start(
-            &spec(&dir, bins, "evaluator", "evaluator".into(), "l2e-actor", args),
+            &spec(
+                &dir,
+                bins,
+                "evaluator",
+                "evaluator".into(),
+                "l2e-actor",
+                args,
+            ),
             START_TIMEOUT,
         )?)
     } else {
@@ -292,7 +329,10 @@ fn last_curve_row(curve: &Path) -> Option<(u64, f64)> {
         .skip(1)
         .filter_map(|l| {
             let mut f = l.split(',');
-            Some((f.next()?.trim().parse().ok()?, f.next()?.trim().parse().ok()?))
+            Some((
+                f.next()?.trim().parse().ok()?,
+                f.next()?.trim().parse().ok()?,
+            ))
         })
         .last()
 }
@@ -344,7 +384,11 @@ pub fn run(args: &UpArgs) -> Result<()> {
         addrs.shards.join(","),
         addrs.learner,
         cluster.actors.len(),
-        if cluster.evaluator.is_some() { " and an evaluator" } else { "" },
+        if cluster.evaluator.is_some() {
+            " and an evaluator"
+        } else {
+            ""
+        },
         cluster.dir.root.display()
     );
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -403,7 +447,9 @@ pub fn run(args: &UpArgs) -> Result<()> {
         progress = rt.block_on(poll(&addrs, &cluster.dir.curve()));
         let now = Instant::now();
         rate_window.push_back((now, progress.env_steps));
-        while rate_window.len() > 2 && now.duration_since(rate_window[0].0) > Duration::from_secs(30) {
+        while rate_window.len() > 2
+            && now.duration_since(rate_window[0].0) > Duration::from_secs(30)
+        {
             rate_window.pop_front();
         }
         let steps_per_s = match (rate_window.front(), rate_window.back()) {
@@ -440,7 +486,10 @@ pub fn run(args: &UpArgs) -> Result<()> {
             if tty {
                 eprintln!();
             }
-            eprintln!("l2e up: {} environment steps reached; draining", progress.env_steps);
+            eprintln!(
+                "l2e up: {} environment steps reached; draining",
+                progress.env_steps
+            );
             break;
         }
         std::thread::sleep(Duration::from_secs(1));
