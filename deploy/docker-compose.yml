@@ -18,10 +18,11 @@
 # (iceoryx2): they join the learner's IPC namespace (one /dev/shm) and share its
 # /tmp/iceoryx2. Each iceoryx2 publisher reserves about 100 MB of /dev/shm.
 #
-# SECURITY PLACEHOLDER: the issue asks for TLS and a shared token on every RPC,
-# switched on here. The binaries do not implement either yet: L2E_TOKEN and the
-# TLS mount below are wired through but IGNORED (the entrypoint warns when set).
-# Keep these ports on loopback and the compose network private until then.
+# Security: every service checks the shared token L2E_TOKEN on every RPC but
+# gRPC health (set your own: `L2E_TOKEN=... docker compose up`; the default
+# below only keeps a stray client off a local cluster). TLS is not switched
+# on here yet: the binaries take --tls-cert/--tls-key/--tls-ca, but the
+# entrypoint does not pass the mounted files; ports stay on loopback.
 
 x-l2e: &l2e
   image: ${L2E_IMAGE:-l2e:latest}
@@ -35,13 +36,13 @@ x-l2e: &l2e
     L2E_CLUSTER_REPLAY_SHARDS: "2"
     RUST_LOG: ${RUST_LOG:-info}
     OMP_WAIT_POLICY: PASSIVE
-    # PLACEHOLDER (not implemented yet): shared token checked on every RPC.
-    L2E_TOKEN: ${L2E_TOKEN:-}
-    # PLACEHOLDER (not implemented yet): TLS certificate and key (tls.crt, tls.key, ca.crt).
+    # the shared token every service checks (and `l2e status` sends)
+    L2E_TOKEN: ${L2E_TOKEN:-l2e-compose-local}
+    # not passed to the binaries yet: TLS certificate and key (tls.crt, tls.key, ca.crt).
     # L2E_TLS_DIR: /etc/l2e/tls
   volumes: &l2e-volumes
     - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
-    # PLACEHOLDER (not implemented yet): - ./tls:/etc/l2e/tls:ro
+    # TLS material, not passed to the binaries yet: - ./tls:/etc/l2e/tls:ro
 
 x-health: &health
   interval: 5s

@@ -61,6 +61,11 @@ struct Args {
     /// Step the environments on a thread pool.
     #[arg(long)]
     parallel_envs: bool,
+    /// Serve Prometheus metrics (GET /metrics) on this address; default: off.
+    #[arg(long)]
+    metrics_listen: Option<String>,
+    #[command(flatten)]
+    security: l2e_proto::security::SecurityArgs,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
@@ -107,6 +112,13 @@ async fn main() -> Result<()> {
                 .context("--evaluate needs --curve FILE")?,
         };
     }
+    config.security = args.security.load()?;
+    let security = config.security.clone();
+    let role = if args.evaluate {
+        l2e_proto::v1::Role::Evaluator
+    } else {
+        l2e_proto::v1::Role::Actor
+    };
     config.max_env_steps = args.max_env_steps;
     config.spool_episodes = args.spool_episodes;
     config.parallel_envs = args.parallel_envs;
@@ -128,6 +140,9 @@ async fn main() -> Result<()> {
     writeln!(stdout, "listening on {addr}")?;
     stdout.flush()?;
     drop(stdout);
+    if let Some(m) = &args.metrics_listen {
+        l2e_proto::metrics::serve(m, role, addr, &security).await?;
+    }
     actor.run(listener, l2e_core::shutdown::signal()).await?;
     Ok(())
 }

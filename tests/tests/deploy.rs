@@ -936,6 +936,24 @@ fn compose_cluster_trains_and_answers_status() -> Result<()> {
         rows.iter().all(|r| r["health"] == "SERVING"),
         "not all SERVING: {out}"
     );
+    // the compose deployment checks the shared token: a client without it is refused
+    let refused = project.exec(
+        "learner",
+        &[
+            "env",
+            "-u",
+            "L2E_TOKEN",
+            "l2e",
+            "status",
+            "--json",
+            "--endpoint",
+            "learner:50071",
+        ],
+    );
+    ensure!(
+        refused.is_err(),
+        "a status client without the token was answered: {refused:?}"
+    );
     println!(
         "compose cluster test done in {:.0} s",
         start.elapsed().as_secs_f64()

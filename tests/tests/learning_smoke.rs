@@ -331,9 +331,8 @@ fn plan_conditioned_policy_learns_the_maze() -> Result<()> {
         }
         if finished {
             // Every environment started together, so all episodes end together.
-            for i in 0..m {
-                let slot =
-                    std::mem::replace(&mut slots[i], fresh(&mut envs, i, &policy, &mut act_rng)?);
+            for (i, current) in slots.iter_mut().enumerate().take(m) {
+                let slot = std::mem::replace(current, fresh(&mut envs, i, &policy, &mut act_rng)?);
                 let success = slot
                     .achieved
                     .chunks(gd)

@@ -246,3 +246,85 @@ fn a_remote_actor_takes_weights_over_grpc_and_feeds_the_shard() {
     drop(planner);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every service with the shared token (and the actor's Agent server too):
+/// the actor's calls carry it and its episodes are stored; a status client
+/// without the token is refused, with it answered.
+#[test]
+fn a_token_cluster_takes_the_actor_and_refuses_clients_without_the_token() {
+    let dir = std::env::temp_dir().join(format!("l2e-token-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let token = dir.join("token");
+    std::fs::write(&token, "s3cret-token\n").unwrap();
+    let tok = token.to_str().unwrap();
+    let listen = "127.0.0.1:0";
+    let mut c = Command::new(bin("l2e-planner"));
+    c.args(["--listen", listen, "--token-file", tok, "--config"])
+        .arg(repo().join("deploy/configs/maze-smoke.toml"));
+    let planner = start(c);
+    let mut c = Command::new(bin("l2e-replay"));
+    c.args(["--listen", listen, "--shard", "0", "--token-file", tok]);
+    with_config(&mut c);
+    let replay = start(c);
+    let mut c = Command::new(bin("l2e-actor"));
+    c.args([
+        "--id",
+        "token-actor",
+        "--listen",
+        listen,
+        "--token-file",
+        tok,
+    ]);
+    c.args([
+        "--planner",
+        &planner.addr,
+        "--replay",
+        &replay.addr,
+        "--weights",
+        "none",
+    ]);
+    with_config(&mut c);
+    let actor = start(c);
+
+    let status_with = |addr: &str, token: Option<&str>| -> Value {
+        let mut cmd = Command::new(bin("l2e"));
+        cmd.args(["status", "--json", "--timeout-s", "3", "--endpoint", addr]);
+        if let Some(t) = token {
+            cmd.args(["--token-file", t]);
+        }
+        let out = cmd.output().unwrap();
+        serde_json::from_slice::<Value>(&out.stdout)
+            .ok()
+            .and_then(|v| v.get(0).cloned())
+            .unwrap_or(Value::Null)
+    };
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let r = status_with(&replay.addr, Some(tok));
+        if r["episodes_inserted"].as_u64().unwrap_or(0) > 0 {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no episode stored through the token: {r}"
+        );
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    for addr in [&planner.addr, &replay.addr, &actor.addr] {
+        let refused = status_with(addr, None);
+        assert_ne!(
+            refused["health"], "SERVING",
+            "{addr} answered without the token: {refused}"
+        );
+        assert!(
+            refused.to_string().contains("Unauthenticated"),
+            "{addr}: {refused}"
+        );
+        let ok = status_with(addr, Some(tok));
+        assert_eq!(ok["health"], "SERVING", "{addr} with the token: {ok}");
+    }
+    drop(actor);
+    drop(replay);
+    drop(planner);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -98,6 +98,9 @@ pub struct ActorConfig {
     pub eval_poll: Duration,
     /// Step the M environments on the rayon pool.
     pub parallel_envs: bool,
+    /// TLS and token of the Agent status server, and (its client side) of
+    /// the calls to the planner, the shards and the learner.
+    pub security: l2e_proto::security::ServerSecurity,
 }
 
 impl ActorConfig {
@@ -121,6 +124,7 @@ impl ActorConfig {
             drain_timeout: DEFAULT_DRAIN_TIMEOUT,
             eval_poll: DEFAULT_EVAL_POLL,
             parallel_envs: false,
+            security: l2e_proto::security::ServerSecurity::plain(),
         }
     }
 

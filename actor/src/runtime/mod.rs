@@ -121,12 +121,16 @@ impl Actor {
             shard,
         };
         let agent = AgentService::new(counters.clone(), identity);
+        crate::runtime::spool::set_client_security(config.security.client());
         let (reporter, health, reflection) = l2e_proto::serve::health_and_reflection(SERVICE_NAME)
             .await
             .map_err(|e| Error::internal(format!("reflection: {e}")))?;
         let (server_stop_tx, server_stop_rx) = tokio::sync::oneshot::channel::<()>();
         let server = tokio::spawn(
-            tonic::transport::Server::builder()
+            config
+                .security
+                .server_builder()
+                .map_err(|e| Error::internal(format!("server security: {e}")))?
                 .add_service(health)
                 .add_service(reflection)
                 .add_service(AgentServer::new(agent))

@@ -11,7 +11,6 @@ use l2e_proto::v1 as pb;
 use l2e_proto::v1::planner_client::PlannerClient as Client;
 use std::time::Duration;
 use tonic::Code;
-use tonic::transport::Channel;
 use tracing::warn;
 
 /// A planned episode: the plan as the episode carries it (with its encoding) and as the reward reads it.
@@ -119,7 +118,7 @@ pub fn decode(
 pub struct PlannerClient {
     endpoint: String,
     timeout: Duration,
-    client: Option<Client<Channel>>,
+    client: Option<Client<crate::runtime::spool::Chan>>,
 }
 
 impl PlannerClient {

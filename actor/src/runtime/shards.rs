@@ -4,14 +4,13 @@ use crate::runtime::spool::connect_channel;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
 use std::time::Duration;
-use tonic::transport::Channel;
 use tracing::warn;
 
 /// Polls every shard's Status; reconnects a shard on the next poll after a failure.
 #[derive(Debug)]
 pub struct ShardCounter {
     endpoints: Vec<String>,
-    clients: Vec<Option<ReplayClient<Channel>>>,
+    clients: Vec<Option<ReplayClient<crate::runtime::spool::Chan>>>,
     timeout: Duration,
     failures: u64,
 }
@@ -64,7 +63,7 @@ impl ShardCounter {
 }
 
 async fn ask(
-    client: &mut Option<ReplayClient<Channel>>,
+    client: &mut Option<ReplayClient<crate::runtime::spool::Chan>>,
     endpoint: &str,
     timeout: Duration,
 ) -> Result<pb::Status, String> {

@@ -25,7 +25,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{Notify, mpsc};
 use tokio_stream::wrappers::ReceiverStream;
-use tonic::transport::{Channel, Endpoint};
+use tonic::transport::Channel;
 use tracing::{debug, error, info, warn};
 
 /// Episodes sent on a stream ahead of their acknowledgements (HTTP/2 flow control bounds it too).
@@ -221,14 +221,29 @@ impl Spool {
     }
 }
 
-/// A channel to `endpoint` with a connect deadline, TCP_NODELAY and HTTP/2 keepalive.
-pub async fn connect_channel(endpoint: &str, timeout: Duration) -> Result<Channel> {
-    let url = l2e_proto::serve::endpoint_url(endpoint);
+/// The channel type of every client of the actor: the token (when one is
+/// configured) is added to each call.
+pub type Chan = l2e_proto::security::AuthChannel;
+
+static CLIENT_SECURITY: std::sync::OnceLock<l2e_proto::security::ClientSecurity> =
+    std::sync::OnceLock::new();
+
+/// Sets the TLS and token of the actor's outgoing calls (once per process,
+/// before the first connection; later calls are ignored). Default: plain.
+pub fn set_client_security(security: l2e_proto::security::ClientSecurity) {
+    let _ = CLIENT_SECURITY.set(security);
+}
+
+/// A channel to `endpoint` with a connect deadline, TCP_NODELAY, HTTP/2
+/// keepalive, and the process's TLS and token ([`set_client_security`]).
+pub async fn connect_channel(endpoint: &str, timeout: Duration) -> Result<Chan> {
+    let security = CLIENT_SECURITY.get_or_init(Default::default);
     let transport = |e: &dyn std::fmt::Display| Error::Transport {
         endpoint: endpoint.to_owned(),
         message: e.to_string(),
     };
-    Endpoint::from_shared(url)
+    let channel: Channel = security
+        .endpoint(endpoint)
         .map_err(|e| transport(&e))?
         .connect_timeout(timeout.min(Duration::from_secs(5)))
         .tcp_nodelay(true)
@@ -237,7 +252,8 @@ pub async fn connect_channel(endpoint: &str, timeout: Duration) -> Result<Channe
         .keep_alive_while_idle(true)
         .connect()
         .await
-        .map_err(|e| transport(&e))
+        .map_err(|e| transport(&e))?;
+    Ok(security.wrap(channel))
 }
 
 /// Streams the spool to the shard at `endpoint` until it is closed and empty
