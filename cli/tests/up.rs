@@ -65,6 +65,9 @@ fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
             "--set",
             "cluster.actors=2",
         ])
+        // actors at most 300 batches ahead of the learner per shard, so that
+        // the learner publishes several versions within the 6,000 steps
+        .args(["--set", "replay.rate_tolerance=300"])
         .args(["--progress-every-s", "5"])
         .stdin(Stdio::null())
         .spawn()
