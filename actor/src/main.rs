@@ -1,9 +1,8 @@
 //! `l2e-actor`: an actor or evaluator process (flags, config, telemetry, signals; the rest is the library).
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Parser;
 use l2e_actor::runtime::{Actor, ActorConfig, Mode, WeightsSource};
-use l2e_core::Scenario;
 use l2e_core::config::{ConfigSource, RunConfig};
 use l2e_core::telemetry::LogFormat;
 use std::io::Write;
@@ -72,24 +71,11 @@ struct Args {
 }
 
 fn load_config(args: &Args) -> Result<RunConfig> {
-    let mut source = match &args.config {
-        Some(path) => {
-            ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?
-        }
-        None => {
-            let mut s = ConfigSource::new();
-            s.set("run.scenario", Scenario::PushBasic.name())?;
-            s
-        }
-    };
-    source.apply_env(std::env::vars())?;
-    for kv in &args.set {
-        let Some((k, v)) = kv.split_once('=') else {
-            bail!("--set {kv}: expected KEY=VALUE");
-        };
-        source.set(k.trim(), v.trim())?;
-    }
-    Ok(source.build()?)
+    Ok(ConfigSource::for_service(
+        args.config.as_deref(),
+        std::env::vars(),
+        &args.set,
+    )?)
 }
 
 #[tokio::main]

@@ -163,10 +163,12 @@ pub async fn serve(
     let compute = std::thread::Builder::new()
         .name("l2e-learner-sac".into())
         .spawn(move || {
-            let result = train_loop(sac, rx, train_settings, thread_shared).map(|_| ());
+            let result = train_loop(sac, rx, train_settings, thread_shared.clone()).map(|_| ());
             if let Err(e) = &result {
                 error!(error = %e, "training failed");
             }
+            // a thread that failed before it was ready must not hold the server back
+            thread_shared.ready.send_replace(true);
             let _ = done_tx.send(());
             result
         })
@@ -174,6 +176,9 @@ pub async fn serve(
             path: "compute thread".into(),
             source: e,
         })?;
+    // serve once the compute thread is ready (a resumed learner's weights
+    // are then available at once) or has ended
+    let _ = shared.ready.subscribe().wait_for(|r| *r).await;
     let (reporter, health, reflection) = l2e_proto::serve::health_and_reflection(SERVICE_NAME)
         .await
         .map_err(|e| Error::Grpc(e.to_string()))?;

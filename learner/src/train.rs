@@ -96,6 +96,9 @@ pub struct Shared {
     pub weights: watch::Sender<Option<pb::Weights>>,
     /// Turns true when the learner drains (ends the weight streams).
     pub stopping: watch::Sender<bool>,
+    /// Turns true once the compute thread is ready: its publishers are open
+    /// and a resumed learner's weights are published.
+    pub ready: watch::Sender<bool>,
 }
 
 impl Shared {
@@ -105,6 +108,7 @@ impl Shared {
             stats: Mutex::new(TrainStats::default()),
             weights: watch::channel(None).0,
             stopping: watch::channel(false).0,
+            ready: watch::channel(false).0,
         })
     }
 
@@ -205,6 +209,7 @@ pub fn train_loop(
         // a resumed learner serves its weights at once
         publish(&sac, &mut publisher, &shared)?;
     }
+    shared.ready.send_replace(true);
     let mut published_at = sac.steps();
     let mut checkpointed_at = sac.steps();
     let reached = |steps: u64| settings.max_steps.is_some_and(|m| steps >= m);
@@ -266,12 +271,11 @@ pub fn train_loop(
             );
         }
     }
-    if sac.steps() > published_at || (sac.steps() > 0 && shared.weights.borrow().is_none()) {
+    if sac.steps() > published_at {
         publish(&sac, &mut publisher, &shared)?;
     }
-    if (sac.steps() > checkpointed_at || settings.checkpoint_dir.is_some())
-        && let Err(e) = checkpoint(&sac, &settings, &shared)
-    {
+    // the last checkpoint (nothing without a checkpoint directory)
+    if let Err(e) = checkpoint(&sac, &settings, &shared) {
         error!(error = %e, "final checkpoint failed");
         return Err(e);
     }

@@ -1,8 +1,7 @@
 //! `l2e-replay`: one replay shard (flags, config, telemetry, signals; the rest is the library).
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Parser;
-use l2e_core::Scenario;
 use l2e_core::config::{ConfigSource, RunConfig};
 use l2e_core::telemetry::LogFormat;
 use l2e_replay::ShardConfig;
@@ -44,24 +43,11 @@ struct Args {
 }
 
 fn load_config(args: &Args) -> Result<RunConfig> {
-    let mut source = match &args.config {
-        Some(path) => {
-            ConfigSource::load(path).with_context(|| format!("loading {}", path.display()))?
-        }
-        None => {
-            let mut s = ConfigSource::new();
-            s.set("run.scenario", Scenario::PushBasic.name())?;
-            s
-        }
-    };
-    source.apply_env(std::env::vars())?;
-    for kv in &args.set {
-        let Some((k, v)) = kv.split_once('=') else {
-            bail!("--set {kv}: expected KEY=VALUE");
-        };
-        source.set(k.trim(), v.trim())?;
-    }
-    Ok(source.build()?)
+    Ok(ConfigSource::for_service(
+        args.config.as_deref(),
+        std::env::vars(),
+        &args.set,
+    )?)
 }
 
 #[tokio::main]

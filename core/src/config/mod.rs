@@ -332,6 +332,41 @@ impl ConfigSource {
         Ok(applied)
     }
 
+    /// Applies one `--set` flag, written `section.key=value`.
+    pub fn set_flag(&mut self, flag: &str) -> Result<()> {
+        let Some((key, value)) = flag.split_once('=') else {
+            return Err(Error::invalid(
+                "--set",
+                format!("{flag}: expected KEY=VALUE"),
+            ));
+        };
+        self.set(key.trim(), value.trim())
+    }
+
+    /// The configuration of a service binary: `file` (default: the published
+    /// push-basic settings), then the `L2E_*` variables of `env`, then the
+    /// `--set` flags in order; resolved and validated.
+    pub fn for_service<I, K, V>(file: Option<&Path>, env: I, flags: &[String]) -> Result<RunConfig>
+    where
+        I: IntoIterator<Item = (K, V)>,
+        K: AsRef<str>,
+        V: AsRef<str>,
+    {
+        let mut source = match file {
+            Some(path) => ConfigSource::load(path)?,
+            None => {
+                let mut s = ConfigSource::new();
+                s.set("run.scenario", Scenario::PushBasic.name())?;
+                s
+            }
+        };
+        source.apply_env(env)?;
+        for flag in flags {
+            source.set_flag(flag)?;
+        }
+        source.build()
+    }
+
     /// Resolves and validates.
     pub fn build(&self) -> Result<RunConfig> {
         let raw = self

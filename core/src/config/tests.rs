@@ -385,3 +385,27 @@ fn load_names_the_path() {
     let e = ConfigSource::load("/nonexistent/l2e.toml").unwrap_err();
     assert!(e.to_string().contains("/nonexistent/l2e.toml"), "{e}");
 }
+
+#[test]
+fn service_config_applies_file_env_then_flags() {
+    let dir = std::env::temp_dir().join(format!("l2e-svc-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("run.toml");
+    std::fs::write(&file, "[run]\nscenario = \"maze\"\nseed = 3\n").unwrap();
+    let env = [("L2E_RUN_SEED", "4"), ("PATH", "/bin")];
+    let flags = vec!["run.seed=5".to_owned(), "sac.batch_size = 64".to_owned()];
+    let c = ConfigSource::for_service(Some(&file), env, &flags).unwrap();
+    assert_eq!(c.scenario(), Scenario::Maze);
+    assert_eq!(c.run().seed, 5, "flags come after the environment");
+    assert_eq!(c.sac().batch_size, 64);
+    let c = ConfigSource::for_service(None, env, &[]).unwrap();
+    assert_eq!((c.scenario(), c.run().seed), (Scenario::PushBasic, 4));
+    let e = ConfigSource::for_service(None, env, &["sac.batch_size".to_owned()]).unwrap_err();
+    assert!(
+        e.to_string().contains("--set") && e.to_string().contains("KEY=VALUE"),
+        "{e}"
+    );
+    let e = ConfigSource::for_service(None, env, &["sac.batch_size=lots".to_owned()]).unwrap_err();
+    assert!(e.to_string().contains("sac.batch_size"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

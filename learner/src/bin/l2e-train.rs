@@ -89,11 +89,8 @@ fn run_config(args: &VaeArgs) -> Result<RunConfig> {
     if let Some(s) = &args.scenario {
         source.set("run.scenario", s)?;
     }
-    for kv in &args.set {
-        let (k, v) = kv
-            .split_once('=')
-            .with_context(|| format!("--set {kv:?}: expected KEY=VALUE"))?;
-        source.set(k, v)?;
+    for flag in &args.set {
+        source.set_flag(flag)?;
     }
     Ok(source.build()?)
 }

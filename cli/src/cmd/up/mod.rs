@@ -68,11 +68,8 @@ fn load_config(args: &UpArgs) -> Result<(RunConfig, PathBuf, u32)> {
             (source, PathBuf::new(), 1)
         }
     };
-    for kv in &args.set {
-        let Some((k, v)) = kv.split_once('=') else {
-            bail!("--set {kv}: expected KEY=VALUE");
-        };
-        source.set(k.trim(), v.trim())?;
+    for flag in &args.set {
+        source.set_flag(flag)?;
     }
     if let Some(n) = args.max_env_steps {
         source.set("run.max_env_steps", &n.to_string())?;
