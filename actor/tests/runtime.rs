@@ -188,6 +188,117 @@ async fn killed_shard_episodes_spool_and_arrive_exactly_once() -> Result<()> {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_actor_restarted_under_its_id_continues_its_sequence() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (config, run) = write_config(dir.path(), &config_text(&unique_name("again"), 1, ""))?;
+    let (planner, _planner_stop) = start_planner(&run).await?;
+    let data = dir.path().join("s0");
+    std::fs::create_dir_all(&data)?;
+    let mut shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
+    let id = "again-0";
+    let cfg = config.to_str().unwrap().to_owned();
+    let args = [
+        "--id",
+        id,
+        "--planner",
+        &planner,
+        "--replay",
+        &shard.addr,
+        "--config",
+        &cfg,
+        "--weights",
+        "none",
+        "--max-env-steps",
+        "400",
+    ];
+    // 400 steps in waves of 4 envs x 50 steps: 8 episodes per run
+    for run in 0..2u64 {
+        let mut actor = spawn_actor(&args, id)?;
+        let status = actor.wait(Duration::from_secs(40))?;
+        assert!(status.success(), "run {run}: {status}");
+        let r = replay_status(&shard.addr).await?;
+        assert_eq!(r.actor_episodes.get(id).copied(), Some(8 * (run + 1)));
+        assert_eq!(r.actor_next_sequence.get(id).copied(), Some(8 * (run + 1)));
+        assert_eq!(r.duplicates, 0, "run {run}: episodes taken for duplicates");
+    }
+    shard.kill();
+    let eps = logged_episodes(&data, 0)?;
+    assert_eq!(assert_exactly_once(&sequences(&eps, id), id), 16);
+    // the second run drew new episode starts, not the first run's again
+    let start = |seq: u64| {
+        let e = eps.iter().find(|e| e.sequence == seq).unwrap();
+        e.observations[..2].to_vec()
+    };
+    let first: Vec<_> = (0..8).map(start).collect();
+    assert!((8..16).all(|s| !first.contains(&start(s))), "episode starts repeat");
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_subgoal_agent_takes_goal_conditioned_weights_only() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let name = unique_name("subgoal");
+    let text = config_text(&name, 1, "[plan]\nsubgoals = true\n")
+        .replace("strategy = \"uniform\"\nn = 10", "strategy = \"her-future\"\nk = 4");
+    let (config, run) = write_config(dir.path(), &text)?;
+    assert!(run.goal_conditioned() && run.plan().subgoals);
+    let (planner, _planner_stop) = start_planner(&run).await?;
+    let data = dir.path().join("s0");
+    std::fs::create_dir_all(&data)?;
+    let mut shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
+    let service = l2e_core::weights_bus::service_name(&name);
+    let goal_width = run.scenario().obs_dim() + run.scenario().goal_dim();
+    assert_eq!(run.policy_input_dim(), goal_width);
+    // a plan-conditioned policy (the L2E input: observation + 20 x 2 plan) does not fit
+    let plan_width = run.scenario().obs_dim() + 40;
+    let weights = |input: usize, v: u64| synthetic_export(input, 2, &[32, 16], -3.0, v, v).unwrap();
+    let size = weights(plan_width, 1).len().max(weights(goal_width, 1).len());
+    let mut publisher = l2e_core::weights_bus::WeightsPublisher::open(&service, size)?;
+    let id = "subgoal-0";
+    let mut actor = spawn_actor(
+        &[
+            "--id",
+            id,
+            "--planner",
+            &planner,
+            "--replay",
+            &shard.addr,
+            "--config",
+            config.to_str().unwrap(),
+            "--weights",
+            "shm",
+        ],
+        id,
+    )?;
+    let a = actor.addr.clone();
+    publisher.publish(3, &weights(plan_width, 3))?;
+    wait_for(Duration::from_secs(20), "the rejection", || async {
+        let (_, c) = actor_status(&a).await.ok()?;
+        (c.get("weights_rejected").copied().unwrap_or(0.0) >= 1.0).then_some(())
+    })
+    .await?;
+    publisher.publish(4, &weights(goal_width, 4))?;
+    wait_for(Duration::from_secs(20), "the goal-conditioned weights", || async {
+        let (s, _) = actor_status(&a).await.ok()?;
+        (s.weight_version == 4).then_some(())
+    })
+    .await?;
+    let (s, _) = actor_status(&a).await?;
+    let after = s.episodes + 4;
+    wait_for(Duration::from_secs(20), "episodes under version 4", || async {
+        let (s, _) = actor_status(&a).await.ok()?;
+        (s.episodes_acked >= after).then_some(())
+    })
+    .await?;
+    actor.terminate(Duration::from_secs(20))?;
+    shard.kill();
+    let eps = logged_episodes(&data, 0)?;
+    assert!(eps.iter().any(|e| e.weights_version == 4));
+    assert!(eps.iter().all(|e| e.weights_version != 3));
+    Ok(())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn new_weights_on_shared_memory_reach_the_actor_and_its_episodes() -> Result<()> {
     let dir = tempfile::tempdir()?;
     let name = unique_name("shm");

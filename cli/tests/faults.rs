@@ -135,6 +135,7 @@ fn training_survives_sigkill_of_each_service() {
         let before = status(&run_dir);
         let episodes_before = counter(&before, "replay", "episodes_inserted");
         let updates_before = counter(&before, "learner", "gradient_steps");
+        let duplicates_before = counter(&before, "replay", "duplicates");
         kill_and_wait_restart(&run_dir, instance);
         let rows = wait_for(
             &run_dir,
@@ -163,6 +164,23 @@ fn training_survives_sigkill_of_each_service() {
             assert!(
                 log.contains("resumed from checkpoint"),
                 "learner log lacks the resume"
+            );
+        }
+        if instance == "actor-0" {
+            // restarted under its id, it continues the sequence its shard stored:
+            // none of its new episodes is taken for a duplicate
+            let actor = rows
+                .iter()
+                .find(|r| r["role"] == "actor" && r["actor_id"] == "actor-0")
+                .expect("actor-0 answers");
+            assert!(
+                actor["first_sequence"].as_u64().unwrap_or(0) > 0,
+                "actor-0 restarted from sequence 0: {actor}"
+            );
+            assert_eq!(
+                counter(&rows, "replay", "duplicates"),
+                duplicates_before,
+                "a restarted actor's episodes were taken for duplicates"
             );
         }
         steps = counter(&rows, "replay", "env_steps");

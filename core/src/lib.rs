@@ -4,6 +4,7 @@ pub mod config;
 pub mod encoder;
 pub mod error;
 pub mod geometry;
+pub mod goal;
 pub mod nn;
 pub mod plan;
 pub mod relabel;

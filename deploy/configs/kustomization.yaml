@@ -9,3 +9,8 @@ configMapGenerator:
       - maze.toml
       - push-basic.toml
       - push-obstacle.toml
+      - maze-her.toml
+      - push-basic-her.toml
+      - push-basic-subgoals.toml
+      - push-obstacle-her.toml
+      - push-obstacle-subgoals.toml

@@ -158,10 +158,12 @@ fn publish(sac: &Sac, publisher: &mut Publisher, shared: &Shared) -> Result<()> 
     let version = sac.steps();
     let data = sac.policy_safetensors()?;
     let bytes = data.len();
+    // Status shows the version before any subscriber can see it, so a client
+    // that has received version v never reads an older weight_version.
+    shared.stats.lock().expect("stats lock").weight_version = version;
     publisher.publish(shared, version, data)?;
     let us = t.elapsed().as_secs_f64() * 1e6;
     let mut s = shared.stats.lock().expect("stats lock");
-    s.weight_version = version;
     s.publications += 1;
     s.publish_us = us;
     drop(s);

@@ -173,6 +173,7 @@ impl Stats {
         pool_len: usize,
         strategy: Strategy,
         run: &RunConfig,
+        actor_next_sequence: HashMap<String, u64>,
     ) -> pb::Status {
         let recent = self.recent.lock().expect("stats lock");
         let success = if recent.is_empty() {
@@ -208,6 +209,7 @@ impl Stats {
             relabel_queue_depth: self.queue_depth.load(Relaxed) as u32,
             plan_pool_size: pool_len as u64,
             strategy: strategy.to_string(),
+            actor_next_sequence,
         };
         let mem = store.memory();
         let waits = self.limiter.waits();

@@ -32,8 +32,9 @@ use std::sync::Arc;
 pub enum InputMode {
     /// The plan's encoding (plan replay and no replay).
     Plan,
-    /// A goal: the plan's last state for real transitions, an achieved goal
-    /// for HER copies (the HER baseline).
+    /// A goal ([`Scenario::goal_dim`] wide: the box position, or the maze
+    /// position): the plan's last state's for real transitions, an achieved
+    /// goal's for HER copies (the HER baselines).
     Goal,
 }
 
@@ -62,7 +63,7 @@ impl Layout {
         self.obs_dim
             + match self.mode {
                 InputMode::Plan => self.enc_dim,
-                InputMode::Goal => self.goal_dim,
+                InputMode::Goal => self.scenario.goal_dim(),
             }
     }
 }
@@ -508,7 +509,7 @@ impl Store {
             (InputMode::Goal, Source::Real) => {
                 let last = &own.states[(l.plan_len - 1) * gd..];
                 (
-                    last,
+                    l.scenario.goal_of(last),
                     f32::from(u8::from(is_success(l.scenario, achieved, last))),
                 )
             }
@@ -518,7 +519,10 @@ impl Store {
                     goal: g as u16,
                 };
                 let hit = goal_reached(l.scenario, &ep.achieved, pair);
-                (&ep.achieved[g * gd..(g + 1) * gd], f32::from(u8::from(hit)))
+                (
+                    l.scenario.goal_of(&ep.achieved[g * gd..(g + 1) * gd]),
+                    f32::from(u8::from(hit)),
+                )
             }
             _ => return Err(Error::internal("copy kind does not match the input mode")),
         };

@@ -613,3 +613,100 @@ fn concurrent_inserts_of_the_same_keys_store_each_once() {
         before
     );
 }
+
+/// A pushing episode whose box moves 0.15 along +x per step; plan of L states from (0, 0) to (0.9, 0).
+fn push_episode(actor: &str, seq: u64, steps: usize) -> pb::Episode {
+    let state = |x: f32| [0.1, 0.2, 0.14, x, 0.0, 0.65];
+    let states: Vec<f32> = (0..L)
+        .flat_map(|k| state(0.9 * k as f32 / (L - 1) as f32))
+        .collect();
+    let achieved: Vec<f32> = (0..steps)
+        .flat_map(|t| state(0.15 * (t + 1) as f32))
+        .collect();
+    let mut obs = Vec::new();
+    for t in 0..=steps {
+        obs.extend(state(0.15 * t as f32));
+        obs.extend([1.0, 0.0, 0.0, 0.0]);
+    }
+    pb::Episode {
+        actor_id: actor.into(),
+        sequence: seq,
+        scenario: pb::Scenario::PushBasic as i32,
+        plan: Some(pb::Plan {
+            length: L as u32,
+            dim: 6,
+            states,
+            encoding: vec![0.0, 0.0, 0.9, 0.0],
+            ..Default::default()
+        }),
+        steps: steps as u32,
+        obs_dim: 10,
+        observations: obs,
+        action_dim: 3,
+        actions: vec![0.5; steps * 3],
+        goal_dim: 6,
+        achieved_goals: achieved,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn push_her_rows_carry_the_box_goal_and_its_binary_reward() {
+    let mut s = ConfigSource::new();
+    s.set("run.scenario", "push-basic").unwrap();
+    s.set("plan.length", &L.to_string()).unwrap();
+    s.set("replay.strategy", "her-final").unwrap();
+    s.set("env.episode_len", "6").unwrap();
+    s.set("replay.batch_size", "1").unwrap();
+    s.set("replay.min_size", "1").unwrap();
+    s.set("replay.rate_limiter", "false").unwrap();
+    let run = s.build().unwrap();
+    assert_eq!(run.policy_input_dim(), 13);
+    let shard = Shard::open(ShardConfig::new(run, 0)).unwrap();
+    assert_eq!(shard.layout().row_width(), run_width(&shard));
+    let r = shard.insert_blocking(push_episode("p", 0, 6)).unwrap();
+    assert!(matches!(r.outcome, Outcome::Stored(_)), "{:?}", r.outcome);
+    let mut batch = Batch::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    shard.sample_blocking(&mut rng, 256, &mut batch, true).unwrap();
+    let obs = le_bytes_to_f32s(&batch.obs).unwrap();
+    let rew = le_bytes_to_f32s(&batch.reward).unwrap();
+    let (mut hits, mut misses) = (0, 0);
+    for (row, r) in obs.chunks(13).zip(&rew) {
+        let (box_x, goal) = (row[3], &row[10..13]);
+        assert_eq!(goal[1..], [0.0, 0.65], "the goal is the box position: {row:?}");
+        // real rows: the plan's goal 0.9; HER final rows: the box's last position 0.9
+        assert!((goal[0] - 0.9).abs() < 1e-6, "{row:?}");
+        // reached after the row's step: the box then is at box_x + 0.15
+        let reached = (box_x + 0.15 - goal[0]).abs() < 0.1;
+        assert_eq!(*r, f32::from(u8::from(reached)), "{row:?}");
+        if reached {
+            hits += 1;
+        } else {
+            misses += 1;
+        }
+    }
+    assert!(hits > 0 && misses > 0);
+}
+
+fn run_width(shard: &Shard) -> usize {
+    10 + shard.layout().scenario.goal_dim()
+}
+
+#[test]
+fn status_reports_where_each_actor_sequence_continues() {
+    let shard = Shard::open(ShardConfig::new(maze_config("none", &[]), 0)).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for (actor, seq) in [("a", 0), ("a", 1), ("b", 4), ("a", 3)] {
+        shard
+            .insert_blocking(maze_episode(&mut rng, actor, seq, 4))
+            .unwrap();
+    }
+    let st = shard.status(0.0);
+    let Some(pb::status::Detail::Replay(r)) = st.detail else {
+        panic!("{st:?}")
+    };
+    assert_eq!(r.actor_next_sequence.get("a"), Some(&4));
+    assert_eq!(r.actor_next_sequence.get("b"), Some(&5));
+    assert_eq!(r.actor_next_sequence.len(), 2);
+}

@@ -94,4 +94,43 @@ fn idm_from_push_rollouts_beats_the_mean_and_matches_in_pure_rust() {
     eprintln!("idm controller: {eval:?}");
     assert_eq!(eval.episodes, 2);
     assert!(eval.mean_final_distance.is_finite());
+
+    // `l2e eval --controller idm` runs the same baseline from the saved model
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("idm.safetensors");
+    std::fs::write(&model, &bytes).unwrap();
+    let l2e = |extra: &[&str]| {
+        std::process::Command::new(bin("l2e"))
+            .args(["eval", "--scenario", "push-basic", "--episodes", "2"])
+            .args(["--steps", "60", "--seed", "100"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = l2e(&["--controller", "idm", "--idm-model", model.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let cli: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(cli["episodes"], 2);
+    assert_eq!(cli["success_rate"].as_f64(), Some(eval.success_rate));
+    let d = cli["mean_final_distance"].as_f64().unwrap();
+    assert!(
+        (d - eval.mean_final_distance).abs() < 1e-9,
+        "{d} vs {}",
+        eval.mean_final_distance
+    );
+    // the model file is required, and a broken one is named
+    let out = l2e(&["--controller", "idm"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--idm-model"));
+    std::fs::write(&model, &bytes[..100]).unwrap();
+    let out = l2e(&["--controller", "idm", "--idm-model", model.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--idm-model"));
+}
+
+fn bin(name: &str) -> std::path::PathBuf {
+    // target/<profile>/deps/idm_baseline-HASH -> target/<profile>/<name>
+    let exe = std::env::current_exe().unwrap();
+    let p = exe.parent().unwrap().parent().unwrap().join(name);
+    assert!(p.exists(), "{} is not built (cargo build --bins)", p.display());
+    p
 }

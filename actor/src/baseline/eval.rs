@@ -41,7 +41,7 @@ pub fn evaluate<E, C, P>(
 ) -> Result<EvalReport>
 where
     E: Env,
-    C: Controller,
+    C: Controller + ?Sized,
     P: FnMut(&EpisodeStart, u64) -> std::result::Result<Plan, String>,
 {
     if episodes == 0 {

@@ -9,6 +9,7 @@
 //! - [`shards`], [`curve`]: the evaluator's step count and learning curve.
 
 pub mod bench;
+pub mod condition;
 pub mod config;
 pub mod curve;
 pub mod keys;

@@ -21,6 +21,7 @@ use crate::env::seed::{env_seed, splitmix64};
 use crate::env::{Env, EnvBatch, MazeConfig, MazeEnv, PushConfig, PushEnv};
 use crate::error::{Error, Result};
 use crate::policy::{ExplorationMatrix, Policy, normal_pair};
+use crate::runtime::condition::Condition;
 use crate::runtime::config::{ActorConfig, Mode};
 use crate::runtime::curve::{CurveRow, append_row};
 use crate::runtime::keys::{Seeds, Stream};
@@ -138,7 +139,7 @@ impl<E: Env> Rollout<E> {
             scenario,
             steps: run.env().episode_len,
             matrices: vec![None; m],
-            input: Vec::with_capacity(scenario.obs_dim() + ctx.encoder.dim()),
+            input: Vec::with_capacity(run.policy_input_dim()),
             norm: vec![0.0; m * ad],
             env_actions: vec![0.0; m * ad],
             eps: vec![0.0; ad],
@@ -171,7 +172,7 @@ impl<E: Env> Rollout<E> {
             return Ok(());
         }
         let c = &self.ctx.counters;
-        let want_in = self.scenario.obs_dim() + self.ctx.encoder.dim();
+        let want_in = self.ctx.config.run.policy_input_dim();
         let want_out = self.scenario.action_dim();
         let checked = Policy::from_safetensors(&w.data).and_then(|p| {
             if p.input_dim() != want_in || p.action_dim() != want_out {
@@ -361,6 +362,10 @@ impl<E: Env> Rollout<E> {
                 }
             })
             .collect();
+        let mut conds: Vec<Condition> = plans
+            .iter()
+            .map(|p| Condition::for_episode(&self.ctx.config.run, p))
+            .collect();
         // A fresh gSDE matrix per episode.
         self.matrices.iter_mut().for_each(|m| *m = None);
         let freq = self.ctx.config.run.sac().sde_sample_freq;
@@ -383,7 +388,7 @@ impl<E: Env> Rollout<E> {
                 self.input.clear();
                 self.input
                     .extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
-                self.input.extend_from_slice(&plans[i].message.encoding);
+                conds[i].extend(&plans[i], &mut self.input);
                 self.act(i, deterministic, i * ad..(i + 1) * ad)?;
                 for k in i * ad..(i + 1) * ad {
                     self.env_actions[k] = self.norm[k] * ACTION_LIMIT;
@@ -406,6 +411,9 @@ impl<E: Env> Rollout<E> {
                     .reward
                     .reward(plans[i].plan.as_slice(), Some(&rec.prev), g);
                 rec.prev.copy_from_slice(g);
+                if conds[i].observe(self.scenario, g) {
+                    self.ctx.counters.subgoals_reached.fetch_add(1, Relaxed);
+                }
                 if self.batch.success(i) {
                     rec.success = true;
                     rec.done |= end_at_goal;
@@ -432,7 +440,28 @@ impl<E: Env> Rollout<E> {
             .clone()
             .ok_or_else(|| Error::internal("training without a spool"))?;
         let m = self.batch.len();
-        let mut wave = 0u64;
+        // Continue the sequence the shard has stored for this id (an actor
+        // restarted under its id); waves and exploration continue from there
+        // too, so no episode start repeats an earlier one.
+        let config = self.ctx.config.clone();
+        let shard = crate::runtime::keys::shard_for(&config.actor_id, config.replay.len());
+        let stop = self.ctx.stop.clone();
+        let next = self.ctx.handle.block_on(crate::runtime::shards::next_sequence(
+            &config.replay[shard],
+            &config.actor_id,
+            config.rpc_timeout,
+            &stop,
+        ))?;
+        if next > 0 {
+            info!(
+                sequence = next,
+                shard, "continuing the episode sequence the shard has stored for this id"
+            );
+            self.rng = ChaCha8Rng::seed_from_u64(self.seeds.seed(Stream::Exploration, next));
+        }
+        self.sequence = next;
+        self.ctx.counters.first_sequence.store(next, Relaxed);
+        let mut wave = next;
         while !self.limit_reached() {
             self.refresh_policy()?;
             let plans = self.start_wave(Stream::TrainEpisodes, wave, m)?;

@@ -82,3 +82,42 @@ async fn ask(
         .map(|r| r.into_inner())
         .map_err(|s| s.to_string())
 }
+
+/// The sequence number `actor_id` continues from: the shard's
+/// `actor_next_sequence` for it (0 for an actor it has never seen). Asks
+/// until the shard answers (backing off to 2 s) or `stop` is raised, so a
+/// restarted actor never reuses a stored episode's idempotency key.
+pub async fn next_sequence(
+    endpoint: &str,
+    actor_id: &str,
+    timeout: Duration,
+    stop: &crate::runtime::stop::Stop,
+) -> crate::error::Result<u64> {
+    let mut client = None;
+    let mut wait = Duration::from_millis(100);
+    for attempt in 1u64.. {
+        match ask(&mut client, endpoint, timeout).await {
+            Ok(pb::Status {
+                detail: Some(pb::status::Detail::Replay(r)),
+                ..
+            }) => return Ok(r.actor_next_sequence.get(actor_id).copied().unwrap_or(0)),
+            Ok(_) => {
+                return Err(crate::error::Error::internal(format!(
+                    "{endpoint} is not a replay shard"
+                )));
+            }
+            Err(e) => {
+                client = None;
+                if attempt == 1 || attempt.is_multiple_of(20) {
+                    warn!(endpoint = %endpoint, attempt, error = %e, "waiting for the shard to learn where the episode sequence continues");
+                }
+            }
+        }
+        tokio::select! {
+            () = tokio::time::sleep(wait) => {}
+            () = stop.raised() => return Err(crate::error::Error::Stopped),
+        }
+        wait = (wait * 2).min(Duration::from_secs(2));
+    }
+    unreachable!("the loop returns")
+}

@@ -59,6 +59,10 @@ pub struct Counters {
     pub weights_rejected: AtomicU64,
     /// Episode starts redrawn because the planner found no plan.
     pub redraws: AtomicU64,
+    /// The sequence number this run started from (the shard's next for this id).
+    pub first_sequence: AtomicU64,
+    /// Planned subgoals reached (the planned-subgoals baseline; `plan.subgoals`).
+    pub subgoals_reached: AtomicU64,
     /// PlanBatch calls made.
     pub plan_calls: AtomicU64,
     /// Seconds the rollout thread waited on the planner.
@@ -175,6 +179,8 @@ impl AgentService {
             ("weight_updates", u(&c.weight_updates)),
             ("weights_rejected", u(&c.weights_rejected)),
             ("redraws", u(&c.redraws)),
+            ("subgoals_reached", u(&c.subgoals_reached)),
+            ("first_sequence", u(&c.first_sequence)),
             ("plan_calls", u(&c.plan_calls)),
             ("planner_wait_s", c.planner_wait_s.get()),
             ("spool_wait_s", c.spool_wait_s.get()),

@@ -1,7 +1,9 @@
-//! `l2e eval`: evaluate a controller over fresh episodes and print JSON (`--controller plan`: open-loop plan execution).
+//! `l2e eval`: evaluate a baseline controller over fresh episodes and print JSON (`--controller plan`: plan execution; `--controller idm --idm-model F`: plan execution with an inverse dynamics model).
 
 use anyhow::{Context, Result, bail};
-use l2e_actor::baseline::{EvalReport, PlanExecution, evaluate};
+use l2e_actor::baseline::{
+    Controller, EvalReport, IdmController, InverseDynamics, PlanExecution, evaluate,
+};
 use l2e_actor::env::{EpisodeStart, MazeConfig, MazeEnv, PushConfig, PushEnv};
 use l2e_core::{Plan, RewardFn, Scenario};
 use l2e_planner::{manhattan, rrt};
@@ -11,9 +13,13 @@ use rand_chacha::ChaCha8Rng;
 /// Flags of `l2e eval`.
 #[derive(clap::Args)]
 pub struct EvalArgs {
-    /// The controller: `plan` (plan execution, reference section 7).
+    /// The controller (reference section 7): `plan` (plan execution) or
+    /// `idm` (plan execution with an inverse dynamics model, `--idm-model`).
     #[arg(long, default_value = "plan")]
     controller: String,
+    /// The inverse dynamics model (`l2e-train idm --out F`) for `--controller idm`.
+    #[arg(long)]
+    idm_model: Option<std::path::PathBuf>,
     /// push-basic, push-obstacle or maze.
     #[arg(long, default_value = "push-basic")]
     scenario: String,
@@ -33,16 +39,31 @@ pub struct EvalArgs {
 
 /// Runs the evaluation.
 pub fn run(args: &EvalArgs) -> Result<EvalReport> {
-    if args.controller != "plan" {
-        bail!(
-            "invalid --controller: {:?} is not a known controller (expected plan)",
-            args.controller
-        );
-    }
     let scenario: Scenario = args
         .scenario
         .parse()
         .map_err(|e| anyhow::anyhow!("invalid --scenario: {e}"))?;
+    let mut controller: Box<dyn Controller> = match (args.controller.as_str(), &args.idm_model) {
+        ("plan", None) => Box::new(PlanExecution),
+        ("plan", Some(_)) => bail!("invalid --idm-model: only --controller idm uses a model"),
+        ("idm", None) => bail!("invalid --idm-model: --controller idm needs the model file"),
+        ("idm", Some(path)) => {
+            if !scenario.is_push() {
+                bail!("invalid --scenario: the inverse dynamics baseline is defined for pushing only");
+            }
+            let bytes = std::fs::read(path)
+                .with_context(|| format!("invalid --idm-model: reading {}", path.display()))?;
+            let model = InverseDynamics::from_safetensors(&bytes)
+                .map_err(|e| anyhow::anyhow!("invalid --idm-model: {}: {e}", path.display()))?;
+            Box::new(
+                IdmController::new(model, scenario)
+                    .map_err(|e| anyhow::anyhow!("invalid --idm-model: {e}"))?,
+            )
+        }
+        (other, _) => bail!(
+            "invalid --controller: {other:?} is not a known controller (expected plan or idm)"
+        ),
+    };
     let reward = RewardFn::published(scenario);
     let len = scenario.default_plan_len();
     let keyframes = scenario.default_keyframes();
@@ -62,7 +83,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
         let mut env = PushEnv::new(cfg).context("building the pushing environment")?;
         evaluate(
             &mut env,
-            &mut PlanExecution,
+            controller.as_mut(),
             &reward,
             episodes,
             steps,
@@ -77,7 +98,7 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
         let mut env = MazeEnv::new(cfg).context("building the maze")?;
         evaluate(
             &mut env,
-            &mut PlanExecution,
+            controller.as_mut(),
             &reward,
             episodes,
             steps,

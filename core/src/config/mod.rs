@@ -204,9 +204,28 @@ impl RunConfig {
         .expect("validated when the config was built")
     }
 
-    /// Size of the policy's and critics' state input: observation plus plan encoding.
+    /// Whether the agent is goal-conditioned (the HER baselines: a HER
+    /// strategy): the policy then sees a goal ([`Scenario::goal_dim`] wide:
+    /// the final goal, or the current subgoal with `plan.subgoals`) instead of
+    /// the plan's encoding.
+    pub fn goal_conditioned(&self) -> bool {
+        matches!(self.replay.strategy, Strategy::Her { .. })
+    }
+
+    /// Width of what the policy sees beside the observation: the plan
+    /// encoding, or the goal of a goal-conditioned agent.
+    pub fn condition_dim(&self) -> usize {
+        if self.goal_conditioned() {
+            self.run.scenario.goal_dim()
+        } else {
+            self.encoding_dim()
+        }
+    }
+
+    /// Size of the policy's and critics' state input: observation plus plan
+    /// encoding (or goal, see [`RunConfig::goal_conditioned`]).
     pub fn policy_input_dim(&self) -> usize {
-        self.run.scenario.obs_dim() + self.encoding_dim()
+        self.run.scenario.obs_dim() + self.condition_dim()
     }
 
     /// The SAC target entropy as a number (auto: -dim(action)).

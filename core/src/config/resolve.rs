@@ -136,6 +136,7 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         length: plan.length.unwrap_or(scenario.default_plan_len()),
         keyframes: plan.keyframes.unwrap_or(scenario.default_keyframes()),
         encoding: plan.encoding.unwrap_or(Encoding::default_for(scenario)),
+        subgoals: plan.subgoals.unwrap_or(false),
     };
 
     let ent_coef = match (sac.ent_coef, sac.ent_coef_init) {
@@ -265,6 +266,7 @@ pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
             length: Some(c.plan.length),
             keyframes: Some(c.plan.keyframes),
             encoding: Some(c.plan.encoding),
+            subgoals: Some(c.plan.subgoals),
         },
         reward: RawReward {
             shaping: Some(r.shaping),

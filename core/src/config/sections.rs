@@ -58,6 +58,10 @@ pub struct PlanConfig {
     /// What the policy sees of the plan (default analytical for pushing, none
     /// for the maze, whose moving obstacles leave no analytical summary).
     pub encoding: Encoding,
+    /// The planned-subgoals baseline (reference section 7): a goal-conditioned
+    /// agent (a HER strategy) is given subgoals along the plan's box path
+    /// ([`crate::goal::Subgoals`]) instead of the final goal (default false).
+    pub subgoals: bool,
 }
 
 /// What `replay.capacity` counts.

@@ -117,6 +117,7 @@ fn bad_values_name_the_field() {
         ("[replay]\nn = 0\n", "replay.n"),
         ("[replay]\nn = 20\nm = 10\n", "replay.n"),
         ("[replay]\nstrategy = \"her-future\"\nk = 0\n", "replay.k"),
+        ("[plan]\nsubgoals = true\n", "plan.subgoals"),
         ("[replay]\nstrategy = \"uniform\"\nm = 10\n", "replay.m"),
         ("[replay]\nstrategy = \"none\"\nn = 10\n", "replay.n"),
         ("[replay]\nmin_size = 10\n", "replay.min_size"),
@@ -408,4 +409,23 @@ fn service_config_applies_file_env_then_flags() {
     let e = ConfigSource::for_service(None, env, &["sac.batch_size=lots".to_owned()]).unwrap_err();
     assert!(e.to_string().contains("sac.batch_size"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn goal_conditioned_agents_see_a_goal_instead_of_the_plan() {
+    for sc in Scenario::ALL {
+        let l2e = RunConfig::default_for(sc);
+        assert!(!l2e.goal_conditioned() && !l2e.plan().subgoals);
+        assert_eq!(l2e.policy_input_dim(), sc.obs_dim() + l2e.encoding_dim());
+        let mut src = ConfigSource::new();
+        src.set("run.scenario", sc.name()).unwrap();
+        src.set("replay.strategy", "her-episode").unwrap();
+        src.set("plan.subgoals", "true").unwrap();
+        let her = src.build().unwrap();
+        assert!(her.goal_conditioned() && her.plan().subgoals);
+        assert_eq!(her.condition_dim(), sc.goal_dim());
+        assert_eq!(her.policy_input_dim(), sc.obs_dim() + sc.goal_dim());
+        let back = RunConfig::from_toml_str(&her.to_toml_string()).unwrap();
+        assert_eq!(back, her);
+    }
 }

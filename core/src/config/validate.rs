@@ -120,6 +120,16 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
         }
         Strategy::Her { k, .. } => at_least("replay.k", k as u64, 1)?,
     }
+    if c.plan.subgoals && !matches!(r.strategy, Strategy::Her { .. }) {
+        return Err(Error::invalid(
+            "plan.subgoals",
+            format!(
+                "subgoals are given to a goal-conditioned agent: set replay.strategy to \
+                 her-future, her-episode or her-final (it is {:?})",
+                r.strategy.config_name()
+            ),
+        ));
+    }
     at_least("replay.batch_size", r.batch_size as u64, 1)?;
     at_least("replay.pool_capacity", r.pool_capacity as u64, 1)?;
     if r.min_size < r.batch_size {

@@ -15,6 +15,14 @@ impl Dedup {
             .get(actor)
             .is_some_and(|(below, above)| seq < *below || above.contains(&seq))
     }
+    /// By actor, the sequence after the highest one seen.
+    pub(crate) fn next_sequences(&self) -> impl Iterator<Item = (&str, u64)> {
+        self.actors.iter().map(|(id, (below, above))| {
+            let next = above.last().map_or(*below, |&s| (s + 1).max(*below));
+            (&**id, next)
+        })
+    }
+
     /// Records a key; returns the actor's interned id.
     pub(crate) fn insert(&mut self, actor: &str, seq: u64) -> Arc<str> {
         let key: Arc<str> = match self.actors.get_key_value(actor) {

@@ -431,6 +431,14 @@ impl Shard {
     /// The Status message.
     pub fn status(&self, uptime_seconds: f64) -> pb::Status {
         let pool_len = self.pool_len();
+        let next_sequence = self
+            .commit
+            .lock()
+            .expect("commit lock")
+            .dedup
+            .next_sequences()
+            .map(|(id, next)| (id.to_owned(), next))
+            .collect();
         let store = self.store.read().expect("store lock");
         self.stats.status(
             uptime_seconds,
@@ -438,6 +446,7 @@ impl Shard {
             pool_len,
             self.strategy,
             &self.config.run,
+            next_sequence,
         )
     }
 }

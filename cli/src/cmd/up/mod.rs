@@ -243,9 +243,9 @@ fn start_cluster(
     };
     let mut actors = Vec::new();
     for i in 0..c.actors.max(1) {
-        // a fresh id per launch: sequence numbers restart with the process,
-        // and the shards would take a reused (id, sequence) for a duplicate
-        let id = format!("actor-{i}-l{launch}");
+        // the same id in every launch and after a restart: the actor continues
+        // the episode sequence its shard has stored for it
+        let id = format!("actor-{i}");
         actors.push(procs::start(
             &spec(
                 &dir,
@@ -429,9 +429,6 @@ pub fn run(args: &UpArgs) -> Result<()> {
                 {
                     p.spec.args.extend(["--resume".into(), ckpt]);
                 }
-                if p.spec.role == "actor" {
-                    bump_actor_id(&mut p.spec.args, p.restarts + 1);
-                }
                 if let Err(e) = p.restart(START_TIMEOUT) {
                     eprintln!("l2e up: restarting {} failed: {e:#}", p.spec.instance);
                 }
@@ -520,16 +517,6 @@ fn cluster_ckpt(spec: &Spec) -> Option<String> {
     dir.join("sac.safetensors")
         .exists()
         .then(|| dir.display().to_string())
-}
-
-/// A restarted actor gets a new id (`...-rN`): its sequence numbers restart.
-fn bump_actor_id(args: &mut [String], restart: u32) {
-    if let Some(i) = args.iter().position(|a| a == "--id")
-        && let Some(id) = args.get_mut(i + 1)
-    {
-        let base = id.split("-r").next().unwrap_or(id).to_owned();
-        *id = format!("{base}-r{restart}");
-    }
 }
 
 /// Drains in order: actors (their spools flush), the evaluator (after its
