@@ -1,12 +1,13 @@
-# L2E on one host: planner, 2 replay shards, learner, N actors, evaluator.
+# L2E on one host: planner, 2 replay shards, learner, N actors, evaluator (and a
+# one-shot `certs` service that makes their TLS certificates).
 #
 #   bash deploy/build-image.sh                        # image l2e:latest (see deploy/Dockerfile)
 #   docker compose -f deploy/docker-compose.yml up -d --scale actor=2
 #   docker compose -f deploy/docker-compose.yml exec learner \
-#       l2e status --endpoint planner:50051 --endpoint replay-0:50061 \
+#       l2e-entrypoint status --endpoint planner:50051 --endpoint replay-0:50061 \
 #       --endpoint replay-1:50061 --endpoint learner:50071 --endpoint evaluator:50081
 #   docker compose -f deploy/docker-compose.yml exec evaluator cat /var/lib/l2e/curves/curve.csv
-#   docker compose -f deploy/docker-compose.yml down          # -v also drops the volumes
+#   docker compose -f deploy/docker-compose.yml down          # -v also drops the volumes (and certificates)
 #
 # GPU learner: add -f deploy/docker-compose.gpu.yml (an image staged on a GPU host).
 # Another run config: L2E_CONFIG=./configs/maze.toml (relative to this file).
@@ -18,11 +19,18 @@
 # (iceoryx2): they join the learner's IPC namespace (one /dev/shm) and share its
 # /tmp/iceoryx2. Each iceoryx2 publisher reserves about 100 MB of /dev/shm.
 #
-# Security: every service checks the shared token L2E_TOKEN on every RPC but
-# gRPC health (set your own: `L2E_TOKEN=... docker compose up`; the default
-# below only keeps a stray client off a local cluster). TLS is not switched
-# on here yet: the binaries take --tls-cert/--tls-key/--tls-ca, but the
-# entrypoint does not pass the mounted files; ports stay on loopback.
+# Security, on by default: TLS and the shared token on every RPC.
+# - TLS: the one-shot `certs` service makes a CA and a certificate for every
+#   service name (`l2e certs`) into the `tls` volume the first time (it keeps
+#   them afterwards); every other service mounts the volume read-only at
+#   L2E_TLS_DIR and the entrypoint passes --tls-cert/--tls-key/--tls-ca.
+#   Clients inside the network: `l2e-entrypoint status --endpoint ...` (or
+#   `l2e status --tls-ca /etc/l2e/tls/ca.crt ...`). New certificates: `down -v`
+#   or `docker volume rm <project>_tls`.
+# - Token: every service checks L2E_TOKEN on every RPC but gRPC health and
+#   refuses (and logs) a client without it. Set your own:
+#   `L2E_TOKEN=... docker compose up`; the default below only keeps a stray
+#   client off a local cluster. Ports are still published on loopback only.
 
 x-l2e: &l2e
   image: ${L2E_IMAGE:-l2e:latest}
@@ -38,11 +46,13 @@ x-l2e: &l2e
     OMP_WAIT_POLICY: PASSIVE
     # the shared token every service checks (and `l2e status` sends)
     L2E_TOKEN: ${L2E_TOKEN:-l2e-compose-local}
-    # not passed to the binaries yet: TLS certificate and key (tls.crt, tls.key, ca.crt).
-    # L2E_TLS_DIR: /etc/l2e/tls
-  volumes: &l2e-volumes
+    # TLS material from the `certs` service (tls.crt, tls.key, ca.crt)
+    L2E_TLS_DIR: /etc/l2e/tls
+  volumes:
     - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
-    # TLS material, not passed to the binaries yet: - ./tls:/etc/l2e/tls:ro
+    - tls:/etc/l2e/tls:ro
+  depends_on: &after-certs
+    certs: { condition: service_completed_successfully }
 
 x-health: &health
   interval: 5s
@@ -51,6 +61,22 @@ x-health: &health
   start_period: 60s
 
 services:
+  # One-shot: a CA and a server certificate whose names are every service's
+  # (and the actors' shared name `actor`), unless the volume already has them.
+  certs:
+    image: ${L2E_IMAGE:-l2e:latest}
+    restart: "no"
+    environment:
+      RUST_LOG: ${RUST_LOG:-info}
+    command:
+      - bash
+      - -c
+      - >-
+        if [ -e /tls/tls.crt ]; then echo "certs: keeping the certificates in the tls volume";
+        else l2e certs --out /tls --days 825 --hosts planner,replay-0,replay-1,learner,actor,evaluator; fi
+    volumes:
+      - tls:/tls
+
   planner:
     <<: *l2e
     command:
@@ -74,6 +100,7 @@ services:
       - --log-format=${L2E_LOG_FORMAT:-text}
     volumes:
       - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - tls:/etc/l2e/tls:ro
       - replay-0-data:/var/lib/l2e/replay
     ports: ["127.0.0.1::50061"]
     stop_grace_period: 30s
@@ -92,6 +119,7 @@ services:
       - --log-format=${L2E_LOG_FORMAT:-text}
     volumes:
       - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - tls:/etc/l2e/tls:ro
       - replay-1-data:/var/lib/l2e/replay
     ports: ["127.0.0.1::50061"]
     stop_grace_period: 30s
@@ -114,11 +142,13 @@ services:
     shm_size: 1gb
     volumes:
       - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - tls:/etc/l2e/tls:ro
       - learner-checkpoints:/var/lib/l2e/checkpoints
       - iceoryx2:/tmp/iceoryx2
     ports: ["127.0.0.1::50071"]
     stop_grace_period: 60s
     depends_on:
+      <<: *after-certs
       replay-0: { condition: service_healthy }
       replay-1: { condition: service_healthy }
     healthcheck:
@@ -141,10 +171,12 @@ services:
     ipc: "service:learner"
     volumes:
       - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - tls:/etc/l2e/tls:ro
       - iceoryx2:/tmp/iceoryx2
     ports: ["127.0.0.1::50081"]
     stop_grace_period: 30s
     depends_on:
+      <<: *after-certs
       planner: { condition: service_healthy }
       replay-0: { condition: service_healthy }
       replay-1: { condition: service_healthy }
@@ -168,10 +200,12 @@ services:
     ipc: "service:learner"
     volumes:
       - ${L2E_CONFIG:-./configs/maze-smoke.toml}:/etc/l2e/config.toml:ro
+      - tls:/etc/l2e/tls:ro
       - iceoryx2:/tmp/iceoryx2
       - curves:/var/lib/l2e/curves
     ports: ["127.0.0.1::50081"]
     depends_on:
+      <<: *after-certs
       planner: { condition: service_healthy }
       replay-0: { condition: service_healthy }
       replay-1: { condition: service_healthy }
@@ -181,6 +215,7 @@ services:
       test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50081"]
 
 volumes:
+  tls:
   replay-0-data:
   replay-1-data:
   learner-checkpoints:

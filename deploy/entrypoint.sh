@@ -9,25 +9,65 @@
 #   actor     ARGS...  l2e-actor ARGS; `--id auto` (or no --id) becomes the host
 #                      name, unique per container / pod (compose --scale, k8s replicas)
 #   evaluator ARGS...  l2e-actor --evaluate ARGS (same --id handling, default `evaluator`)
-#   health    ADDR     exit 0 when the service at ADDR reports SERVING (gRPC health)
-#   anything else      run as given (l2e status ..., l2e-learner --bench, bash)
+#   health    ADDR     exit 0 when the service at ADDR answers Status and reports SERVING
+#                      (gRPC health), over TLS and with the token when they are on
+#   status    ARGS...  l2e status ARGS with the TLS and token flags (so does `l2e status`)
+#   anything else      run as given (l2e certs ..., l2e-learner --bench, bash)
 set -euo pipefail
 
 host="${HOSTNAME:-$(cat /etc/hostname 2>/dev/null || echo l2e)}"
 bin="${L2E_BIN_DIR:-/usr/local/bin}"
 
-# PLACEHOLDER: TLS and the shared token. The deployments pass L2E_TOKEN and
-# mount TLS material at $L2E_TLS_DIR (tls.crt, tls.key, ca.crt); the role's
-# binary is not given TLS flags here yet. Warn while a binary lacks the options.
-security_note() { # security_note BINARY
-    local help
-    help="$("$1" --help 2>/dev/null || true)"
-    if [ -n "${L2E_TOKEN:-}" ] && ! grep -q -- --token-file <<<"$help"; then
-        echo "l2e-entrypoint: WARNING: L2E_TOKEN is set but $(basename "$1") does not check tokens; RPCs are NOT authenticated" >&2
+# Security (deploy/README.md, "Security"):
+#   L2E_TLS_DIR     TLS on: the directory holds tls.crt, tls.key and ca.crt (`l2e certs`).
+#                   Servers get --tls-cert/--tls-key, every client side --tls-ca (the
+#                   binaries' own clients: actor -> planner/replay/learner, learner ->
+#                   replay; and `health`, `status`, `l2e status`). Set but incomplete:
+#                   exit 2. Unset or empty: plaintext.
+#   L2E_TOKEN_FILE  the shared token's file, passed as --token-file (must be readable);
+#                   otherwise the binaries read L2E_TOKEN themselves.
+#   L2E_TLS_DOMAIN  the name `health` and `status` check the certificate for (default:
+#                   each endpoint's host; certificates from `l2e certs` hold 127.0.0.1).
+# Flags given explicitly are not added a second time.
+server_security=()
+client_security=()
+security() { # security server|client ARGS...: fills the array, checking the files
+    local side="$1" f
+    shift
+    local -n into="${side}_security"
+    into=()
+    if [ -n "${L2E_TLS_DIR:-}" ]; then
+        for f in tls.crt tls.key ca.crt; do
+            if [ ! -r "$L2E_TLS_DIR/$f" ]; then
+                echo "l2e-entrypoint: L2E_TLS_DIR=$L2E_TLS_DIR has no readable $f: TLS is switched on but its material is missing (make it with \`l2e certs --out DIR --hosts ...\`; unset L2E_TLS_DIR to run plaintext)" >&2
+                exit 2
+            fi
+        done
+        if [ "$side" = server ]; then
+            has_flag --tls-cert "$@" || into+=(--tls-cert "$L2E_TLS_DIR/tls.crt")
+            has_flag --tls-key "$@" || into+=(--tls-key "$L2E_TLS_DIR/tls.key")
+        elif [ -n "${L2E_TLS_DOMAIN:-}" ] && ! has_flag --tls-domain "$@"; then
+            into+=(--tls-domain "$L2E_TLS_DOMAIN")
+        fi
+        has_flag --tls-ca "$@" || into+=(--tls-ca "$L2E_TLS_DIR/ca.crt")
     fi
-    if [ -n "${L2E_TLS_DIR:-}" ] && [ -e "$L2E_TLS_DIR/tls.crt" ]; then
-        echo "l2e-entrypoint: WARNING: TLS material in $L2E_TLS_DIR is not passed to $(basename "$1") yet; traffic is plaintext" >&2
+    if [ -n "${L2E_TOKEN_FILE:-}" ]; then
+        if [ ! -r "$L2E_TOKEN_FILE" ]; then
+            echo "l2e-entrypoint: L2E_TOKEN_FILE=$L2E_TOKEN_FILE is not a readable file" >&2
+            exit 2
+        fi
+        has_flag --token-file "$@" || into+=(--token-file "$L2E_TOKEN_FILE")
     fi
+}
+
+# has_flag FLAG ARGS...: whether ARGS hold FLAG or FLAG=...
+has_flag() {
+    local flag="$1" a
+    shift
+    for a in "$@"; do
+        case "$a" in "$flag" | "$flag"=*) return 0 ;; esac
+    done
+    return 1
 }
 
 # with_id DEFAULT ARGS...: prints ARGS NUL-separated with `--id auto` replaced
@@ -60,8 +100,8 @@ done
 set -- ${split[@]+"${split[@]}"}
 case "$role" in
     planner)
-        security_note "$bin"/l2e-planner
-        exec "$bin"/l2e-planner "$@"
+        security server "$@"
+        exec "$bin"/l2e-planner "$@" ${server_security[@]+"${server_security[@]}"}
         ;;
     replay)
         args=()
@@ -83,8 +123,8 @@ case "$role" in
             fi
             args+=("$a")
         done
-        security_note "$bin"/l2e-replay
-        exec "$bin"/l2e-replay "${args[@]}"
+        security server "${args[@]}"
+        exec "$bin"/l2e-replay "${args[@]}" ${server_security[@]+"${server_security[@]}"}
         ;;
     learner)
         args=()
@@ -105,24 +145,39 @@ case "$role" in
             echo "l2e-entrypoint: resuming from the checkpoint in $resume_dir" >&2
             args+=(--resume "$resume_dir")
         fi
-        security_note "$bin"/l2e-learner
-        exec "$bin"/l2e-learner "${args[@]}"
+        security server ${args[@]+"${args[@]}"}
+        exec "$bin"/l2e-learner ${args[@]+"${args[@]}"} ${server_security[@]+"${server_security[@]}"}
         ;;
     actor)
         mapfile -d '' args < <(with_id "$host" "$@")
-        security_note "$bin"/l2e-actor
-        exec "$bin"/l2e-actor "${args[@]}"
+        security server "${args[@]}"
+        exec "$bin"/l2e-actor "${args[@]}" ${server_security[@]+"${server_security[@]}"}
         ;;
     evaluator)
         mapfile -d '' args < <(with_id evaluator "$@")
-        security_note "$bin"/l2e-actor
-        exec "$bin"/l2e-actor --evaluate "${args[@]}"
+        security server "${args[@]}"
+        exec "$bin"/l2e-actor --evaluate "${args[@]}" ${server_security[@]+"${server_security[@]}"}
         ;;
     health)
-        exec "$bin"/l2e status --timeout-s "${L2E_HEALTH_TIMEOUT_S:-3}" --endpoint "${1:?health ADDR}" >/dev/null
+        security client
+        exec "$bin"/l2e status --timeout-s "${L2E_HEALTH_TIMEOUT_S:-3}" --endpoint "${1:?health ADDR}" \
+            ${client_security[@]+"${client_security[@]}"} >/dev/null
+        ;;
+    status)
+        security client "$@"
+        exec "$bin"/l2e status "$@" ${client_security[@]+"${client_security[@]}"}
         ;;
     help | -h | --help)
         sed -n '2,15p' "$0"
+        ;;
+    l2e | "$bin"/l2e)
+        # `l2e status ...` as a command: the same client flags as `status`
+        if [ "${1:-}" = status ]; then
+            shift
+            security client "$@"
+            exec "$bin"/l2e status "$@" ${client_security[@]+"${client_security[@]}"}
+        fi
+        exec "$role" "$@"
         ;;
     *)
         exec "$role" "$@"

@@ -230,7 +230,10 @@ async fn an_actor_restarted_under_its_id_continues_its_sequence() -> Result<()> 
         e.observations[..2].to_vec()
     };
     let first: Vec<_> = (0..8).map(start).collect();
-    assert!((8..16).all(|s| !first.contains(&start(s))), "episode starts repeat");
+    assert!(
+        (8..16).all(|s| !first.contains(&start(s))),
+        "episode starts repeat"
+    );
     Ok(())
 }
 
@@ -238,8 +241,10 @@ async fn an_actor_restarted_under_its_id_continues_its_sequence() -> Result<()> 
 async fn a_subgoal_agent_takes_goal_conditioned_weights_only() -> Result<()> {
     let dir = tempfile::tempdir()?;
     let name = unique_name("subgoal");
-    let text = config_text(&name, 1, "[plan]\nsubgoals = true\n")
-        .replace("strategy = \"uniform\"\nn = 10", "strategy = \"her-future\"\nk = 4");
+    let text = config_text(&name, 1, "[plan]\nsubgoals = true\n").replace(
+        "strategy = \"uniform\"\nn = 10",
+        "strategy = \"her-future\"\nk = 4",
+    );
     let (config, run) = write_config(dir.path(), &text)?;
     assert!(run.goal_conditioned() && run.plan().subgoals);
     let (planner, _planner_stop) = start_planner(&run).await?;
@@ -252,7 +257,9 @@ async fn a_subgoal_agent_takes_goal_conditioned_weights_only() -> Result<()> {
     // a plan-conditioned policy (the L2E input: observation + 20 x 2 plan) does not fit
     let plan_width = run.scenario().obs_dim() + 40;
     let weights = |input: usize, v: u64| synthetic_export(input, 2, &[32, 16], -3.0, v, v).unwrap();
-    let size = weights(plan_width, 1).len().max(weights(goal_width, 1).len());
+    let size = weights(plan_width, 1)
+        .len()
+        .max(weights(goal_width, 1).len());
     let mut publisher = l2e_core::weights_bus::WeightsPublisher::open(&service, size)?;
     let id = "subgoal-0";
     let mut actor = spawn_actor(
@@ -278,17 +285,25 @@ async fn a_subgoal_agent_takes_goal_conditioned_weights_only() -> Result<()> {
     })
     .await?;
     publisher.publish(4, &weights(goal_width, 4))?;
-    wait_for(Duration::from_secs(20), "the goal-conditioned weights", || async {
-        let (s, _) = actor_status(&a).await.ok()?;
-        (s.weight_version == 4).then_some(())
-    })
+    wait_for(
+        Duration::from_secs(20),
+        "the goal-conditioned weights",
+        || async {
+            let (s, _) = actor_status(&a).await.ok()?;
+            (s.weight_version == 4).then_some(())
+        },
+    )
     .await?;
     let (s, _) = actor_status(&a).await?;
     let after = s.episodes + 4;
-    wait_for(Duration::from_secs(20), "episodes under version 4", || async {
-        let (s, _) = actor_status(&a).await.ok()?;
-        (s.episodes_acked >= after).then_some(())
-    })
+    wait_for(
+        Duration::from_secs(20),
+        "episodes under version 4",
+        || async {
+            let (s, _) = actor_status(&a).await.ok()?;
+            (s.episodes_acked >= after).then_some(())
+        },
+    )
     .await?;
     actor.terminate(Duration::from_secs(20))?;
     shard.kill();

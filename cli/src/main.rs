@@ -1,4 +1,4 @@
-//! The `l2e` command line: `reward`, `relabel`, `plan`, `eval`, `load`, `status` and `bench` (later issues add `up`, `plot`).
+//! The `l2e` command line: `reward`, `relabel`, `plan`, `eval`, `load`, `status`, `up`, `plot`, `certs`, `bench` and `collect-idm`.
 //!
 //! Exit codes: 0 success, 2 malformed input (the message names the field), 1 any other failure.
 
@@ -50,6 +50,8 @@ enum Command {
     Bench(cmd::bench::BenchArgs),
     /// Random-action rollouts as inverse-dynamics training data (safetensors); prints JSON.
     CollectIdm(cmd::collect::CollectArgs),
+    /// A private CA and a server certificate for TLS (ca.crt, tls.crt, tls.key); prints JSON.
+    Certs(cmd::certs::CertsArgs),
     /// Learning curves of runs (directories with curve.csv, or CSV files) as a PNG; prints its path.
     Plot(cmd::plot::PlotArgs),
 }
@@ -136,6 +138,19 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("l2e collect-idm: {e:#}");
                     ExitCode::FAILURE
+                }
+            };
+        }
+        Command::Certs(args) => {
+            return match cmd::certs::run(&args) {
+                Ok(report) => {
+                    print_json(&report);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("l2e certs: {e:#}");
+                    let input = e.downcast_ref::<cmd::certs::InputError>().is_some();
+                    ExitCode::from(if input { 2 } else { 1 })
                 }
             };
         }

@@ -57,7 +57,10 @@ impl Subgoals {
         let sd = scenario.state_dim();
         let gd = scenario.goal_dim();
         let states = plan.len() / sd;
-        assert!(states >= 1 && spacing > 0.0, "a plan and a positive spacing");
+        assert!(
+            states >= 1 && spacing > 0.0,
+            "a plan and a positive spacing"
+        );
         let point = |k: usize| scenario.goal_of(&plan[k * sd..(k + 1) * sd]);
         let mut goals = Vec::new();
         let mut travelled = 0.0f32;

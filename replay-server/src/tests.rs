@@ -668,13 +668,19 @@ fn push_her_rows_carry_the_box_goal_and_its_binary_reward() {
     assert!(matches!(r.outcome, Outcome::Stored(_)), "{:?}", r.outcome);
     let mut batch = Batch::default();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    shard.sample_blocking(&mut rng, 256, &mut batch, true).unwrap();
+    shard
+        .sample_blocking(&mut rng, 256, &mut batch, true)
+        .unwrap();
     let obs = le_bytes_to_f32s(&batch.obs).unwrap();
     let rew = le_bytes_to_f32s(&batch.reward).unwrap();
     let (mut hits, mut misses) = (0, 0);
     for (row, r) in obs.chunks(13).zip(&rew) {
         let (box_x, goal) = (row[3], &row[10..13]);
-        assert_eq!(goal[1..], [0.0, 0.65], "the goal is the box position: {row:?}");
+        assert_eq!(
+            goal[1..],
+            [0.0, 0.65],
+            "the goal is the box position: {row:?}"
+        );
         // real rows: the plan's goal 0.9; HER final rows: the box's last position 0.9
         assert!((goal[0] - 0.9).abs() < 1e-6, "{row:?}");
         // reached after the row's step: the box then is at box_x + 0.15

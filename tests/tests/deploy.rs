@@ -1,8 +1,12 @@
 //! Deployment tests: the Kubernetes manifests (kustomize) render and pass schema
-//! validation with the topology the architecture asks for; the compose file
-//! validates and shares shared memory with the learner; the image entrypoint
-//! maps roles to binaries; the image builds offline from the binaries this test
-//! run built and loads libtorch; a compose cluster trains and answers status.
+//! validation with the topology the architecture asks for, TLS and the token
+//! switched on (Secrets from `l2e certs` and a token file, exec probes); the
+//! compose file validates, shares shared memory with the learner and gives
+//! every service the certificates of its one-shot `certs` service; the image
+//! entrypoint maps roles to binaries and passes the TLS and token flags; the
+//! image builds offline from the binaries this test run built and loads
+//! libtorch; a compose cluster trains over TLS, answers status with the CA and
+//! the token, and refuses plaintext, untrusting and tokenless clients.
 //!
 //! Tools: `kubectl` (kustomize), `docker` with compose (v2 plugin or v1
 //! `docker-compose`), and Python tools installed by `scripts/py-tools.sh` into a
@@ -106,15 +110,91 @@ fn yaml_docs(text: &str) -> Result<Vec<Value>> {
 
 // ---------------------------------------------------------------- Kubernetes
 
-/// Kubernetes versions the manifests are validated against: the oldest with
-/// GA gRPC probes that we claim, and kubernetes-validate's newest.
+/// Kubernetes versions the manifests are validated against: the oldest we
+/// claim, and kubernetes-validate's newest.
 const K8S_VERSIONS: [&str; 2] = ["1.30.0", "1.37.0"];
+
+/// The names deploy/README.md tells users to give `l2e certs` for Kubernetes:
+/// every Service and shard name a client in the manifests dials.
+const K8S_TLS_HOSTS: &str = "planner,replay-0.replay,replay-1.replay,learner,evaluator";
+
+/// The `l2e` binary of this test run's profile (`cargo build -p l2e` when the
+/// run did not build it, as `cargo test -p l2e-tests` does not).
+fn l2e_bin() -> Result<PathBuf> {
+    static BIN: OnceLock<std::result::Result<PathBuf, String>> = OnceLock::new();
+    let bin = BIN.get_or_init(|| {
+        let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+        let profile_dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .ok_or("test binary outside a target dir")?
+            .to_path_buf();
+        let bin = profile_dir.join("l2e");
+        if !bin.exists() {
+            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
+            let mut c = Command::new(cargo);
+            c.args(["build", "-p", "l2e", "--bin", "l2e"]);
+            if profile_dir.file_name().is_some_and(|n| n == "release") {
+                c.arg("--release");
+            }
+            run(c.current_dir(repo()).stderr(Stdio::inherit()))
+                .map_err(|e| format!("building l2e for `l2e certs`: {e:#}"))?;
+        }
+        if bin.exists() {
+            Ok(bin)
+        } else {
+            Err(format!(
+                "{} missing after cargo build -p l2e",
+                bin.display()
+            ))
+        }
+    });
+    match bin {
+        Ok(p) => Ok(p.clone()),
+        Err(e) => bail!("{e}"),
+    }
+}
+
+/// A copy of deploy/k8s and deploy/configs with the files the Secrets are
+/// generated from made as deploy/README.md says (`l2e certs`, a token file):
+/// generated keys stay out of the tree. Made once per test binary.
+fn k8s_tree() -> Result<&'static Path> {
+    static TREE: OnceLock<std::result::Result<PathBuf, String>> = OnceLock::new();
+    let tree = TREE.get_or_init(|| {
+        let make = || -> Result<PathBuf> {
+            let root = std::env::temp_dir().join(format!("l2e-deploy-k8s-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&root);
+            std::fs::create_dir_all(root.join("deploy"))?;
+            for d in ["k8s", "configs"] {
+                run(Command::new("cp")
+                    .arg("-r")
+                    .arg(deploy().join(d))
+                    .arg(root.join("deploy")))?;
+            }
+            let base = root.join("deploy/k8s/base");
+            // a stray copy of real secrets in the clone must not be what is tested
+            let _ = std::fs::remove_dir_all(base.join("tls"));
+            let _ = std::fs::remove_file(base.join("token"));
+            run(Command::new(l2e_bin()?)
+                .args(["certs", "--out"])
+                .arg(base.join("tls"))
+                .args(["--hosts", K8S_TLS_HOSTS]))?;
+            std::fs::write(base.join("token"), "k8s-test-token\n")?;
+            Ok(root)
+        };
+        make().map_err(|e| format!("{e:#}"))
+    });
+    match tree {
+        Ok(p) => Ok(p.as_path()),
+        Err(e) => bail!("making the Kubernetes secrets' files: {e}"),
+    }
+}
 
 fn kustomize(dir: &str) -> Result<String> {
     stdout(
         Command::new("kubectl")
             .arg("kustomize")
-            .arg(deploy().join(dir)),
+            .arg(k8s_tree()?.join("deploy").join(dir)),
     )
 }
 
@@ -158,15 +238,20 @@ impl Rendered {
 
     /// A generated ConfigMap (its name carries a content hash).
     fn config_map(&self, prefix: &str) -> Result<&Value> {
+        self.generated("ConfigMap", prefix)
+    }
+
+    /// A generated object of `kind` whose name is `prefix-HASH`.
+    fn generated(&self, kind: &str, prefix: &str) -> Result<&Value> {
         self.objects
             .iter()
             .find(|o| {
-                o["kind"] == "ConfigMap"
+                o["kind"] == kind
                     && o["metadata"]["name"]
                         .as_str()
                         .is_some_and(|n| n.starts_with(&format!("{prefix}-")))
             })
-            .with_context(|| format!("{}: no ConfigMap {prefix}-*", self.name))
+            .with_context(|| format!("{}: no {kind} {prefix}-*", self.name))
     }
 
     fn workloads(&self) -> impl Iterator<Item = &Value> {
@@ -347,12 +432,25 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
         let c = container(w);
         let port = &c["ports"][0]["containerPort"];
         ensure!(port.is_u64(), "{name}: {wname} has no container port");
+        // Exec probes through the entrypoint's TLS- and token-aware `health`
+        // (native gRPC probes cannot do TLS), with time for its 3 s timeout.
+        let health = serde_json::json!([
+            "/usr/local/bin/l2e-entrypoint",
+            "health",
+            format!("127.0.0.1:{port}")
+        ]);
         for probe in ["readinessProbe", "livenessProbe", "startupProbe"] {
             ensure!(
-                c[probe]["grpc"]["port"] == *port,
-                "{name}: {wname} {probe} is not a gRPC probe on port {port}"
+                c[probe]["exec"]["command"] == health && c[probe].get("grpc").is_none(),
+                "{name}: {wname} {probe} is not the entrypoint's health on port {port}: {}",
+                c[probe]
+            );
+            ensure!(
+                c[probe]["timeoutSeconds"].as_u64().is_some_and(|t| t >= 4),
+                "{name}: {wname} {probe} times out before `health` does"
             );
         }
+        check_k8s_security(r, w)?;
         ensure!(
             flag(w, "--listen").is_some_and(|l| l.ends_with(&format!(":{port}"))),
             "{name}: {wname} does not listen on its container port {port}"
@@ -395,6 +493,147 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
         .map(str::to_owned)
         .into();
     ensure!(roles == expected, "{name}: roles {roles:?}");
+    Ok(())
+}
+
+/// The TLS Secret (`l2e certs`' three files, verbatim) and the token Secret
+/// (required) of a workload: TLS mounted read-only at L2E_TLS_DIR, the token
+/// in L2E_TOKEN, and every service its clients dial named in the certificate.
+fn check_k8s_security(r: &Rendered, w: &Value) -> Result<()> {
+    let name = &r.name;
+    let wname = w["metadata"]["name"].as_str().unwrap_or("?");
+    let c = container(w);
+    let tls = r.generated("Secret", "l2e-tls")?;
+    ensure!(
+        tls["type"] == "kubernetes.io/tls",
+        "{name}: l2e-tls type {}",
+        tls["type"]
+    );
+    let keys: BTreeSet<&str> = tls["data"]
+        .as_object()
+        .context("l2e-tls data")?
+        .keys()
+        .map(String::as_str)
+        .collect();
+    ensure!(
+        keys == BTreeSet::from(["ca.crt", "tls.crt", "tls.key"]),
+        "{name}: l2e-tls keys {keys:?}"
+    );
+    let files = k8s_tree()?.join("deploy/k8s/base/tls");
+    for key in keys {
+        let b64 = stdout(Command::new("base64").arg("-w0").arg(files.join(key)))?;
+        let rendered: String = tls["data"][key]
+            .as_str()
+            .unwrap_or_default()
+            .split_whitespace()
+            .collect();
+        ensure!(
+            rendered == b64.trim(),
+            "{name}: l2e-tls {key} is not the file `l2e certs` wrote"
+        );
+    }
+    let token = r.generated("Secret", "l2e-token")?;
+    ensure!(
+        token["data"]["token"].is_string(),
+        "{name}: l2e-token has no key token"
+    );
+
+    let envs = c["env"].as_array().context("env")?;
+    let env = |k: &str| envs.iter().find(|e| e["name"] == k);
+    let tls_dir = env("L2E_TLS_DIR")
+        .and_then(|e| e["value"].as_str())
+        .with_context(|| format!("{name}: {wname} has no L2E_TLS_DIR"))?;
+    let volume = w["spec"]["template"]["spec"]["volumes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .find(|v| v["secret"]["secretName"] == tls["metadata"]["name"])
+        .with_context(|| format!("{name}: {wname} does not mount the TLS Secret"))?;
+    ensure!(
+        volume["secret"]["optional"] != true,
+        "{name}: {wname}: the TLS Secret is optional"
+    );
+    ensure!(
+        c["volumeMounts"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .any(|m| m["name"] == volume["name"]
+                && m["mountPath"] == tls_dir
+                && m["readOnly"] == true),
+        "{name}: {wname} does not mount the TLS Secret read-only at L2E_TLS_DIR {tls_dir}"
+    );
+    let token_ref = &env("L2E_TOKEN")
+        .with_context(|| format!("{name}: {wname} has no L2E_TOKEN"))?["valueFrom"]["secretKeyRef"];
+    ensure!(
+        token_ref["name"] == token["metadata"]["name"]
+            && token_ref["key"] == "token"
+            && token_ref["optional"] != true,
+        "{name}: {wname} L2E_TOKEN is not the required l2e-token Secret: {token_ref}"
+    );
+
+    // Clients verify the certificate for the host they dial.
+    let hosts: BTreeSet<&str> = K8S_TLS_HOSTS.split(',').collect();
+    let mut dialled = Vec::new();
+    for f in ["--planner", "--replay", "--weights"] {
+        if let Some(v) = flag(w, f) {
+            dialled.extend(v.split(',').map(|e| {
+                let e = e.strip_prefix("grpc://").unwrap_or(e);
+                e.rsplit_once(':').map_or(e, |(h, _)| h).to_owned()
+            }));
+        }
+    }
+    for h in dialled {
+        ensure!(
+            hosts.contains(h.as_str()),
+            "{name}: {wname} dials {h}, which the certificate (--hosts {K8S_TLS_HOSTS}) does not name"
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn k8s_secrets_are_required_documented_and_kept_out_of_git() -> Result<()> {
+    // The README's commands make exactly the files the kustomization reads.
+    let readme = std::fs::read_to_string(deploy().join("README.md"))?;
+    let certs = format!("l2e certs --out deploy/k8s/base/tls --hosts {K8S_TLS_HOSTS}");
+    ensure!(
+        readme.contains(&certs),
+        "deploy/README.md does not say `{certs}`"
+    );
+    ensure!(
+        readme.contains("deploy/k8s/base/token"),
+        "deploy/README.md does not say where the token file goes"
+    );
+    // Without the token file (or the certificates) nothing renders: the Secrets are required.
+    let tree = k8s_tree()?;
+    for (missing, what) in [("token", "token"), ("tls/tls.key", "tls.key")] {
+        let copy = std::env::temp_dir().join(format!(
+            "l2e-deploy-k8s-missing-{}-{what}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&copy);
+        run(Command::new("cp").arg("-r").arg(tree).arg(&copy))?;
+        std::fs::remove_file(copy.join("deploy/k8s/base").join(missing))?;
+        let out = Command::new("kubectl")
+            .arg("kustomize")
+            .arg(copy.join("deploy/k8s/overlays/cpu"))
+            .output()?;
+        std::fs::remove_dir_all(&copy).ok();
+        ensure!(
+            !out.status.success() && String::from_utf8_lossy(&out.stderr).contains(what),
+            "rendering without {missing} did not fail naming it: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    // Generated keys and tokens in the clone are ignored by git.
+    for path in ["deploy/k8s/base/tls/tls.key", "deploy/k8s/base/token"] {
+        let ignored = Command::new("git")
+            .args(["check-ignore", "-q", path])
+            .current_dir(repo())
+            .status()?;
+        ensure!(ignored.success(), "{path} is not ignored by git");
+    }
     Ok(())
 }
 
@@ -523,6 +762,7 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
     let services = c["services"].as_object().context("services")?;
     let names: BTreeSet<&str> = services.keys().map(String::as_str).collect();
     let expected: BTreeSet<&str> = [
+        "certs",
         "planner",
         "replay-0",
         "replay-1",
@@ -533,8 +773,43 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
     .into();
     ensure!(names == expected, "services {names:?}");
 
+    // TLS: the one-shot `certs` service writes the certificates for every
+    // service name into the `tls` volume, only when none are there yet.
+    let volumes = c["volumes"].as_object().context("volumes")?;
+    let certs = &services["certs"];
+    let tls_volume = mounts(certs)
+        .get("/tls")
+        .cloned()
+        .context("certs: nothing mounted at /tls")?;
+    ensure!(
+        volumes.contains_key(&tls_volume),
+        "certs: {tls_volume} is not a named volume"
+    );
+    let script = command(certs).join(" ");
+    ensure!(
+        script.contains("[ -e /tls/tls.crt ]") && script.contains("l2e certs --out /tls"),
+        "certs does not make the certificates only when absent: {script}"
+    );
+    let hosts: BTreeSet<&str> = script
+        .split_once("--hosts ")
+        .and_then(|(_, rest)| rest.split([' ', ';']).next())
+        .context("certs: no --hosts")?
+        .split(',')
+        .collect();
+    for name in services.keys().filter(|n| *n != "certs") {
+        ensure!(
+            hosts.contains(name.as_str()),
+            "the certificate does not name the service {name}: {hosts:?}"
+        );
+    }
+    ensure!(
+        certs["restart"] == "no" && env(certs, "L2E_TLS_DIR").is_none(),
+        "certs: restart {} / L2E_TLS_DIR set",
+        certs["restart"]
+    );
+
     let smoke = deploy().join("configs/maze-smoke.toml");
-    for (name, s) in services {
+    for (name, s) in services.iter().filter(|(n, _)| *n != "certs") {
         // One image for all roles, chosen by the command's first word.
         ensure!(s["image"].is_string(), "{name}: no image");
         let role = command(s).first().cloned().unwrap_or_default();
@@ -568,13 +843,36 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
             "{name}: cluster.replay_shards override"
         );
         ensure!(
-            env(s, "L2E_TOKEN").is_some(),
-            "{name}: no L2E_TOKEN placeholder"
+            env(s, "L2E_TOKEN").is_some_and(|t| !t.is_empty()),
+            "{name}: no shared token L2E_TOKEN"
+        );
+        // TLS on: the certificates mounted read-only where L2E_TLS_DIR points,
+        // after the certs service made them.
+        let tls_dir = env(s, "L2E_TLS_DIR").with_context(|| format!("{name}: no L2E_TLS_DIR"))?;
+        let tls_mount = s["volumes"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .find(|v| {
+                v["target"] == tls_dir.as_str()
+                    || v.as_str()
+                        .is_some_and(|v| v.contains(&format!(":{tls_dir}")))
+            })
+            .with_context(|| format!("{name}: nothing mounted at L2E_TLS_DIR {tls_dir}"))?;
+        ensure!(
+            mounts(s).get(&tls_dir) == Some(&tls_volume)
+                && (tls_mount["read_only"] == true
+                    || tls_mount.as_str().is_some_and(|v| v.ends_with(":ro"))),
+            "{name}: the tls volume is not mounted read-only at {tls_dir}: {tls_mount}"
+        );
+        ensure!(
+            s["depends_on"]["certs"]["condition"] == "service_completed_successfully",
+            "{name} does not wait for the certs service: {}",
+            s["depends_on"]
         );
     }
 
     // Each shard has its own named volume at its --data-dir.
-    let volumes = c["volumes"].as_object().context("volumes")?;
     for shard in ["replay-0", "replay-1"] {
         let s = &services[shard];
         let dir = command(s)
@@ -651,21 +949,37 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
 
 // ---------------------------------------------------------------- entrypoint
 
+/// The entrypoint with stub binaries in `dir`, the security variables unset
+/// unless `env` sets them.
+fn entrypoint_cmd(hostname: &str, args: &[&str], dir: &Path, env: &[(&str, &Path)]) -> Command {
+    let mut c = Command::new("bash");
+    c.arg(deploy().join("entrypoint.sh"))
+        .args(args)
+        .env("L2E_BIN_DIR", dir)
+        .env("HOSTNAME", hostname);
+    for k in [
+        "L2E_TLS_DIR",
+        "L2E_TOKEN_FILE",
+        "L2E_TLS_DOMAIN",
+        "STUB_LOG",
+    ] {
+        c.env_remove(k);
+    }
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c
+}
+
 /// The entrypoint, run with stub binaries that print their name and arguments.
 fn entrypoint(hostname: &str, args: &[&str], dir: &Path) -> Result<String> {
-    let out = stdout(
-        Command::new("bash")
-            .arg(deploy().join("entrypoint.sh"))
-            .args(args)
-            .env("L2E_BIN_DIR", dir)
-            .env("HOSTNAME", hostname),
-    )?;
+    let out = stdout(&mut entrypoint_cmd(hostname, args, dir, &[]))?;
     Ok(out.trim().to_owned())
 }
 
-#[test]
-fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
-    let dir = std::env::temp_dir().join(format!("l2e-entrypoint-test-{}", std::process::id()));
+/// Stub binaries in `dir/bin` that print their name and arguments (and
+/// append them to $STUB_LOG when set: `health` discards stdout).
+fn stub_bins(dir: &Path) -> Result<PathBuf> {
     let bin = dir.join("bin");
     std::fs::create_dir_all(&bin)?;
     for b in [
@@ -676,9 +990,124 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
         "l2e-actor",
     ] {
         let path = bin.join(b);
-        std::fs::write(&path, "#!/bin/sh\necho \"$(basename \"$0\") $*\"\n")?;
+        std::fs::write(
+            &path,
+            "#!/bin/sh\necho \"$(basename \"$0\") $*\"\n[ -z \"$STUB_LOG\" ] || echo \"$(basename \"$0\") $*\" >>\"$STUB_LOG\"\n",
+        )?;
         run(Command::new("chmod").arg("+x").arg(&path))?;
     }
+    Ok(bin)
+}
+
+#[test]
+fn entrypoint_passes_tls_and_token_flags_and_fails_without_the_material() -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("l2e-entrypoint-tls-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bin = stub_bins(&dir)?;
+    let tls = dir.join("tls");
+    std::fs::create_dir_all(&tls)?;
+    for f in ["tls.crt", "tls.key", "ca.crt"] {
+        std::fs::write(tls.join(f), b"pem")?;
+    }
+    let token = dir.join("token");
+    std::fs::write(&token, "t0k\n")?;
+    let t = tls.display();
+    let server = format!(
+        "--tls-cert {t}/tls.crt --tls-key {t}/tls.key --tls-ca {t}/ca.crt --token-file {}",
+        token.display()
+    );
+    let client = format!("--tls-ca {t}/ca.crt --token-file {}", token.display());
+    let on: &[(&str, &Path)] = &[("L2E_TLS_DIR", &tls), ("L2E_TOKEN_FILE", &token)];
+    let e = |host: &str, args: &[&str]| -> Result<String> {
+        Ok(stdout(&mut entrypoint_cmd(host, args, &bin, on))?
+            .trim()
+            .to_owned())
+    };
+
+    // every server (each is also a client of the others) gets all of it
+    assert_eq!(
+        e("h", &["planner", "--listen=x"])?,
+        format!("l2e-planner --listen=x {server}")
+    );
+    assert_eq!(
+        e("replay-1", &["replay", "--shard=auto"])?,
+        format!("l2e-replay --shard 1 {server}")
+    );
+    assert_eq!(
+        e("l", &["learner", "--replay", "r:1"])?,
+        format!("l2e-learner --replay r:1 {server}")
+    );
+    assert_eq!(e("a1", &["actor"])?, format!("l2e-actor --id a1 {server}"));
+    assert_eq!(
+        e("e", &["evaluator"])?,
+        format!("l2e-actor --evaluate --id evaluator {server}")
+    );
+    // clients: status (the role and `l2e status`) and the health probe
+    assert_eq!(
+        e("h", &["status", "--endpoint", "p:1"])?,
+        format!("l2e status --endpoint p:1 {client}")
+    );
+    assert_eq!(
+        e("h", &["l2e", "status", "--endpoint", "p:1"])?,
+        format!("l2e status --endpoint p:1 {client}")
+    );
+    let log = dir.join("health.log");
+    let mut health = entrypoint_cmd("h", &["health", "127.0.0.1:5"], &bin, on);
+    health.env("STUB_LOG", &log);
+    assert_eq!(stdout(&mut health)?.trim(), "", "health prints nothing");
+    assert_eq!(
+        std::fs::read_to_string(&log)?.trim(),
+        format!("l2e status --timeout-s 3 --endpoint 127.0.0.1:5 {client}")
+    );
+    // flags given explicitly are not doubled (clap refuses repeats)
+    assert_eq!(
+        e(
+            "h",
+            &[
+                "planner",
+                "--tls-ca=/my/ca.pem",
+                "--token-file",
+                "/my/token"
+            ]
+        )?,
+        format!(
+            "l2e-planner --tls-ca=/my/ca.pem --token-file /my/token --tls-cert {t}/tls.crt --tls-key {t}/tls.key"
+        )
+    );
+    let mut domain = entrypoint_cmd("h", &["status", "--endpoint", "1.2.3.4:1"], &bin, on);
+    domain.env("L2E_TLS_DOMAIN", "planner");
+    assert_eq!(
+        stdout(&mut domain)?.trim(),
+        format!("l2e status --endpoint 1.2.3.4:1 --tls-domain planner {client}")
+    );
+    // other commands run untouched
+    assert_eq!(e("h", &["echo", "x"])?, "x");
+
+    // TLS switched on but a file missing, or an unreadable token file: exit 2, saying what
+    std::fs::remove_file(tls.join("tls.key"))?;
+    for (args, env, why) in [
+        (&["planner"][..], on, "tls.key"),
+        (&["health", "127.0.0.1:5"][..], on, "tls.key"),
+        (
+            &["actor"][..],
+            &[("L2E_TOKEN_FILE", dir.join("nope").as_path())][..],
+            "L2E_TOKEN_FILE",
+        ),
+    ] {
+        let out = entrypoint_cmd("h", args, &bin, env).output()?;
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(why), "{args:?}: {err}");
+        assert!(out.stdout.is_empty(), "{args:?} ran a binary");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    Ok(())
+}
+
+#[test]
+fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("l2e-entrypoint-test-{}", std::process::id()));
+    let bin = stub_bins(&dir)?;
     let ck = dir.join("ck");
     std::fs::create_dir_all(&ck)?;
     std::fs::write(ck.join("sac.safetensors"), b"")?;
@@ -728,12 +1157,7 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
     );
     assert_eq!(e("h", &["echo", "plain", "command"])?, "plain command");
     // A StatefulSet-less host name cannot give a shard index.
-    let bad = Command::new("bash")
-        .arg(deploy().join("entrypoint.sh"))
-        .args(["replay", "--shard", "auto"])
-        .env("L2E_BIN_DIR", &bin)
-        .env("HOSTNAME", "web")
-        .output()?;
+    let bad = entrypoint_cmd("web", &["replay", "--shard", "auto"], &bin, &[]).output()?;
     assert_eq!(bad.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).ok();
     Ok(())
@@ -824,6 +1248,9 @@ fn image_builds_offline_and_loads_libtorch() -> Result<()> {
 
 // ---------------------------------------------------------------- compose cluster
 
+/// The CA the compose services' certificates are signed by (the `tls` volume).
+const COMPOSE_CA: &str = "/etc/l2e/tls/ca.crt";
+
 /// A compose project that is taken down (with its volumes) when dropped.
 struct Project {
     name: String,
@@ -839,6 +1266,32 @@ impl Project {
 
     fn exec(&self, service: &str, args: &[&str]) -> Result<String> {
         stdout(self.cmd().args(["exec", "-T", service]).args(args))
+    }
+
+    /// `exec` that may fail: (success, stdout and stderr).
+    fn try_exec(&self, service: &str, args: &[&str]) -> Result<(bool, String)> {
+        let out = self
+            .cmd()
+            .args(["exec", "-T", service])
+            .args(args)
+            .stdin(Stdio::null())
+            .output()?;
+        Ok((
+            out.status.success(),
+            format!(
+                "{}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            ),
+        ))
+    }
+
+    fn service_logs(&self, service: &str) -> String {
+        self.cmd()
+            .args(["logs", "--no-color", service])
+            .output()
+            .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+            .unwrap_or_default()
     }
 
     fn logs(&self) -> String {
@@ -862,7 +1315,7 @@ impl Drop for Project {
 }
 
 #[test]
-fn compose_cluster_trains_and_answers_status() -> Result<()> {
+fn compose_cluster_trains_over_tls_and_refuses_other_clients() -> Result<()> {
     let start = Instant::now();
     image()?;
     let project = Project {
@@ -898,7 +1351,15 @@ fn compose_cluster_trains_and_answers_status() -> Result<()> {
         std::thread::sleep(Duration::from_secs(10));
         if let Ok(s) = project.exec(
             "learner",
-            &["l2e", "status", "--json", "--endpoint", "learner:50071"],
+            &[
+                "l2e",
+                "status",
+                "--json",
+                "--tls-ca",
+                COMPOSE_CA,
+                "--endpoint",
+                "learner:50071",
+            ],
         ) {
             let v: Value = serde_json::from_str(s.trim()).unwrap_or_default();
             steps = v[0]["gradient_steps"].as_u64().unwrap_or(0);
@@ -919,25 +1380,78 @@ fn compose_cluster_trains_and_answers_status() -> Result<()> {
         project.logs()
     );
 
-    // `l2e status` answers for every role.
-    let mut args = vec!["l2e", "status", "--json"];
-    for e in &endpoints {
-        args.extend(["--endpoint", e.as_str()]);
+    // `l2e status` answers for every role over TLS with the CA and the token;
+    // actors share the certificate name `actor` (their containers' names are not in it).
+    let mut rows: Vec<Value> = Vec::new();
+    for (list, domain) in [(&endpoints[..5], None), (&endpoints[5..], Some("actor"))] {
+        let mut args = vec!["l2e", "status", "--json", "--tls-ca", COMPOSE_CA];
+        if let Some(d) = domain {
+            args.extend(["--tls-domain", d]);
+        }
+        for e in list {
+            args.extend(["--endpoint", e.as_str()]);
+        }
+        let out = project
+            .exec("learner", &args)
+            .with_context(|| project.logs())?;
+        rows.extend(serde_json::from_str::<Vec<Value>>(out.trim())?);
     }
-    let out = project
-        .exec("learner", &args)
-        .with_context(|| project.logs())?;
-    let rows: Vec<Value> = serde_json::from_str(out.trim())?;
     let roles: BTreeSet<&str> = rows.iter().filter_map(|r| r["role"].as_str()).collect();
     for role in ["planner", "replay", "learner", "actor", "evaluator"] {
-        ensure!(roles.contains(role), "no {role} in status: {out}");
+        ensure!(roles.contains(role), "no {role} in status: {rows:?}");
     }
     ensure!(
         rows.iter().all(|r| r["health"] == "SERVING"),
-        "not all SERVING: {out}"
+        "not all SERVING: {rows:?}"
     );
-    // the compose deployment checks the shared token: a client without it is refused
-    let refused = project.exec(
+    // the entrypoint's `status` adds the CA (and takes the token) by itself
+    let out = project.exec(
+        "evaluator",
+        &[
+            "l2e-entrypoint",
+            "status",
+            "--json",
+            "--endpoint",
+            "replay-1:50061",
+        ],
+    )?;
+    ensure!(out.contains("\"SERVING\""), "entrypoint status: {out}");
+
+    let status = |extra: &[&str]| -> Result<(bool, String)> {
+        let mut args = vec!["l2e", "status", "--json", "--timeout-s", "5"];
+        args.extend_from_slice(extra);
+        args.extend(["--endpoint", "learner:50071"]);
+        project.try_exec("learner", &args)
+    };
+    // plaintext against the TLS port: no answer
+    let (ok, out) = status(&[])?;
+    ensure!(
+        !ok && out.contains("UNREACHABLE"),
+        "a plaintext client was answered: {out}"
+    );
+    // a client trusting another CA: the server's certificate is refused
+    let (made, out) = project.try_exec(
+        "learner",
+        &[
+            "l2e",
+            "certs",
+            "--out",
+            "/tmp/other-ca",
+            "--hosts",
+            "learner",
+            "--force",
+        ],
+    )?;
+    ensure!(made, "l2e certs in the container: {out}");
+    let (ok, out) = status(&["--tls-ca", "/tmp/other-ca/ca.crt"])?;
+    ensure!(
+        !ok && out.to_lowercase().contains("certificate"),
+        "a client trusting another CA was answered: {out}"
+    );
+    // the right CA but no token: refused, and the service logs the refusal
+    let (ok, out) = status(&["--tls-ca", COMPOSE_CA])?;
+    ensure!(ok, "with the CA and the token: {out}");
+    let (ok, out) = project.try_exec(
         "learner",
         &[
             "env",
@@ -946,14 +1460,29 @@ fn compose_cluster_trains_and_answers_status() -> Result<()> {
             "l2e",
             "status",
             "--json",
+            "--tls-ca",
+            COMPOSE_CA,
             "--endpoint",
             "learner:50071",
         ],
-    );
+    )?;
     ensure!(
-        refused.is_err(),
-        "a status client without the token was answered: {refused:?}"
+        !ok && out.contains("Unauthenticated"),
+        "a status client without the token was answered: {out}"
     );
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let logs = project.service_logs("learner");
+        if logs.contains("request without a valid token refused") {
+            break;
+        }
+        ensure!(
+            Instant::now() < deadline,
+            "the learner did not log the refused client:\n{}",
+            logs.lines().rev().take(20).collect::<Vec<_>>().join("\n")
+        );
+        std::thread::sleep(Duration::from_secs(1));
+    }
     println!(
         "compose cluster test done in {:.0} s",
         start.elapsed().as_secs_f64()

@@ -107,8 +107,17 @@ fn idm_from_push_rollouts_beats_the_mean_and_matches_in_pure_rust() {
             .output()
             .unwrap()
     };
-    let out = l2e(&["--controller", "idm", "--idm-model", model.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = l2e(&[
+        "--controller",
+        "idm",
+        "--idm-model",
+        model.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let cli: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(cli["episodes"], 2);
     assert_eq!(cli["success_rate"].as_f64(), Some(eval.success_rate));
@@ -122,7 +131,12 @@ fn idm_from_push_rollouts_beats_the_mean_and_matches_in_pure_rust() {
     let out = l2e(&["--controller", "idm"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("--idm-model"));
     std::fs::write(&model, &bytes[..100]).unwrap();
-    let out = l2e(&["--controller", "idm", "--idm-model", model.to_str().unwrap()]);
+    let out = l2e(&[
+        "--controller",
+        "idm",
+        "--idm-model",
+        model.to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--idm-model"));
 }
@@ -131,6 +145,10 @@ fn bin(name: &str) -> std::path::PathBuf {
     // target/<profile>/deps/idm_baseline-HASH -> target/<profile>/<name>
     let exe = std::env::current_exe().unwrap();
     let p = exe.parent().unwrap().parent().unwrap().join(name);
-    assert!(p.exists(), "{} is not built (cargo build --bins)", p.display());
+    assert!(
+        p.exists(),
+        "{} is not built (cargo build --bins)",
+        p.display()
+    );
     p
 }

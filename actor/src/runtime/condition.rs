@@ -1,9 +1,9 @@
 //! What the policy sees beside the observation, per episode: the plan's encoding (L2E), the final goal (HER) or the current planned subgoal (planned subgoals + RL).
 
 use crate::runtime::planner::PlannedEpisode;
+use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
 use l2e_core::goal::{SUBGOAL_REACHED, Subgoals};
-use l2e_core::Scenario;
 
 /// One episode's conditioning.
 #[derive(Debug, Clone, PartialEq)]
@@ -87,7 +87,10 @@ mod tests {
     fn each_agent_sees_its_condition() {
         let ep = episode(Scenario::PushBasic);
         let mut input = Vec::new();
-        let l2e = Condition::for_episode(&config(&[("plan.encoding", "none"), ("plan.length", "10")]), &ep);
+        let l2e = Condition::for_episode(
+            &config(&[("plan.encoding", "none"), ("plan.length", "10")]),
+            &ep,
+        );
         l2e.extend(&ep, &mut input);
         assert_eq!(input, ep.message.encoding);
 

@@ -446,12 +446,15 @@ impl<E: Env> Rollout<E> {
         let config = self.ctx.config.clone();
         let shard = crate::runtime::keys::shard_for(&config.actor_id, config.replay.len());
         let stop = self.ctx.stop.clone();
-        let next = self.ctx.handle.block_on(crate::runtime::shards::next_sequence(
-            &config.replay[shard],
-            &config.actor_id,
-            config.rpc_timeout,
-            &stop,
-        ))?;
+        let next = self
+            .ctx
+            .handle
+            .block_on(crate::runtime::shards::next_sequence(
+                &config.replay[shard],
+                &config.actor_id,
+                config.rpc_timeout,
+                &stop,
+            ))?;
         if next > 0 {
             info!(
                 sequence = next,

@@ -49,7 +49,9 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
         ("idm", None) => bail!("invalid --idm-model: --controller idm needs the model file"),
         ("idm", Some(path)) => {
             if !scenario.is_push() {
-                bail!("invalid --scenario: the inverse dynamics baseline is defined for pushing only");
+                bail!(
+                    "invalid --scenario: the inverse dynamics baseline is defined for pushing only"
+                );
             }
             let bytes = std::fs::read(path)
                 .with_context(|| format!("invalid --idm-model: reading {}", path.display()))?;

@@ -54,14 +54,13 @@ spec:
           env:
             - name: HOME
               value: /tmp
-            # PLACEHOLDER (not implemented yet): the shared RPC token; the binaries ignore it today.
+            # The shared token every RPC but gRPC health must carry (Secret l2e-token, required).
             - name: L2E_TOKEN
               valueFrom:
                 secretKeyRef:
                   name: l2e-token
                   key: token
-                  optional: true
-            # PLACEHOLDER (not implemented yet): TLS material (tls.crt, tls.key, ca.crt).
+            # TLS on: the entrypoint passes tls.crt/tls.key/ca.crt of Secret l2e-tls.
             - name: L2E_TLS_DIR
               value: /etc/l2e/tls
           resources:
@@ -70,19 +69,24 @@ spec:
               memory: 1Gi
             limits:
               memory: 4Gi
-          # gRPC health (grpc.health.v1, service ""): SERVING while up, NOT_SERVING when draining.
+          # Native gRPC probes cannot speak TLS: the entrypoint's `health` asks
+          # Status (with the token) and gRPC health over TLS; SERVING while up,
+          # NOT_SERVING when draining.
           startupProbe:
-            grpc:
-              port: 50081
-            periodSeconds: 2
-            failureThreshold: 60
+            exec:
+              command: ["/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50081"]
+            timeoutSeconds: 5
+            periodSeconds: 5
+            failureThreshold: 24
           readinessProbe:
-            grpc:
-              port: 50081
+            exec:
+              command: ["/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50081"]
+            timeoutSeconds: 5
             periodSeconds: 5
           livenessProbe:
-            grpc:
-              port: 50081
+            exec:
+              command: ["/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50081"]
+            timeoutSeconds: 5
             periodSeconds: 10
             failureThreshold: 6
           securityContext:
@@ -106,6 +110,6 @@ spec:
         - name: tls
           secret:
             secretName: l2e-tls
-            optional: true
+            defaultMode: 0440
         - name: tmp
           emptyDir: {}

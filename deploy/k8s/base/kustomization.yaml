@@ -5,6 +5,13 @@
 #   kubectl apply -k deploy/k8s/base            # GPU learner (nvidia.com/gpu: 1)
 #   kubectl apply -k deploy/k8s/overlays/cpu    # no GPU anywhere
 #
+# Security: TLS and the shared token on every RPC. Before rendering, make the
+# files the generators below read (kept out of git, see deploy/README.md):
+#
+#   l2e certs --out deploy/k8s/base/tls \
+#       --hosts planner,replay-0.replay,replay-1.replay,learner,evaluator
+#   tr -dc A-Za-z0-9 </dev/urandom | head -c 40 >deploy/k8s/base/token
+#
 # The image is l2e:latest (deploy/build-image.sh); set your registry's name under
 # `images:` (or `kustomize edit set image l2e=REGISTRY/l2e:TAG`).
 apiVersion: kustomize.config.k8s.io/v1beta1
@@ -34,6 +41,20 @@ configMapGenerator:
     literals:
       - L2E_CLUSTER_REPLAY_SHARDS=2
       - L2E_SAC_DEVICE=cuda
+# Secrets every pod needs (kustomize fails while a file is missing).
+secretGenerator:
+  # TLS: every server presents tls.crt/tls.key and every client trusts ca.crt;
+  # mounted at /etc/l2e/tls (L2E_TLS_DIR).
+  - name: l2e-tls
+    type: kubernetes.io/tls
+    files:
+      - tls/tls.crt
+      - tls/tls.key
+      - tls/ca.crt
+  # The shared token (L2E_TOKEN in every pod).
+  - name: l2e-token
+    files:
+      - token
 images:
   - name: l2e
     newName: l2e

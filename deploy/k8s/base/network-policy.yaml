@@ -1,4 +1,5 @@
-# Until TLS and the token check exist, only L2E's own pods may reach its ports.
+# Defence in depth beside TLS and the token check: only L2E's own pods may
+# reach its ports.
 apiVersion: networking.k8s.io/v1
 kind: NetworkPolicy
 metadata:
