@@ -73,35 +73,13 @@ fn invalid(field: &str, reason: impl Into<String>) -> Error {
     Error::invalid(field, reason)
 }
 
-/// The F32 values of tensor `name` with shape `shape`, all finite.
+/// The F32 values of tensor `name` with shape `shape`, all finite (core's
+/// reader; its error becomes this crate's, naming the same tensor).
 fn read_tensor(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-    let view = st
-        .tensor(name)
-        .map_err(|e| invalid(name, format!("missing tensor: {e}")))?;
-    if view.dtype() != Dtype::F32 {
-        return Err(invalid(
-            name,
-            format!("dtype {:?}, expected F32", view.dtype()),
-        ));
-    }
-    if view.shape() != shape {
-        return Err(invalid(
-            name,
-            format!("shape {:?}, expected {shape:?}", view.shape()),
-        ));
-    }
-    let values: Vec<f32> = view
-        .data()
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        return Err(invalid(
-            name,
-            format!("non-finite value {} at index {i}", values[i]),
-        ));
-    }
-    Ok(values)
+    l2e_core::nn::read_f32(st, name, shape).map_err(|e| match e {
+        l2e_core::Error::Weights { tensor, reason } => invalid(&tensor, reason),
+        other => invalid(name, other.to_string()),
+    })
 }
 
 fn read_dense(st: &SafeTensors<'_>, prefix: &str, input: usize, output: usize) -> Result<Dense> {
