@@ -210,20 +210,26 @@ async fn an_actor_restarted_under_its_id_continues_its_sequence() -> Result<()> 
         "none",
         "--max-env-steps",
         "400",
+        "--spool-episodes",
+        "8",
     ];
-    // 400 steps in waves of 4 envs x 50 steps: 8 episodes per run
-    for run in 0..2u64 {
+    // 400 steps in waves of 4 envs x 50 steps: 8 episodes per run; the second
+    // run starts past what the first could still have had in its spool of 8
+    for (run, next) in [(0u64, 8u64), (1, 24)] {
         let mut actor = spawn_actor(&args, id)?;
         let status = actor.wait(Duration::from_secs(40))?;
         assert!(status.success(), "run {run}: {status}");
         let r = replay_status(&shard.addr).await?;
         assert_eq!(r.actor_episodes.get(id).copied(), Some(8 * (run + 1)));
-        assert_eq!(r.actor_next_sequence.get(id).copied(), Some(8 * (run + 1)));
+        assert_eq!(r.actor_next_sequence.get(id).copied(), Some(next));
         assert_eq!(r.duplicates, 0, "run {run}: episodes taken for duplicates");
     }
     shard.kill();
     let eps = logged_episodes(&data, 0)?;
-    assert_eq!(assert_exactly_once(&sequences(&eps, id), id), 16);
+    let seqs = sequences(&eps, id);
+    let want: Vec<u64> = (0..8).chain(16..24).collect();
+    assert_eq!(seqs.keys().copied().collect::<Vec<_>>(), want);
+    assert!(seqs.values().all(|&c| c == 1), "{seqs:?}");
     // the second run drew new episode starts, not the first run's again
     let start = |seq: u64| {
         let e = eps.iter().find(|e| e.sequence == seq).unwrap();
@@ -231,7 +237,7 @@ async fn an_actor_restarted_under_its_id_continues_its_sequence() -> Result<()> 
     };
     let first: Vec<_> = (0..8).map(start).collect();
     assert!(
-        (8..16).all(|s| !first.contains(&start(s))),
+        (16..24).all(|s| !first.contains(&start(s))),
         "episode starts repeat"
     );
     Ok(())

@@ -75,6 +75,7 @@ impl ReplayService {
     async fn submit(&self, ep: pb::Episode) -> oneshot::Receiver<AckResult> {
         let shard = self.shard.clone();
         let steps = u64::from(ep.steps);
+        shard.note_received(&ep.actor_id, ep.sequence);
         shard.stats.limiter.acquire_insert(steps).await;
         shard.stats.queue_depth.fetch_add(1, Relaxed);
         self.workers.submit(move || {

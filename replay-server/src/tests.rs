@@ -708,11 +708,15 @@ fn status_reports_where_each_actor_sequence_continues() {
             .insert_blocking(maze_episode(&mut rng, actor, seq, 4))
             .unwrap();
     }
+    // received but not yet stored (waiting for the rate limiter or a worker)
+    shard.note_received("c", 9);
+    shard.note_received("a", 1);
     let st = shard.status(0.0);
     let Some(pb::status::Detail::Replay(r)) = st.detail else {
         panic!("{st:?}")
     };
     assert_eq!(r.actor_next_sequence.get("a"), Some(&4));
     assert_eq!(r.actor_next_sequence.get("b"), Some(&5));
-    assert_eq!(r.actor_next_sequence.len(), 2);
+    assert_eq!(r.actor_next_sequence.get("c"), Some(&10));
+    assert_eq!(r.actor_next_sequence.len(), 3);
 }

@@ -440,13 +440,16 @@ impl<E: Env> Rollout<E> {
             .clone()
             .ok_or_else(|| Error::internal("training without a spool"))?;
         let m = self.batch.len();
-        // Continue the sequence the shard has stored for this id (an actor
-        // restarted under its id); waves and exploration continue from there
-        // too, so no episode start repeats an earlier one.
+        // Continue after the sequences the shard has seen for this id (an
+        // actor restarted under its id). A previous process may still have
+        // episodes on their way (sent, not yet read by the shard): all were
+        // in its spool, whose sequences lie below the shard's next plus the
+        // spool's capacity, so the new run starts there. Waves and
+        // exploration continue from there too: no episode start repeats.
         let config = self.ctx.config.clone();
         let shard = crate::runtime::keys::shard_for(&config.actor_id, config.replay.len());
         let stop = self.ctx.stop.clone();
-        let next = self
+        let seen = self
             .ctx
             .handle
             .block_on(crate::runtime::shards::next_sequence(
@@ -455,10 +458,17 @@ impl<E: Env> Rollout<E> {
                 config.rpc_timeout,
                 &stop,
             ))?;
+        let next = if seen > 0 {
+            seen + config.spool_episodes as u64
+        } else {
+            0
+        };
         if next > 0 {
             info!(
                 sequence = next,
-                shard, "continuing the episode sequence the shard has stored for this id"
+                shard_next = seen,
+                shard,
+                "continuing the episode sequence the shard has seen for this id"
             );
             self.rng = ChaCha8Rng::seed_from_u64(self.seeds.seed(Stream::Exploration, next));
         }

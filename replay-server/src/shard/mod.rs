@@ -20,6 +20,7 @@ use l2e_proto::v1 as pb;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::cell::RefCell;
+use std::collections::HashMap;
 use std::sync::{Mutex, RwLock};
 use std::time::Instant;
 
@@ -73,6 +74,9 @@ pub struct Shard {
     reward: RewardFn,
     encoder: PlanEncoder,
     commit: Mutex<Commit>,
+    /// By actor, one past the highest sequence received (stored or not yet:
+    /// waiting for the rate limiter or a relabelling worker).
+    received: Mutex<HashMap<String, u64>>,
     pool: RwLock<Pool>,
     store: RwLock<Store>,
     /// Counters for Status.
@@ -133,6 +137,7 @@ impl Shard {
             layout,
             strategy,
             reward,
+            received: Mutex::new(HashMap::new()),
             commit: Mutex::new(Commit {
                 wal: None,
                 generation: 0,
@@ -211,6 +216,20 @@ impl Shard {
             outcome,
             stored_episodes: self.stats.stored_episodes(),
             stored_transitions: self.stats.stored_real(),
+        }
+    }
+
+    /// Notes that `actor`'s episode `sequence` has arrived, before it waits
+    /// for the rate limiter and a relabelling worker: Status's
+    /// `actor_next_sequence` counts it at once, so an actor restarted under
+    /// the same id meanwhile never reuses its key.
+    pub fn note_received(&self, actor: &str, sequence: u64) {
+        let mut received = self.received.lock().expect("received lock");
+        match received.get_mut(actor) {
+            Some(n) => *n = (*n).max(sequence.saturating_add(1)),
+            None => {
+                received.insert(actor.to_owned(), sequence.saturating_add(1));
+            }
         }
     }
 
@@ -431,14 +450,18 @@ impl Shard {
     /// The Status message.
     pub fn status(&self, uptime_seconds: f64) -> pb::Status {
         let pool_len = self.pool_len();
-        let next_sequence = self
+        let mut next_sequence: HashMap<String, u64> =
+            self.received.lock().expect("received lock").clone();
+        for (id, next) in self
             .commit
             .lock()
             .expect("commit lock")
             .dedup
             .next_sequences()
-            .map(|(id, next)| (id.to_owned(), next))
-            .collect();
+        {
+            let n = next_sequence.entry(id.to_owned()).or_default();
+            *n = (*n).max(next);
+        }
         let store = self.store.read().expect("store lock");
         self.stats.status(
             uptime_seconds,
