@@ -334,7 +334,7 @@ fn loopback_name(cert: &Pem, addr: SocketAddr) -> Option<String> {
 }
 
 /// An error and its sources, as one line (rustls' reasons sit in the sources).
-fn error_chain(e: &dyn std::error::Error) -> String {
+pub fn error_chain(e: &dyn std::error::Error) -> String {
     let mut out = e.to_string();
     let mut source = e.source();
     while let Some(s) = source {

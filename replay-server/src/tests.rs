@@ -663,7 +663,8 @@ fn push_her_rows_carry_the_box_goal_and_its_binary_reward() {
     let run = s.build().unwrap();
     assert_eq!(run.policy_input_dim(), 13);
     let shard = Shard::open(ShardConfig::new(run, 0)).unwrap();
-    assert_eq!(shard.layout().row_width(), run_width(&shard));
+    // observation 10 + box goal 3 (not the 6-D state)
+    assert_eq!(shard.layout().row_width(), 13);
     let r = shard.insert_blocking(push_episode("p", 0, 6)).unwrap();
     assert!(matches!(r.outcome, Outcome::Stored(_)), "{:?}", r.outcome);
     let mut batch = Batch::default();
@@ -693,10 +694,6 @@ fn push_her_rows_carry_the_box_goal_and_its_binary_reward() {
         }
     }
     assert!(hits > 0 && misses > 0);
-}
-
-fn run_width(shard: &Shard) -> usize {
-    10 + shard.layout().scenario.goal_dim()
 }
 
 #[test]

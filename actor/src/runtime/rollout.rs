@@ -459,7 +459,7 @@ impl<E: Env> Rollout<E> {
                 &stop,
             ))?;
         let next = if seen > 0 {
-            seen + config.spool_episodes as u64
+            seen.saturating_add(config.spool_episodes as u64)
         } else {
             0
         };

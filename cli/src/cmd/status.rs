@@ -81,7 +81,7 @@ pub(crate) async fn query_with(
     let channel = match security.endpoint(endpoint) {
         Ok(e) => match e.connect_timeout(timeout).timeout(timeout).connect().await {
             Ok(c) => security.wrap(c),
-            Err(e) => return unreachable(error_chain(&e)),
+            Err(e) => return unreachable(l2e_proto::security::error_chain(&e)),
         },
         Err(e) => return unreachable(e.to_string()),
     };
@@ -110,18 +110,6 @@ async fn fetch_status(channel: AuthChannel) -> Result<pb::Status, String> {
     ask!(pb::learner_client::LearnerClient<AuthChannel>);
     ask!(pb::agent_client::AgentClient<AuthChannel>);
     Err("no l2e.v1 service (replay, planner, learner, agent) answers Status there".to_owned())
-}
-
-/// An error with its sources (a TLS failure's reason is in a source).
-fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut out = e.to_string();
-    let mut source = e.source();
-    while let Some(s) = source {
-        out.push_str(": ");
-        out.push_str(&s.to_string());
-        source = s.source();
-    }
-    out
 }
 
 async fn health(channel: AuthChannel) -> String {
