@@ -4,4 +4,10 @@ source "$(dirname "$0")/env.sh"
 cd "$(dirname "$0")/.."
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
-cargo test --workspace --locked
+cargo test --workspace --locked --no-fail-fast
+# The float32 parity tests again under libtorch's other CPU kernels (AVX2 on an
+# AVX-512 machine, and the portable ones): their limits must hold on every CPU.
+for capability in avx2 default; do
+    ATEN_CPU_CAPABILITY="$capability" cargo test -p l2e-tests --locked \
+        --test policy_parity --test idm_baseline
+done

@@ -1,8 +1,9 @@
-//! The `l2e` command line: `reward`, `relabel`, `plan`, `eval`, `load`, `status`, `up`, `plot`, `certs`, `bench` and `collect-idm`.
+//! The `l2e` command line: `reward`, `relabel`, `plan`, `eval`, `load`, `status`, `up`, `experiment`, `plot`, `certs`, `bench` and `collect-idm`.
 //!
 //! Exit codes: 0 success, 2 malformed input (the message names the field), 1 any other failure.
 
 mod cmd;
+mod experiment;
 mod input;
 mod plot;
 
@@ -52,6 +53,9 @@ enum Command {
     CollectIdm(cmd::collect::CollectArgs),
     /// A private CA and a server certificate for TLS (ca.crt, tls.crt, tls.key); prints JSON.
     Certs(cmd::certs::CertsArgs),
+    /// The published figures: run a manifest's arms x seeds, report them as the paper does.
+    #[command(subcommand)]
+    Experiment(cmd::experiment::ExperimentCmd),
     /// Learning curves of runs (directories with curve.csv, or CSV files) as a PNG; prints its path.
     Plot(cmd::plot::PlotArgs),
 }
@@ -150,6 +154,17 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("l2e certs: {e:#}");
                     let input = e.downcast_ref::<cmd::certs::InputError>().is_some();
+                    ExitCode::from(if input { 2 } else { 1 })
+                }
+            };
+        }
+        Command::Experiment(cmd) => {
+            return match cmd::experiment::run(&cmd) {
+                Ok(true) => ExitCode::SUCCESS,
+                Ok(false) => ExitCode::FAILURE,
+                Err(e) => {
+                    eprintln!("l2e experiment: {e:#}");
+                    let input = e.downcast_ref::<cmd::experiment::InputError>().is_some();
                     ExitCode::from(if input { 2 } else { 1 })
                 }
             };

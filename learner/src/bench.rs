@@ -1,4 +1,4 @@
-//! The learner benchmark: SAC gradient steps per second on the CPU.
+//! The learner benchmark: SAC gradient steps per second on the CPU or a CUDA device.
 
 use std::time::Instant;
 
@@ -19,6 +19,11 @@ pub const BENCH_ACTION_DIM: usize = 3;
 
 /// Settings of the benchmark learner: 14-D input, 3-D action, gSDE, CPU.
 pub fn bench_settings(net_arch: &[usize], seed: u64) -> SacSettings {
+    bench_settings_on(net_arch, seed, Device::Cpu)
+}
+
+/// [`bench_settings`] on `device`.
+pub fn bench_settings_on(net_arch: &[usize], seed: u64, device: Device) -> SacSettings {
     SacSettings {
         input_dim: BENCH_INPUT_DIM,
         action_dim: BENCH_ACTION_DIM,
@@ -31,7 +36,7 @@ pub fn bench_settings(net_arch: &[usize], seed: u64) -> SacSettings {
         ent_coef: EntCoef::Auto { init: 1.0 },
         target_entropy: -(BENCH_ACTION_DIM as f64),
         seed,
-        device: Device::Cpu,
+        device,
         precision: Precision::F32,
     }
 }
@@ -53,18 +58,10 @@ pub fn sac_updates_per_s_with(
     threads: i32,
 ) -> f64 {
     tch::set_num_threads(threads);
-    let seed = settings.seed;
+    let (seed, device) = (settings.seed, settings.device);
     let mut sac = Sac::new(settings).expect("valid benchmark settings");
     let pool: Vec<Batch> = (0..8)
-        .map(|k| {
-            Batch::random(
-                batch,
-                BENCH_INPUT_DIM,
-                BENCH_ACTION_DIM,
-                seed + k,
-                Device::Cpu,
-            )
-        })
+        .map(|k| Batch::random(batch, BENCH_INPUT_DIM, BENCH_ACTION_DIM, seed + k, device))
         .collect();
     for b in pool.iter().take(3) {
         sac.update(b).expect("benchmark update");
@@ -72,6 +69,10 @@ pub fn sac_updates_per_s_with(
     let start = Instant::now();
     for i in 0..steps {
         sac.update(&pool[i % pool.len()]).expect("benchmark update");
+    }
+    if let Device::Cuda(_) = device {
+        // the last update's kernels are queued, not done
+        tch::Cuda::synchronize(0);
     }
     steps as f64 / start.elapsed().as_secs_f64()
 }

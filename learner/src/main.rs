@@ -57,6 +57,9 @@ struct Args {
     /// Timed gradient steps of --bench.
     #[arg(long, default_value_t = 30)]
     bench_steps: usize,
+    /// Device of the --bench SAC timing: cpu (2 threads) or cuda.
+    #[arg(long, default_value = "cpu")]
+    bench_device: String,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
@@ -79,7 +82,7 @@ fn main() -> Result<()> {
     let args = Args::parse();
     l2e_core::telemetry::init(args.log_format);
     if args.bench {
-        return bench(args.bench_steps);
+        return bench(args.bench_steps, &args.bench_device);
     }
     tokio::runtime::Runtime::new()?.block_on(serve(args))
 }
@@ -125,11 +128,23 @@ async fn serve(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn bench(steps: usize) -> Result<()> {
+fn bench(steps: usize, device: &str) -> Result<()> {
     use l2e_learner::bench::{
-        PAPER_NET_ARCH, grpc_weights_latency_ms, paper_policy_bytes, sac_updates_per_s,
+        PAPER_NET_ARCH, bench_settings_on, grpc_weights_latency_ms, paper_policy_bytes,
+        sac_updates_per_s_with,
     };
-    let updates = sac_updates_per_s(&PAPER_NET_ARCH, 256, steps.max(1), 1);
+    let device = match device {
+        "cpu" => tch::Device::Cpu,
+        "cuda" if tch::Cuda::is_available() => tch::Device::Cuda(0),
+        "cuda" => anyhow::bail!("invalid --bench-device: cuda is not available"),
+        other => anyhow::bail!("invalid --bench-device: {other:?} (expected cpu or cuda)"),
+    };
+    let updates = sac_updates_per_s_with(
+        bench_settings_on(&PAPER_NET_ARCH, 1, device),
+        256,
+        steps.max(1),
+        2,
+    );
     let policy = paper_policy_bytes();
     let shm_us = l2e_core::weights_bus::shm_latency_us(policy.len(), 20);
     let grpc_ms = grpc_weights_latency_ms(&policy, 20)?;
@@ -142,7 +157,7 @@ fn bench(steps: usize) -> Result<()> {
         }
     };
     let out = format!(
-        "{{\"sac_updates_per_s_paper_nets\":{},\"sac_bench_steps\":{steps},\"policy_bytes_paper_nets\":{},\"weights_shm_latency_us\":{},\"weights_grpc_latency_ms\":{}}}",
+        "{{\"sac_updates_per_s_paper_nets\":{},\"sac_bench_device\":\"{device:?}\",\"sac_bench_steps\":{steps},\"policy_bytes_paper_nets\":{},\"weights_shm_latency_us\":{},\"weights_grpc_latency_ms\":{}}}",
         num(updates),
         policy.len(),
         num(shm_us),

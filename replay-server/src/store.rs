@@ -18,7 +18,7 @@
 
 use crate::error::{Error, Result};
 use crate::fenwick::Fenwick;
-use l2e_core::config::CapacityCounts;
+use l2e_core::config::{CapacityCounts, HerReward};
 use l2e_core::relabel::{GoalPair, PlanId, goal_reached};
 use l2e_core::reward::is_success;
 use l2e_core::{RewardFn, Scenario};
@@ -55,6 +55,8 @@ pub struct Layout {
     pub enc_dim: usize,
     /// What follows the observation in a sampled row.
     pub mode: InputMode,
+    /// What HER copies are rewarded for.
+    pub her_reward: HerReward,
 }
 
 impl Layout {
@@ -518,7 +520,13 @@ impl Store {
                     transition: t as u16,
                     goal: g as u16,
                 };
-                let hit = goal_reached(l.scenario, &ep.achieved, pair);
+                let hit = match l.her_reward {
+                    HerReward::Relabelled => goal_reached(l.scenario, &ep.achieved, pair),
+                    // the published maze's reward: success against the real goal
+                    HerReward::RealGoal => {
+                        is_success(l.scenario, achieved, &own.states[(l.plan_len - 1) * gd..])
+                    }
+                };
                 (
                     l.scenario.goal_of(&ep.achieved[g * gd..(g + 1) * gd]),
                     f32::from(u8::from(hit)),

@@ -697,6 +697,49 @@ fn push_her_rows_carry_the_box_goal_and_its_binary_reward() {
 }
 
 #[test]
+fn real_goal_her_rows_are_rewarded_for_the_real_goal_whatever_goal_they_carry() {
+    let mut s = ConfigSource::new();
+    s.set("run.scenario", "push-basic").unwrap();
+    s.set("plan.length", &L.to_string()).unwrap();
+    // episode goals include the row's own achieved goal, whose hindsight reward is 1
+    s.set("replay.strategy", "her-episode").unwrap();
+    s.set("replay.k", "4").unwrap();
+    s.set("replay.her_reward", "real-goal").unwrap();
+    s.set("env.episode_len", "6").unwrap();
+    s.set("replay.batch_size", "1").unwrap();
+    s.set("replay.min_size", "1").unwrap();
+    s.set("replay.rate_limiter", "false").unwrap();
+    let shard = Shard::open(ShardConfig::new(s.build().unwrap(), 0)).unwrap();
+    let r = shard.insert_blocking(push_episode("p", 0, 6)).unwrap();
+    assert!(matches!(r.outcome, Outcome::Stored(_)), "{:?}", r.outcome);
+    let mut batch = Batch::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    shard
+        .sample_blocking(&mut rng, 256, &mut batch, true)
+        .unwrap();
+    let obs = le_bytes_to_f32s(&batch.obs).unwrap();
+    let rew = le_bytes_to_f32s(&batch.reward).unwrap();
+    let mut relabelled_would_differ = 0;
+    for (row, r) in obs.chunks(13).zip(&rew) {
+        let (box_x, goal_x) = (row[3], row[10]);
+        // the real goal is the plan's last box position, x = 0.9
+        let real = (box_x + 0.15 - 0.9).abs() < 0.1;
+        assert_eq!(*r, f32::from(u8::from(real)), "{row:?}");
+        let relabelled = (box_x + 0.15 - goal_x).abs() < 0.1;
+        relabelled_would_differ += usize::from(relabelled != real);
+    }
+    assert!(
+        relabelled_would_differ > 0,
+        "some rows carry a goal whose hindsight reward differs"
+    );
+    let mut s = ConfigSource::new();
+    s.set("replay.strategy", "bias").unwrap();
+    s.set("replay.her_reward", "real-goal").unwrap();
+    let e = s.build().unwrap_err().to_string();
+    assert!(e.contains("replay.her_reward"), "{e}");
+}
+
+#[test]
 fn status_reports_where_each_actor_sequence_continues() {
     let shard = Shard::open(ShardConfig::new(maze_config("none", &[]), 0)).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5);

@@ -67,7 +67,12 @@ fn idm_from_push_rollouts_beats_the_mean_and_matches_in_pure_rust() {
             worst = worst.max((g - w).abs());
         }
     }
-    assert!(worst < 1e-5, "pure-Rust and tch IDM differ by {worst}");
+    // inputs of a few units (2x normal next states), hidden [128, 128]
+    let tol = l2e_tests::mlp_parity_tolerance(&[20, 128, 128], 4.0);
+    assert!(
+        worst <= tol,
+        "pure-Rust and tch IDM differ by {worst} (float32 limit {tol})"
+    );
 
     // A corrupt file names its tensor.
     let e = InverseDynamics::from_safetensors(&bytes[..bytes.len() - 8]).unwrap_err();

@@ -15,7 +15,14 @@ use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
 use tch::{Device, Kind, Tensor};
 
-const TOL: f32 = 1e-5;
+/// The float32 limit of a policy with these hidden widths (`l2e_tests::mlp_parity_tolerance`;
+/// observations up to x100 reach the mean clip, so sums of |w x| of tens).
+fn tol(input: usize, net_arch: &[usize]) -> f32 {
+    let fan_ins: Vec<usize> = std::iter::once(input)
+        .chain(net_arch.iter().copied())
+        .collect();
+    l2e_tests::mlp_parity_tolerance(&fan_ins, 8.0)
+}
 const N_OBS: usize = 100;
 
 /// A CPU learner with `net_arch`, moved off its initial weights by `updates` SAC steps.
@@ -126,8 +133,15 @@ fn check_gsde(net_arch: &[usize], updates: usize, seed: u64) {
         "net_arch {net_arch:?}, {updates} updates: max |tch - rust| deterministic {det:e}, gSDE {sde:e} \
          (gSDE noise moves actions by up to {spread:.3}; {clipped} clipped means)"
     );
-    assert!(det <= TOL, "deterministic actions differ by {det}");
-    assert!(sde <= TOL, "gSDE actions differ by {sde}");
+    let tol = tol(policy.input_dim(), net_arch);
+    assert!(
+        det <= tol,
+        "deterministic actions differ by {det} (float32 limit {tol})"
+    );
+    assert!(
+        sde <= tol,
+        "gSDE actions differ by {sde} (float32 limit {tol})"
+    );
     assert!(
         spread > 1e-3,
         "exploration noise too small to test: {spread}"
@@ -175,8 +189,15 @@ fn diagonal_gaussian_matches_tch() {
         policy.deterministic_action(&obs[k], out).unwrap()
     });
     eprintln!("diagonal [64, 32]: max |tch - rust| deterministic {det:e}, exploring {diag:e}");
-    assert!(det <= TOL, "deterministic actions differ by {det}");
-    assert!(diag <= TOL, "diagonal actions differ by {diag}");
+    let tol = tol(policy.input_dim(), &[64, 32]);
+    assert!(
+        det <= tol,
+        "deterministic actions differ by {det} (float32 limit {tol})"
+    );
+    assert!(
+        diag <= tol,
+        "diagonal actions differ by {diag} (float32 limit {tol})"
+    );
 }
 
 /// A tensor of an export: name, shape, little-endian F32 bytes.

@@ -66,46 +66,66 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
             "invalid --controller: {other:?} is not a known controller (expected plan or idm)"
         ),
     };
-    let reward = RewardFn::published(scenario);
-    let len = scenario.default_plan_len();
-    let keyframes = scenario.default_keyframes();
     let noise = args.noise.unwrap_or(scenario.default_action_noise());
     if !noise.is_finite() || noise < 0.0 {
         bail!("invalid --noise: must be a finite number >= 0, got {noise}");
     }
+    let protocol = Protocol {
+        scenario,
+        episodes: args.episodes,
+        steps: args.steps,
+        seed: args.seed,
+        push: PushConfig {
+            action_noise: noise,
+            ..PushConfig::published(scenario)
+        },
+        maze: MazeConfig {
+            action_noise: noise,
+            ..MazeConfig::published()
+        },
+    };
+    evaluate_with(controller.as_mut(), &protocol)
+}
+
+/// An evaluation protocol: the episodes, their step limit and seed, and the
+/// environment (the pushing or the maze configuration, by scenario).
+#[derive(Debug, Clone)]
+pub struct Protocol {
+    /// The task.
+    pub scenario: Scenario,
+    /// Number of fresh episodes.
+    pub episodes: usize,
+    /// Step limit per episode.
+    pub steps: usize,
+    /// Seed of the episodes and plans.
+    pub seed: u64,
+    /// The pushing environment (pushing scenarios).
+    pub push: PushConfig,
+    /// The maze (the maze scenario).
+    pub maze: MazeConfig,
+}
+
+/// Runs `controller` under `protocol` with the scenario's published reward and plans.
+pub fn evaluate_with(controller: &mut dyn Controller, protocol: &Protocol) -> Result<EvalReport> {
+    let scenario = protocol.scenario;
+    let reward = RewardFn::published(scenario);
+    let len = scenario.default_plan_len();
+    let keyframes = scenario.default_keyframes();
     let obstacle = scenario == Scenario::PushObstacle;
     let plan_for = |start: &EpisodeStart, seed: u64| match start {
         EpisodeStart::Push { .. } => push_plan(start, seed, len, keyframes, obstacle),
         EpisodeStart::Maze { .. } => maze_plan(start, seed, len),
     };
-    let (episodes, steps, seed) = (args.episodes, args.steps, args.seed);
+    let (episodes, steps, seed) = (protocol.episodes, protocol.steps, protocol.seed);
     let report = if scenario.is_push() {
-        let mut cfg = PushConfig::published(scenario);
-        cfg.action_noise = noise;
-        let mut env = PushEnv::new(cfg).context("building the pushing environment")?;
+        let mut env = PushEnv::new(protocol.push).context("building the pushing environment")?;
         evaluate(
-            &mut env,
-            controller.as_mut(),
-            &reward,
-            episodes,
-            steps,
-            seed,
-            plan_for,
+            &mut env, controller, &reward, episodes, steps, seed, plan_for,
         )?
     } else {
-        let cfg = MazeConfig {
-            action_noise: noise,
-            ..MazeConfig::published()
-        };
-        let mut env = MazeEnv::new(cfg).context("building the maze")?;
+        let mut env = MazeEnv::new(protocol.maze).context("building the maze")?;
         evaluate(
-            &mut env,
-            controller.as_mut(),
-            &reward,
-            episodes,
-            steps,
-            seed,
-            plan_for,
+            &mut env, controller, &reward, episodes, steps, seed, plan_for,
         )?
     };
     Ok(report)

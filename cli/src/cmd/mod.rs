@@ -4,6 +4,7 @@ pub mod bench;
 pub mod certs;
 pub mod collect;
 pub mod eval;
+pub mod experiment;
 pub mod load;
 pub mod plan;
 pub mod plot;

@@ -33,8 +33,8 @@ mod validate;
 pub use overrides::{ENV_PREFIX, SECTIONS, env_var_key};
 pub use resolve::CONFIG_VERSION;
 pub use sections::{
-    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, PlanConfig,
-    ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
+    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, HerReward,
+    PlanConfig, ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
 };
 
 use crate::encoder::{PlanEncoder, encoding_dim};

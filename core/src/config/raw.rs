@@ -3,7 +3,7 @@
 //! Floats are f64 here whatever their resolved type, so that a resolved f32
 //! (written through its shortest decimal form) reads back as the same f32.
 
-use super::sections::{CapacityCounts, Device, Fsync};
+use super::sections::{CapacityCounts, Device, Fsync, HerReward};
 use crate::encoder::Encoding;
 use crate::reward::Shaping;
 use serde::de::{self, Visitor};
@@ -115,6 +115,8 @@ pub(crate) struct RawReplay {
     pub capacity: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub capacity_counts: Option<CapacityCounts>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub her_reward: Option<HerReward>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_size: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]

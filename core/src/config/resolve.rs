@@ -6,8 +6,8 @@ use super::raw::{
     StrategyName,
 };
 use super::sections::{
-    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, PlanConfig,
-    ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
+    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, HerReward,
+    PlanConfig, ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
 };
 use crate::encoder::Encoding;
 use crate::error::{Error, Result};
@@ -189,6 +189,7 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         strategy: strategy(&replay)?,
         capacity: replay.capacity.unwrap_or(1_000_000),
         capacity_counts: replay.capacity_counts.unwrap_or(CapacityCounts::All),
+        her_reward: replay.her_reward.unwrap_or(HerReward::Relabelled),
         min_size: replay
             .min_size
             .unwrap_or(usize::try_from(sac.learning_starts).unwrap_or(usize::MAX)),
@@ -283,6 +284,7 @@ pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
             k,
             capacity: Some(c.replay.capacity),
             capacity_counts: Some(c.replay.capacity_counts),
+            her_reward: Some(c.replay.her_reward),
             min_size: Some(c.replay.min_size),
             batch_size: Some(c.replay.batch_size),
             pool_capacity: Some(c.replay.pool_capacity),

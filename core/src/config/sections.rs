@@ -75,6 +75,20 @@ pub enum CapacityCounts {
     Real,
 }
 
+/// What a HER-relabelled transition is rewarded for (`replay.her_reward`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HerReward {
+    /// Reaching the relabelled goal (hindsight experience replay as published
+    /// by Andrychowicz et al., and the reference's section 3): the default.
+    Relabelled,
+    /// Reaching the episode's real goal, whatever goal the copy is given: what
+    /// the authors' published maze environment computes (its `compute_reward`
+    /// returns the stored `is_success`, measured against the real goal), kept
+    /// to reproduce their HER baseline; not hindsight.
+    RealGoal,
+}
+
 /// When a replay shard's write-ahead log is flushed to disk.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -96,6 +110,8 @@ pub struct ReplayConfig {
     pub capacity: usize,
     /// Whether `capacity` counts relabelled copies too (default all, as the reference).
     pub capacity_counts: CapacityCounts,
+    /// What HER copies are rewarded for (default relabelled; HER strategies only).
+    pub her_reward: HerReward,
     /// Real transitions stored before sampling starts (default: `sac.learning_starts`).
     pub min_size: usize,
     /// Transitions per sampled batch (default: `sac.batch_size`).

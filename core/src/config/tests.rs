@@ -346,6 +346,7 @@ fn resolved_toml_round_trips() {
         ("run.max_env_steps", "123456"),
         ("run.seed", "42"),
         ("replay.capacity_counts", "real"),
+        ("replay.her_reward", "real-goal"),
         ("replay.fsync", "always"),
     ] {
         c.apply_override(k, v).unwrap();

@@ -1,7 +1,7 @@
 //! Validation of a resolved [`RunConfig`]: every range and cross-field check, each error naming the full key.
 
 use super::RunConfig;
-use super::sections::{CapacityCounts, EntCoef, Fsync, Strategy, TargetEntropy};
+use super::sections::{CapacityCounts, EntCoef, Fsync, HerReward, Strategy, TargetEntropy};
 use crate::encoder::encoding_dim;
 use crate::error::{Error, Result};
 use crate::reward::RewardFn;
@@ -142,6 +142,12 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
         return Err(Error::invalid(
             "replay.capacity",
             format!("must be >= replay.min_size ({})", r.min_size),
+        ));
+    }
+    if r.her_reward == HerReward::RealGoal && !matches!(r.strategy, Strategy::Her { .. }) {
+        return Err(Error::invalid(
+            "replay.her_reward",
+            "real-goal applies to HER strategies only",
         ));
     }
     let per_episode = match r.capacity_counts {

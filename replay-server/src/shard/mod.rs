@@ -119,6 +119,7 @@ impl Shard {
             } else {
                 InputMode::Plan
             },
+            her_reward: run.replay().her_reward,
         };
         let reward = run.reward_fn();
         let store = Store::new(

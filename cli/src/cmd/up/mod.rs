@@ -388,7 +388,11 @@ pub fn run(args: &UpArgs) -> Result<()> {
         },
         cluster.dir.root.display()
     );
-    let rt = tokio::runtime::Builder::new_current_thread()
+    // a worker thread, not a current-thread runtime: the connections of the
+    // status polls close as soon as a poll ends, not at the next poll, so a
+    // draining service's graceful shutdown never waits on one
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
         .enable_all()
         .build()?;
     let tty = std::io::stderr().is_terminal();
@@ -490,6 +494,14 @@ pub fn run(args: &UpArgs) -> Result<()> {
     }
     drain(&mut cluster, reached, tty);
     let _ = std::fs::remove_file(cluster.dir.services());
+    if reached {
+        let finished = serde_json::json!({
+            "env_steps": progress.env_steps,
+            "updates": progress.updates,
+        });
+        std::fs::write(cluster.dir.finished(), finished.to_string())
+            .with_context(|| format!("writing {}", cluster.dir.finished().display()))?;
+    }
     let plotted = crate::plot::read_curve(&cluster.dir.curve()).and_then(|c| {
         crate::plot::render_png(
             &[(run.run().name.clone(), c)],

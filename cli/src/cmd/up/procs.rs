@@ -53,6 +53,12 @@ pub fn start(spec: &Spec, timeout: Duration) -> Result<Proc> {
         .stderr(log.try_clone()?)
         // own process group: a terminal's ctrl-c reaches `l2e up` only, which drains in order
         .process_group(0);
+    // libgomp's spinning worker threads starve the other services of a
+    // local cluster (measured: 2 instead of 300 updates/s with two clusters
+    // on 2 cores); passive waiting unless the user chose otherwise
+    if std::env::var_os("OMP_WAIT_POLICY").is_none() {
+        cmd.env("OMP_WAIT_POLICY", "PASSIVE");
+    }
     // SAFETY: prctl is async-signal-safe; it only sets the signal the child
     // gets when `l2e up` dies, so that no service outlives it.
     unsafe {

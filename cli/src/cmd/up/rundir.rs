@@ -8,6 +8,9 @@ use std::path::{Path, PathBuf};
 pub const SERVICES_FILE: &str = "services.json";
 /// The resolved configuration every service of the run reads.
 pub const CONFIG_FILE: &str = "config.toml";
+/// Written once a run has reached its step limit (after the last evaluation):
+/// `{"env_steps": N, "updates": N}`. `l2e experiment run` skips such runs.
+pub const FINISHED_FILE: &str = "finished.json";
 
 /// One service as `services.json` lists it.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -77,6 +80,10 @@ impl RunDir {
     /// `curve.png`.
     pub fn plot(&self) -> PathBuf {
         self.root.join("curve.png")
+    }
+    /// `finished.json`.
+    pub fn finished(&self) -> PathBuf {
+        self.root.join(FINISHED_FILE)
     }
     /// `services.json`.
     pub fn services(&self) -> PathBuf {

@@ -1,0 +1,471 @@
+//! `l2e experiment report`: one experiment directory as the paper draws it (mean ± s.e.m. over seeds against environment transitions, flat lines for the non-learning baselines), a Markdown table (success at the scale's budgets, final success, area under the curve, seeds, wall time) with the manifest's claims checked, and a JSON summary.
+
+use super::layout::{self, ExperimentRecord, Layout, RESULT_FILE, RunStatus};
+use super::manifest::{ArmKind, Check, Manifest, Metric, Scale};
+use crate::plot::{self, Curve, CurvePoint, Series};
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Mean and standard error of one number over seeds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stat {
+    /// Mean over the seeds that have the number.
+    pub mean: f64,
+    /// Standard error of the mean (sample standard deviation / sqrt(n); 0 for n = 1).
+    pub sem: f64,
+    /// Seeds that have it.
+    pub n: usize,
+}
+
+/// [`Stat`] of `values`, or `None` when there are none.
+pub fn stat(values: &[f64]) -> Option<Stat> {
+    let n = values.len();
+    if n == 0 {
+        return None;
+    }
+    let mean = values.iter().sum::<f64>() / n as f64;
+    let sem = if n > 1 {
+        let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        (var / n as f64).sqrt()
+    } else {
+        0.0
+    };
+    Some(Stat { mean, sem, n })
+}
+
+/// One seed of one arm.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeedResult {
+    /// The seed.
+    pub seed: u64,
+    /// Where the run stands.
+    pub status: RunStatus,
+    /// Success at each budget of the scale (`None` where the curve does not reach it).
+    pub at_budgets: Vec<Option<f64>>,
+    /// Success at the last evaluation.
+    pub final_success: Option<f64>,
+    /// Environment transitions of the last evaluation.
+    pub final_env_steps: Option<u64>,
+    /// Mean success over the evaluated range (trapezoidal area / range).
+    pub auc: Option<f64>,
+    /// Wall seconds over all launches.
+    pub wall_s: f64,
+    /// The curve: (environment transitions, success rate).
+    pub curve: Vec<(u64, f64)>,
+}
+
+/// One arm over its seeds.
+#[derive(Debug, Clone, Serialize)]
+pub struct ArmSummary {
+    /// Arm key.
+    pub key: String,
+    /// Label.
+    pub label: String,
+    /// train, plan or idm.
+    pub kind: ArmKind,
+    /// Per seed.
+    pub seeds: Vec<SeedResult>,
+    /// Over seeds, per budget.
+    pub at_budgets: Vec<Option<Stat>>,
+    /// Over seeds.
+    pub final_success: Option<Stat>,
+    /// Over seeds.
+    pub auc: Option<Stat>,
+    /// Seeds whose run finished.
+    pub finished: usize,
+    /// Mean wall seconds per seed.
+    pub wall_s_per_seed: f64,
+}
+
+/// A claim of the manifest, checked.
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckResult {
+    /// The claim in words.
+    pub claim: String,
+    /// What was compared.
+    pub metric: Metric,
+    /// `holds`, `does not hold`, or `no data`.
+    pub verdict: String,
+    /// Per compared arm: (arm, difference of means, sum of the standard errors).
+    pub margins: Vec<(String, f64, f64)>,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Experiment name.
+    pub name: String,
+    /// Figure of reference section 8.
+    pub figure: String,
+    /// The paper's claim.
+    pub claim: String,
+    /// Scale.
+    pub scale: String,
+    /// The scale's changes from the paper, as `key = value: reason`.
+    pub changes: Vec<String>,
+    /// The scale's budgets.
+    pub budgets: Vec<u64>,
+    /// Per arm.
+    pub arms: Vec<ArmSummary>,
+    /// The manifest's claims, checked.
+    pub checks: Vec<CheckResult>,
+    /// The machine.
+    pub machine: String,
+    /// The manifest file as given to `run`.
+    pub manifest_path: String,
+}
+
+/// Mean success over the curve's x range (trapezoidal), or its one value.
+fn auc(curve: &[(f64, f64)]) -> Option<f64> {
+    let (first, last) = (curve.first()?, curve.last()?);
+    if last.0 <= first.0 {
+        return Some(first.1);
+    }
+    let area: f64 = curve
+        .windows(2)
+        .map(|w| (w[1].0 - w[0].0) * (w[0].1 + w[1].1) / 2.0)
+        .sum();
+    Some(area / (last.0 - first.0))
+}
+
+fn seed_result(
+    kind: ArmKind,
+    dir: &Path,
+    seed: u64,
+    key: &str,
+    scale: &Scale,
+) -> Result<SeedResult> {
+    let rec = layout::read_run(dir, key, seed);
+    let xy: Vec<(f64, f64)> = match kind {
+        ArmKind::Train => match plot::read_curve(&dir.join("curve.csv")) {
+            Ok(c) => plot_xy(&c),
+            Err(_) => Vec::new(),
+        },
+        ArmKind::Plan | ArmKind::Idm => {
+            let path = dir.join(RESULT_FILE);
+            if path.exists() {
+                let v: serde_json::Value = layout::read_json(&path)?;
+                let s = v["success_rate"]
+                    .as_f64()
+                    .with_context(|| format!("{}: no success_rate", path.display()))?;
+                vec![(0.0, s), (scale.max_env_steps as f64, s)]
+            } else {
+                Vec::new()
+            }
+        }
+    };
+    let at_budgets = scale
+        .budgets
+        .iter()
+        .map(|b| plot::interpolate(&xy, *b as f64))
+        .collect();
+    Ok(SeedResult {
+        seed,
+        status: rec.status,
+        at_budgets,
+        final_success: xy.last().map(|p| p.1),
+        final_env_steps: xy.last().map(|p| p.0 as u64),
+        auc: auc(&xy),
+        wall_s: rec.wall_s,
+        curve: xy.iter().map(|&(x, y)| (x as u64, y)).collect(),
+    })
+}
+
+fn plot_xy(c: &Curve) -> Vec<(f64, f64)> {
+    plot::sorted_xy(c)
+}
+
+fn check(c: &Check, arms: &[ArmSummary]) -> CheckResult {
+    let pick = |a: &ArmSummary| match c.metric {
+        Metric::Final => a.final_success,
+        Metric::Auc => a.auc,
+        Metric::Early => a.at_budgets.first().copied().flatten(),
+    };
+    let find = |k: &str| arms.iter().find(|a| a.key == k);
+    let other = find(&c.other).and_then(pick);
+    let mut margins = Vec::new();
+    for k in &c.arms {
+        if let (Some(a), Some(o)) = (find(k).and_then(pick), other) {
+            margins.push((k.clone(), a.mean - o.mean, a.sem + o.sem));
+        }
+    }
+    let verdict = if margins.is_empty() {
+        "no data"
+    } else if margins.iter().any(|(_, d, s)| d > s) {
+        "holds"
+    } else {
+        "does not hold"
+    };
+    CheckResult {
+        claim: c.claim.clone(),
+        metric: c.metric,
+        verdict: verdict.to_owned(),
+        margins,
+    }
+}
+
+/// Reads every run of the experiment in `dir` into a [`Summary`].
+pub fn summarise(dir: &Path) -> Result<Summary> {
+    let layout = Layout {
+        root: dir.to_path_buf(),
+    };
+    let rec: ExperimentRecord = layout::read_json(&layout.record()).with_context(|| {
+        format!(
+            "{}: not an experiment directory (no experiment.json)",
+            dir.display()
+        )
+    })?;
+    let m = Manifest::parse(&rec.manifest)?;
+    let scale = m.scale(&rec.scale)?.clone();
+    let seeds: Vec<u64> = (0..rec.seeds as u64)
+        .map(|s| scale.first_seed + s)
+        .collect();
+    let mut arms = Vec::new();
+    for a in m.arms.iter().filter(|a| scale.runs_arm(&a.key)) {
+        let results = seeds
+            .iter()
+            .map(|&s| seed_result(a.kind, &layout.run_dir(&a.key, s), s, &a.key, &scale))
+            .collect::<Result<Vec<_>>>()?;
+        let over = |f: &dyn Fn(&SeedResult) -> Option<f64>| {
+            stat(&results.iter().filter_map(f).collect::<Vec<_>>())
+        };
+        let at_budgets = (0..scale.budgets.len())
+            .map(|j| over(&|r: &SeedResult| r.at_budgets[j]))
+            .collect();
+        let walls: Vec<f64> = results.iter().map(|r| r.wall_s).collect();
+        arms.push(ArmSummary {
+            key: a.key.clone(),
+            label: a.label.clone(),
+            kind: a.kind,
+            at_budgets,
+            final_success: over(&|r: &SeedResult| r.final_success),
+            auc: over(&|r: &SeedResult| r.auc),
+            finished: results
+                .iter()
+                .filter(|r| r.status == RunStatus::Finished)
+                .count(),
+            wall_s_per_seed: walls.iter().sum::<f64>() / walls.len().max(1) as f64,
+            seeds: results,
+        });
+    }
+    let checks = m.checks.iter().map(|c| check(c, &arms)).collect();
+    Ok(Summary {
+        name: m.name.clone(),
+        figure: m.figure.clone(),
+        claim: m.claim.clone(),
+        scale: rec.scale.clone(),
+        changes: scale
+            .changes
+            .iter()
+            .map(|c| format!("{} = {}: {}", c.key, c.value, c.reason))
+            .collect(),
+        budgets: scale.budgets.clone(),
+        arms,
+        checks,
+        machine: rec.machine.clone(),
+        manifest_path: rec.manifest_path.clone(),
+    })
+}
+
+fn cell(s: &Option<Stat>) -> String {
+    match s {
+        Some(s) => format!("{:.3} ± {:.3}", s.mean, s.sem),
+        None => "-".into(),
+    }
+}
+
+fn steps(n: u64) -> String {
+    if n >= 1_000_000 && n % 100_000 == 0 {
+        format!("{}M", n as f64 / 1e6)
+    } else if n >= 1000 && n % 1000 == 0 {
+        format!("{}k", n / 1000)
+    } else {
+        n.to_string()
+    }
+}
+
+/// The Markdown report.
+pub fn markdown(s: &Summary) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Figure {}: {} ({} scale)\n",
+        s.figure, s.name, s.scale
+    );
+    let _ = writeln!(md, "Paper: {}\n", s.claim);
+    let _ = write!(md, "| arm | seeds (finished) |");
+    for b in &s.budgets {
+        let _ = write!(md, " success @ {} |", steps(*b));
+    }
+    let _ = writeln!(md, " final success | AUC | wall time per seed |");
+    let _ = writeln!(
+        md,
+        "|---|---|{}---|---|---|",
+        "---|".repeat(s.budgets.len())
+    );
+    for a in &s.arms {
+        let _ = write!(md, "| {} | {} ({}) |", a.label, a.seeds.len(), a.finished);
+        for b in &a.at_budgets {
+            let _ = write!(md, " {} |", cell(b));
+        }
+        let _ = writeln!(
+            md,
+            " {} | {} | {:.1} min |",
+            cell(&a.final_success),
+            cell(&a.auc),
+            a.wall_s_per_seed / 60.0
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nMean ± standard error of the mean over seeds; success of the deterministic policy on fresh test episodes. \
+         AUC: mean success over the evaluated range. Non-learning baselines are flat.\n"
+    );
+    if !s.checks.is_empty() {
+        let _ = writeln!(md, "## The paper's claims, checked\n");
+        for c in &s.checks {
+            let margins: Vec<String> = c
+                .margins
+                .iter()
+                .map(|(a, d, e)| format!("{a}: difference {d:+.3}, sum of s.e.m. {e:.3}"))
+                .collect();
+            let _ = writeln!(
+                md,
+                "- {} ({:?}): **{}** ({})",
+                c.claim,
+                c.metric,
+                c.verdict,
+                margins.join("; ")
+            );
+        }
+        let _ = writeln!(md);
+    }
+    if !s.changes.is_empty() {
+        let _ = writeln!(md, "## Changes from the paper at this scale\n");
+        for c in &s.changes {
+            let _ = writeln!(md, "- {c}");
+        }
+        let _ = writeln!(md);
+    }
+    let _ = writeln!(
+        md,
+        "Machine: {}. Manifest: `{}`.",
+        s.machine, s.manifest_path
+    );
+    md
+}
+
+/// The figure: one colour per arm, mean ± s.e.m. over seeds.
+pub fn figure(s: &Summary, out: &Path) -> Result<()> {
+    let series: Vec<Series> = s
+        .arms
+        .iter()
+        .filter(|a| a.seeds.iter().any(|r| !r.curve.is_empty()))
+        .map(|a| Series {
+            label: a.label.clone(),
+            runs: a
+                .seeds
+                .iter()
+                .filter(|r| !r.curve.is_empty())
+                .map(|r| (format!("seed {}", r.seed), to_curve(&r.curve)))
+                .collect(),
+            mean: true,
+        })
+        .collect();
+    plot::render_series(
+        &series,
+        out,
+        &format!("Figure {} ({} scale): success rate", s.figure, s.scale),
+    )?;
+    Ok(())
+}
+
+fn to_curve(xy: &[(u64, f64)]) -> Curve {
+    Curve {
+        points: xy
+            .iter()
+            .map(|&(x, y)| CurvePoint {
+                env_steps: x,
+                success_rate: y,
+                mean_return: 0.0,
+                weight_version: 0,
+                wall_time_s: 0.0,
+            })
+            .collect(),
+    }
+}
+
+/// Writes `report.md`, `summary.json` and `figure.png` into the experiment directory.
+pub fn write(dir: &Path) -> Result<Summary> {
+    let s = summarise(dir)?;
+    let layout = Layout {
+        root: dir.to_path_buf(),
+    };
+    std::fs::write(layout.report_md(), markdown(&s))?;
+    layout::write_json(&layout.summary(), &s)?;
+    if s.arms
+        .iter()
+        .any(|a| a.seeds.iter().any(|r| !r.curve.is_empty()))
+    {
+        figure(&s, &layout.figure())?;
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stat_is_the_mean_and_standard_error() {
+        let s = stat(&[0.2, 0.4, 0.9]).unwrap();
+        assert!((s.mean - 0.5).abs() < 1e-12);
+        let sd = ((0.09 + 0.01 + 0.16) / 2.0f64).sqrt();
+        assert!((s.sem - sd / 3f64.sqrt()).abs() < 1e-12);
+        assert_eq!(stat(&[0.7]).unwrap().sem, 0.0);
+        assert!(stat(&[]).is_none());
+    }
+
+    #[test]
+    fn auc_is_the_trapezoidal_mean() {
+        assert_eq!(auc(&[(0.0, 0.0), (10.0, 1.0)]), Some(0.5));
+        assert_eq!(auc(&[(10.0, 0.0), (20.0, 0.0), (30.0, 1.0)]), Some(0.25));
+        assert_eq!(auc(&[(5.0, 0.3)]), Some(0.3));
+        assert_eq!(auc(&[]), None);
+    }
+
+    #[test]
+    fn a_claim_holds_only_beyond_the_standard_errors() {
+        let arm = |key: &str, mean: f64, sem: f64| ArmSummary {
+            key: key.into(),
+            label: key.into(),
+            kind: ArmKind::Train,
+            seeds: vec![],
+            at_budgets: vec![Some(Stat { mean, sem, n: 3 })],
+            final_success: Some(Stat { mean, sem, n: 3 }),
+            auc: None,
+            finished: 3,
+            wall_s_per_seed: 0.0,
+        };
+        let c = Check {
+            claim: "a above b".into(),
+            arms: vec!["a".into()],
+            other: "b".into(),
+            metric: Metric::Final,
+        };
+        let r = check(&c, &[arm("a", 0.8, 0.05), arm("b", 0.6, 0.05)]);
+        assert_eq!(r.verdict, "holds");
+        let r = check(&c, &[arm("a", 0.65, 0.05), arm("b", 0.6, 0.05)]);
+        assert_eq!(r.verdict, "does not hold");
+        let c = Check {
+            metric: Metric::Auc,
+            ..c
+        };
+        assert_eq!(
+            check(&c, &[arm("a", 0.9, 0.0), arm("b", 0.1, 0.0)]).verdict,
+            "no data"
+        );
+    }
+}

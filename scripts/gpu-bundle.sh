@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# Prepares, on a machine with Rust and network, what scripts/gpu-experiments.sh
+# needs on a GPU host that has neither (only an installed PyTorch with CUDA):
+#
+#   .gpu/bundle.tar.xz  stripped release binaries (l2e, l2e-planner, l2e-replay,
+#                       l2e-actor) and the learner (l2e-learner) with its test
+#                       binaries, built against the GPU host's PyTorch version
+#                       (default 2.11.0), whose libraries they use there
+#   .gpu/whl/           Stable-Baselines3 and Gymnasium wheels for the anchor
+#   .gpu/anchors/       the SB3 anchor script (../shared does not travel)
+#
+#   bash scripts/gpu-bundle.sh [TORCH_VERSION]
+#
+# Then, on the GPU host, from the repository root (carry .gpu):
+#   bash scripts/gpu-experiments.sh
+#
+# tch 0.26 is made for libtorch 2.13; building it against an older libtorch's
+# headers needs LIBTORCH_BYPASS_VERSION_CHECK and works while the C++ API it
+# calls exists there (the build fails loudly otherwise). libtorch_cuda's own
+# CUDA libraries are not present at link time here; they are resolved on the
+# GPU host from PyTorch's install, so undefined symbols of shared libraries are
+# allowed at link time.
+set -euo pipefail
+source "$(dirname "$0")/env.sh"
+cd "$(dirname "$0")/.."
+torch_version="${1:-2.11.0}"
+out=.gpu
+grep -qxF "/$out/" .git/info/exclude 2>/dev/null || echo "/$out/" >> .git/info/exclude
+mkdir -p "$out/whl" "$out/anchors"
+
+# 1. The host's libtorch (headers and libraries) from PyPI's torch wheel.
+torch_dir="$L2E_CACHE/torch-$torch_version"
+if [ ! -f "$torch_dir/.complete" ]; then
+    mkdir -p "$L2E_CACHE/wheels"
+    python3 -m pip download --quiet --no-deps --only-binary=:all: \
+        --python-version 3.12 --implementation cp \
+        --platform manylinux_2_28_x86_64 --platform manylinux2014_x86_64 \
+        -d "$L2E_CACHE/wheels" "torch==$torch_version"
+    wheel="$(ls "$L2E_CACHE"/wheels/torch-"$torch_version"-*.whl | head -n 1)"
+    tmp="$(mktemp -d "$L2E_CACHE/torch-unpack.XXXXXX")"
+    python3 -m zipfile -e "$wheel" "$tmp"
+    rm -rf "$torch_dir"
+    mv "$tmp/torch" "$torch_dir"
+    rm -rf "$tmp"
+    touch "$torch_dir/.complete"
+fi
+
+# 2. The learner and its tests against that libtorch (own target directory).
+gpu_target="$L2E_CACHE/target-gpu-$torch_version"
+learner_env=(env LIBTORCH="$torch_dir" LIBTORCH_BYPASS_VERSION_CHECK=1
+    CARGO_TARGET_DIR="$gpu_target"
+    RUSTFLAGS="-C link-arg=-Wl,--allow-shlib-undefined")
+"${learner_env[@]}" cargo build --release --locked -p l2e-learner --bin l2e-learner
+tests_json="$("${learner_env[@]}" cargo test --release --locked -p l2e-learner --no-run \
+    --message-format=json 2>/dev/null)"
+
+# 3. The binaries that do not link libtorch, from the ordinary release build.
+cargo build --release --locked --bin l2e --bin l2e-planner --bin l2e-replay --bin l2e-actor
+
+stage="$(mktemp -d)"
+trap 'rm -rf "$stage"' EXIT
+mkdir -p "$stage/bin" "$stage/tests"
+for b in l2e l2e-planner l2e-replay l2e-actor; do
+    cp "$CARGO_TARGET_DIR/release/$b" "$stage/bin/"
+done
+cp "$gpu_target/release/l2e-learner" "$stage/bin/"
+echo "$tests_json" | python3 -c '
+import json, shutil, sys, os
+for line in sys.stdin:
+    try:
+        m = json.loads(line)
+    except ValueError:
+        continue
+    if m.get("reason") == "compiler-artifact" and m.get("executable") and m["profile"]["test"]:
+        name = m["target"]["name"] + ("-unit" if m["target"]["kind"] == ["lib"] else "")
+        shutil.copy(m["executable"], os.path.join(sys.argv[1], name))
+' "$stage/tests"
+strip "$stage"/bin/* "$stage"/tests/*
+echo "$torch_version" > "$stage/torch-version"
+tar -C "$stage" -cJf "$out/bundle.tar.xz" .
+
+# 4. The Stable-Baselines3 anchor and its wheels (the host has torch, numpy, pandas, matplotlib).
+cp ../shared/anchors/sb3_sac_updates.py "$out/anchors/"
+python3 -m pip download --quiet --no-deps --only-binary=:all: --python-version 3.12 \
+    --implementation cp --platform manylinux_2_28_x86_64 --platform manylinux2014_x86_64 \
+    -d "$out/whl" stable-baselines3==2.7.0 gymnasium==1.2.0 cloudpickle==3.1.1 \
+    farama-notifications==0.0.4
+size="$(du -sm "$out" | cut -f1)"
+echo "gpu bundle: $(du -sh "$out/bundle.tar.xz" | cut -f1) binaries, ${size} MiB in $out (at most 64 MiB travel)"
+if [ "$size" -gt 60 ]; then
+    echo "gpu bundle: $out is too large to carry" >&2
+    exit 1
+fi
