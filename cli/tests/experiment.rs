@@ -58,7 +58,7 @@ budget_reason = "not run here"
 seeds = 2
 max_env_steps = 8000
 eval_interval = 2000
-budgets = [2000, 4000, 8000]
+budgets = [4000, 6000, 8000]
 budget_reason = "a test"
 
 [[scale.cpu.change]]
@@ -255,7 +255,7 @@ fn run_interrupt_resume_and_report_match_the_curves() {
             interp(&c, 4000.0)
         })
         .collect();
-    let got = arms[0]["at_budgets"][1]["mean"].as_f64().unwrap();
+    let got = arms[0]["at_budgets"][0]["mean"].as_f64().unwrap();
     assert!((got - mean(&at2k)).abs() < 1e-9);
     let row = format!(
         "| L2E S^bias_{{10,100}} | 2 (2) | {:.3} ± ",

@@ -44,11 +44,11 @@ pub struct SeedResult {
     pub status: RunStatus,
     /// Success at each budget of the scale (`None` where the curve does not reach it).
     pub at_budgets: Vec<Option<f64>>,
-    /// Success at the last evaluation.
+    /// Success at the last evaluation of a finished run.
     pub final_success: Option<f64>,
     /// Environment transitions of the last evaluation.
     pub final_env_steps: Option<u64>,
-    /// Mean success over the evaluated range (trapezoidal area / range).
+    /// Mean success over the evaluated range of a finished run (trapezoidal area / range).
     pub auc: Option<f64>,
     /// Wall seconds over all launches.
     pub wall_s: f64,
@@ -75,8 +75,8 @@ pub struct ArmSummary {
     pub auc: Option<Stat>,
     /// Seeds whose run finished.
     pub finished: usize,
-    /// Mean wall seconds per seed.
-    pub wall_s_per_seed: f64,
+    /// Mean wall seconds per finished seed.
+    pub wall_s_per_seed: Option<f64>,
 }
 
 /// A claim of the manifest, checked.
@@ -161,13 +161,15 @@ fn seed_result(
         .iter()
         .map(|b| plot::interpolate(&xy, *b as f64))
         .collect();
+    // a run still going has no final success or area yet, only its budgets so far
+    let finished = rec.status == RunStatus::Finished;
     Ok(SeedResult {
         seed,
         status: rec.status,
         at_budgets,
-        final_success: xy.last().map(|p| p.1),
+        final_success: xy.last().filter(|_| finished).map(|p| p.1),
         final_env_steps: xy.last().map(|p| p.0 as u64),
-        auc: auc(&xy),
+        auc: auc(&xy).filter(|_| finished),
         wall_s: rec.wall_s,
         curve: xy.iter().map(|&(x, y)| (x as u64, y)).collect(),
     })
@@ -234,7 +236,11 @@ pub fn summarise(dir: &Path) -> Result<Summary> {
         let at_budgets = (0..scale.budgets.len())
             .map(|j| over(&|r: &SeedResult| r.at_budgets[j]))
             .collect();
-        let walls: Vec<f64> = results.iter().map(|r| r.wall_s).collect();
+        let walls: Vec<f64> = results
+            .iter()
+            .filter(|r| r.status == RunStatus::Finished)
+            .map(|r| r.wall_s)
+            .collect();
         arms.push(ArmSummary {
             key: a.key.clone(),
             label: a.label.clone(),
@@ -246,7 +252,8 @@ pub fn summarise(dir: &Path) -> Result<Summary> {
                 .iter()
                 .filter(|r| r.status == RunStatus::Finished)
                 .count(),
-            wall_s_per_seed: walls.iter().sum::<f64>() / walls.len().max(1) as f64,
+            wall_s_per_seed: (!walls.is_empty())
+                .then(|| walls.iter().sum::<f64>() / walls.len() as f64),
             seeds: results,
         });
     }
@@ -269,17 +276,27 @@ pub fn summarise(dir: &Path) -> Result<Summary> {
     })
 }
 
-fn cell(s: &Option<Stat>) -> String {
+/// `mean ± sem`, with the number of seeds behind it when fewer than `seeds`.
+fn cell(s: &Option<Stat>, seeds: usize) -> String {
     match s {
+        Some(s) if s.n < seeds => format!("{:.3} ± {:.3} (n={})", s.mean, s.sem, s.n),
         Some(s) => format!("{:.3} ± {:.3}", s.mean, s.sem),
         None => "-".into(),
     }
 }
 
+fn metric_name(m: Metric) -> &'static str {
+    match m {
+        Metric::Final => "final success",
+        Metric::Early => "success at the first budget",
+        Metric::Auc => "area under the curve",
+    }
+}
+
 fn steps(n: u64) -> String {
-    if n >= 1_000_000 && n % 100_000 == 0 {
+    if n >= 1_000_000 && n.is_multiple_of(100_000) {
         format!("{}M", n as f64 / 1e6)
-    } else if n >= 1000 && n % 1000 == 0 {
+    } else if n >= 1000 && n.is_multiple_of(1000) {
         format!("{}k", n / 1000)
     } else {
         n.to_string()
@@ -306,22 +323,25 @@ pub fn markdown(s: &Summary) -> String {
         "---|".repeat(s.budgets.len())
     );
     for a in &s.arms {
-        let _ = write!(md, "| {} | {} ({}) |", a.label, a.seeds.len(), a.finished);
+        let n = a.seeds.len();
+        let _ = write!(md, "| {} | {} ({}) |", a.label, n, a.finished);
         for b in &a.at_budgets {
-            let _ = write!(md, " {} |", cell(b));
+            let _ = write!(md, " {} |", cell(b, n));
         }
         let _ = writeln!(
             md,
-            " {} | {} | {:.1} min |",
-            cell(&a.final_success),
-            cell(&a.auc),
-            a.wall_s_per_seed / 60.0
+            " {} | {} | {} |",
+            cell(&a.final_success, n),
+            cell(&a.auc, n),
+            a.wall_s_per_seed
+                .map_or_else(|| "-".into(), |w| format!("{:.1} min", w / 60.0))
         );
     }
     let _ = writeln!(
         md,
-        "\nMean ± standard error of the mean over seeds; success of the deterministic policy on fresh test episodes. \
-         AUC: mean success over the evaluated range. Non-learning baselines are flat.\n"
+        "\nMean ± standard error of the mean over seeds (n = seeds behind a cell when fewer); success of the \
+         deterministic policy on fresh test episodes. Final success and AUC (mean success over the evaluated \
+         range) count finished runs only. Non-learning baselines are flat.\n"
     );
     if !s.checks.is_empty() {
         let _ = writeln!(md, "## The paper's claims, checked\n");
@@ -333,9 +353,9 @@ pub fn markdown(s: &Summary) -> String {
                 .collect();
             let _ = writeln!(
                 md,
-                "- {} ({:?}): **{}** ({})",
+                "- {} ({}): **{}** ({})",
                 c.claim,
-                c.metric,
+                metric_name(c.metric),
                 c.verdict,
                 margins.join("; ")
             );
@@ -447,7 +467,7 @@ mod tests {
             final_success: Some(Stat { mean, sem, n: 3 }),
             auc: None,
             finished: 3,
-            wall_s_per_seed: 0.0,
+            wall_s_per_seed: None,
         };
         let c = Check {
             claim: "a above b".into(),
