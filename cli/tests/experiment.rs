@@ -1,26 +1,11 @@
 //! `l2e experiment` end to end: a tiny manifest (a learning arm and plan execution, 2 seeds each, two clusters at once) through `run`, interrupted by a signal and resumed, then `report`'s table, summary and figure checked against the runs' own curves and results.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::{bin_dir, l2e, repo};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn l2e() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_l2e"))
-}
-
-fn bin_dir() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_l2e"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
 
 const MANIFEST: &str = r#"
 version = 1

@@ -1,20 +1,12 @@
 //! Fault tests on a running `l2e up` cluster: SIGKILL an actor, the replay shard, the learner and the planner in turn while training runs; each is restarted on its address, training goes on (environment steps and updates keep rising), the shard keeps every acknowledged episode (restored from its log), and the learner resumes from its checkpoint.
 
+mod common;
+
+use common::{bin_dir, l2e};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn l2e() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_l2e"))
-}
-
-fn bin_dir() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_l2e"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
 
 fn services(run_dir: &Path) -> Option<Value> {
     serde_json::from_str(&std::fs::read_to_string(run_dir.join("services.json")).ok()?).ok()

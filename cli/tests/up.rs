@@ -1,26 +1,11 @@
 //! `l2e up` end to end: the maze smoke run on loopback stops by itself at `--max-env-steps` with exit 0 and leaves a learning curve and its plot; `l2e status --run-dir` answers for every role while it runs; `--resume` continues the run.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+mod common;
+
+use common::{bin_dir, l2e, repo};
+use std::path::Path;
+use std::process::Stdio;
 use std::time::{Duration, Instant};
-
-fn l2e() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_l2e"))
-}
-
-fn bin_dir() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_l2e"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
 
 /// `l2e status --run-dir --json` rows that answer SERVING.
 fn serving(run_dir: &Path) -> Vec<serde_json::Value> {
