@@ -292,6 +292,10 @@ impl Experiment {
         let p = &self.plans[i];
         format!("{} s{}", self.manifest.arms[p.arm].key, p.seed)
     }
+    fn log(&self, i: usize) -> PathBuf {
+        let p = &self.plans[i];
+        self.layout.run_log(&self.manifest.arms[p.arm].key, p.seed)
+    }
     fn budget(&self, i: usize) -> u64 {
         match self.kind(i) {
             ArmKind::Train => self.plans[i].config.run().max_env_steps.unwrap_or(0),
@@ -363,118 +367,69 @@ pub fn run(opts: &RunOptions) -> Result<Outcome> {
     drive(&mut exp, opts)
 }
 
-fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
-    // a worker thread, not a current-thread runtime: the connections of the
-    // status polls close as soon as a poll ends, not at the next poll, so a
-    // draining service's graceful shutdown never waits on one
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()?;
-    let (sig_tx, mut sig_rx) = tokio::sync::oneshot::channel::<()>();
-    rt.spawn(async move {
-        l2e_core::shutdown::signal().await;
-        let _ = sig_tx.send(());
-    });
-    let tty = std::io::stderr().is_terminal();
-    let mut queue: std::collections::VecDeque<usize> = (0..exp.plans.len())
-        .filter(|&i| exp.status[i] != RunStatus::Finished)
-        .collect();
-    let (total, already) = (exp.plans.len(), total_finished(exp));
-    eprintln!(
-        "l2e experiment: {} ({}), scale {}: {total} runs, {already} finished before, {} to run, {} at a time; out {}",
-        exp.manifest.name,
-        exp.manifest.figure,
-        opts.scale,
-        queue.len(),
-        opts.jobs,
-        exp.layout.root.display()
-    );
-    let mut jobs: Vec<Job> = Vec::new();
-    let mut failed = 0;
-    let started = Instant::now();
-    let start_steps = steps_done(exp, &[]);
-    let mut last_line = Instant::now() - Duration::from_secs(3600);
-    let mut interrupted = false;
-    loop {
-        if sig_rx.try_recv().is_ok() {
-            interrupted = true;
-            eprintln!(
-                "\nl2e experiment: signal received, draining every run (a second one exits at once)"
-            );
-            break;
-        }
-        while jobs.len() < opts.jobs.max(1)
-            && let Some(i) = queue.pop_front()
+/// The runs of one invocation: what is queued and what is running.
+struct Jobs {
+    queue: std::collections::VecDeque<usize>,
+    running: Vec<Job>,
+    failed: usize,
+}
+
+impl Jobs {
+    /// Starts queued runs until `jobs` are running.
+    fn fill(&mut self, exp: &Experiment, opts: &RunOptions) -> Result<()> {
+        while self.running.len() < opts.jobs.max(1)
+            && let Some(i) = self.queue.pop_front()
         {
             let (mut cmd, prep) = command(&exp.manifest, &exp.plans[i], &exp.layout, opts)?;
-            let p = &exp.plans[i];
-            let log = exp.layout.run_log(&exp.manifest.arms[p.arm].key, p.seed);
-            let child = spawn(&mut cmd, &log)?;
-            jobs.push(Job {
+            let child = spawn(&mut cmd, &exp.log(i))?;
+            self.running.push(Job {
                 index: i,
                 child,
                 started: Instant::now(),
                 prep,
             });
         }
-        let mut k = 0;
-        while k < jobs.len() {
-            match jobs[k].child.try_wait()? {
-                Some(code) => {
-                    let job = jobs.swap_remove(k);
-                    let i = job.index;
-                    if job.prep && code.success() {
-                        queue.push_front(i);
-                        continue;
-                    }
-                    let ok = is_finished(exp.kind(i), &exp.dir(i));
-                    let status = if ok {
-                        RunStatus::Finished
-                    } else {
-                        RunStatus::Failed
-                    };
-                    if !ok {
-                        failed += 1;
-                        let p = &exp.plans[i];
-                        eprintln!(
-                            "\nl2e experiment: {} failed ({code}); see {}",
-                            exp.name(i),
-                            exp.layout
-                                .run_log(&exp.manifest.arms[p.arm].key, p.seed)
-                                .display()
-                        );
-                    }
-                    exp.record(i, status, job.started.elapsed().as_secs_f64())?;
-                }
-                None => k += 1,
-            }
-        }
-        if jobs.is_empty() && queue.is_empty() {
-            break;
-        }
-        let now = Instant::now();
-        let every = if tty { 2.0 } else { opts.progress_every_s };
-        if now.duration_since(last_line).as_secs_f64() >= every {
-            let lives: Vec<(usize, Live)> = jobs
-                .iter()
-                .map(|j| (j.index, rt.block_on(live_of(&exp.dir(j.index)))))
-                .collect();
-            let line = progress_line(exp, &lives, failed, started, start_steps);
-            if tty {
-                eprint!("\r\x1b[2K{line}");
-            } else {
-                eprintln!("{line}");
-            }
-            last_line = now;
-        }
-        std::thread::sleep(Duration::from_millis(500));
+        Ok(())
     }
-    if interrupted {
-        for j in &jobs {
+
+    /// Records the runs that ended: finished, failed, or a VAE training done
+    /// (the run itself goes to the front of the queue).
+    fn reap(&mut self, exp: &mut Experiment) -> Result<()> {
+        let mut k = 0;
+        while k < self.running.len() {
+            let Some(code) = self.running[k].child.try_wait()? else {
+                k += 1;
+                continue;
+            };
+            let job = self.running.swap_remove(k);
+            let i = job.index;
+            if job.prep && code.success() {
+                self.queue.push_front(i);
+                continue;
+            }
+            let status = if is_finished(exp.kind(i), &exp.dir(i)) {
+                RunStatus::Finished
+            } else {
+                self.failed += 1;
+                eprintln!(
+                    "\nl2e experiment: {} failed ({code}); see {}",
+                    exp.name(i),
+                    exp.log(i).display()
+                );
+                RunStatus::Failed
+            };
+            exp.record(i, status, job.started.elapsed().as_secs_f64())?;
+        }
+        Ok(())
+    }
+
+    /// SIGTERM to every running run (each `l2e up` drains), then records each
+    /// as interrupted (or finished, if it got there first).
+    fn drain(self, exp: &mut Experiment) -> Result<()> {
+        for j in &self.running {
             crate::cmd::up::procs::signal(j.child.id(), libc::SIGTERM);
         }
-        for mut j in jobs {
+        for mut j in self.running {
             let _ = j.child.wait();
             let i = j.index;
             let status = if is_finished(exp.kind(i), &exp.dir(i)) {
@@ -484,6 +439,83 @@ fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
             };
             exp.record(i, status, j.started.elapsed().as_secs_f64())?;
         }
+        Ok(())
+    }
+}
+
+/// Completes on the first ctrl-c or SIGTERM (a second exits at once).
+fn signal_receiver(rt: &tokio::runtime::Runtime) -> tokio::sync::oneshot::Receiver<()> {
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    rt.spawn(async move {
+        l2e_core::shutdown::signal().await;
+        let _ = tx.send(());
+    });
+    rx
+}
+
+fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
+    // a worker thread, not a current-thread runtime: the connections of the
+    // status polls close as soon as a poll ends, not at the next poll, so a
+    // draining service's graceful shutdown never waits on one
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()?;
+    let mut signal = signal_receiver(&rt);
+    let tty = std::io::stderr().is_terminal();
+    let mut jobs = Jobs {
+        queue: (0..exp.plans.len())
+            .filter(|&i| exp.status[i] != RunStatus::Finished)
+            .collect(),
+        running: Vec::new(),
+        failed: 0,
+    };
+    eprintln!(
+        "l2e experiment: {} ({}), scale {}: {} runs, {} finished before, {} to run, {} at a time; out {}",
+        exp.manifest.name,
+        exp.manifest.figure,
+        opts.scale,
+        exp.plans.len(),
+        total_finished(exp),
+        jobs.queue.len(),
+        opts.jobs,
+        exp.layout.root.display()
+    );
+    let started = Instant::now();
+    let start_steps = steps_done(exp, &[]);
+    let mut last_line = Instant::now() - Duration::from_secs(3600);
+    let every = if tty { 2.0 } else { opts.progress_every_s };
+    let interrupted = loop {
+        if signal.try_recv().is_ok() {
+            eprintln!(
+                "\nl2e experiment: signal received, draining every run (a second one exits at once)"
+            );
+            break true;
+        }
+        jobs.fill(exp, opts)?;
+        jobs.reap(exp)?;
+        if jobs.running.is_empty() && jobs.queue.is_empty() {
+            break false;
+        }
+        if last_line.elapsed().as_secs_f64() >= every {
+            let lives: Vec<(usize, Live)> = jobs
+                .running
+                .iter()
+                .map(|j| (j.index, rt.block_on(live_of(&exp.dir(j.index)))))
+                .collect();
+            let line = progress_line(exp, &lives, jobs.failed, started, start_steps);
+            if tty {
+                eprint!("\r\x1b[2K{line}");
+            } else {
+                eprintln!("{line}");
+            }
+            last_line = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    let failed = jobs.failed;
+    if interrupted {
+        jobs.drain(exp)?;
     }
     let finished = total_finished(exp);
     eprintln!(
