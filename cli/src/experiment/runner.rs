@@ -5,7 +5,6 @@ use super::manifest::{ArmKind, Manifest, RunPlan};
 use anyhow::{Context, Result, bail};
 use std::fs::File;
 use std::io::IsTerminal;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -153,17 +152,9 @@ fn spawn(cmd: &mut Command, log: &Path) -> Result<Child> {
         .with_context(|| format!("opening {}", log.display()))?;
     cmd.stdin(Stdio::null())
         .stdout(file.try_clone()?)
-        .stderr(file)
-        // own process group: the runner alone decides when a run drains
-        .process_group(0);
-    // SAFETY: prctl is async-signal-safe; it only makes the child get SIGTERM
-    // (and drain) when the runner dies.
-    unsafe {
-        cmd.pre_exec(|| {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-            Ok(())
-        });
-    }
+        .stderr(file);
+    // the runner alone decides when a run drains
+    crate::cmd::up::procs::supervised(cmd);
     cmd.spawn()
         .with_context(|| format!("starting {:?}", cmd.get_program()))
 }

@@ -37,6 +37,27 @@ pub struct Proc {
     pub restarts: u32,
 }
 
+/// Makes `cmd` a supervised child: its own process group (a terminal's ctrl-c
+/// reaches the supervisor only, which drains its children in order), SIGTERM
+/// when the supervisor dies (so that none outlives it), and passive OpenMP
+/// waiting unless the user chose otherwise (libgomp's spinning worker threads
+/// starve the other processes of a local cluster: measured 2 instead of 300
+/// updates/s with two clusters on 2 cores).
+pub fn supervised(cmd: &mut Command) {
+    cmd.process_group(0);
+    if std::env::var_os("OMP_WAIT_POLICY").is_none() {
+        cmd.env("OMP_WAIT_POLICY", "PASSIVE");
+    }
+    // SAFETY: prctl is async-signal-safe; it only sets the signal the child
+    // gets when its parent dies.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        });
+    }
+}
+
 /// Starts `spec` and waits (up to `timeout`) for its `listening on ADDR` line.
 pub fn start(spec: &Spec, timeout: Duration) -> Result<Proc> {
     let log = File::options()
@@ -50,23 +71,8 @@ pub fn start(spec: &Spec, timeout: Duration) -> Result<Proc> {
         .args(&spec.args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
-        .stderr(log.try_clone()?)
-        // own process group: a terminal's ctrl-c reaches `l2e up` only, which drains in order
-        .process_group(0);
-    // libgomp's spinning worker threads starve the other services of a
-    // local cluster (measured: 2 instead of 300 updates/s with two clusters
-    // on 2 cores); passive waiting unless the user chose otherwise
-    if std::env::var_os("OMP_WAIT_POLICY").is_none() {
-        cmd.env("OMP_WAIT_POLICY", "PASSIVE");
-    }
-    // SAFETY: prctl is async-signal-safe; it only sets the signal the child
-    // gets when `l2e up` dies, so that no service outlives it.
-    unsafe {
-        cmd.pre_exec(|| {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-            Ok(())
-        });
-    }
+        .stderr(log.try_clone()?);
+    supervised(&mut cmd);
     let mut child = cmd
         .spawn()
         .with_context(|| format!("starting {} ({})", spec.instance, spec.bin.display()))?;
