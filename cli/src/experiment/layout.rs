@@ -134,18 +134,13 @@ pub fn read_run(dir: &Path, arm: &str, seed: u64) -> RunRecord {
 /// This machine in one line: kernel, CPU model, cores, and the libtorch CPU
 /// capability that was forced, if any.
 pub fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_owned())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let avx512 = std::fs::read_to_string("/proc/cpuinfo")
-        .map(|t| t.contains(" avx512f"))
-        .unwrap_or(false);
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let cpu = info
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split(':').nth(1))
+        .map_or_else(|| "unknown CPU".into(), |s| s.trim().to_owned());
+    let avx512 = info.contains(" avx512f");
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!(
         "{cpu}, {cores} cores, {}, {} {}",

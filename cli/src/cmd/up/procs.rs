@@ -41,8 +41,8 @@ pub struct Proc {
 /// reaches the supervisor only, which drains its children in order), SIGTERM
 /// when the supervisor dies (so that none outlives it), and passive OpenMP
 /// waiting unless the user chose otherwise (libgomp's spinning worker threads
-/// starve the other processes of a local cluster: measured 2 instead of 300
-/// updates/s with two clusters on 2 cores).
+/// starve the other processes of a local cluster: measured 2 instead of about
+/// 200 updates/s with two clusters on 2 cores).
 pub fn supervised(cmd: &mut Command) {
     cmd.process_group(0);
     if std::env::var_os("OMP_WAIT_POLICY").is_none() {
