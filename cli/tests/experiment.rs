@@ -84,12 +84,17 @@ fn read_json(p: &Path) -> serde_json::Value {
 
 /// (env_steps, success_rate) rows of a curve.csv.
 fn curve(p: &Path) -> Vec<(f64, f64)> {
+    column(p, "success_rate")
+}
+
+/// (env_steps, `name`) rows of a curve.csv, sorted by env_steps.
+fn column(p: &Path, name: &str) -> Vec<(f64, f64)> {
     let text = std::fs::read_to_string(p).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let (xi, yi) = (
         header.iter().position(|h| *h == "env_steps").unwrap(),
-        header.iter().position(|h| *h == "success_rate").unwrap(),
+        header.iter().position(|h| *h == name).unwrap(),
     );
     let mut rows: Vec<(f64, f64)> = lines
         .filter(|l| !l.trim().is_empty())
@@ -249,6 +254,29 @@ fn run_interrupt_resume_and_report_match_the_curves() {
     assert!(md.contains(&row), "{md}");
     assert!(
         md.contains(&format!("{:.3} ± {:.3}", mean(&finals), sem)),
+        "{md}"
+    );
+    // the return table: each seed's last mean return, averaged, and the baseline's own
+    let returns: Vec<f64> = (0..2)
+        .map(|s| {
+            column(&seed_dir("l2e", s).join("curve.csv"), "mean_return")
+                .last()
+                .unwrap()
+                .1
+        })
+        .collect();
+    let got = arms[0]["final_return"]["mean"].as_f64().unwrap();
+    assert!((got - mean(&returns)).abs() < 1e-9, "{got} vs {returns:?}");
+    let plan_returns: Vec<f64> = (0..2)
+        .map(|s| {
+            read_json(&seed_dir("plan", s).join("result.json"))["mean_return"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect();
+    assert!(md.contains("## Progress before success: return under the plan"));
+    assert!(
+        md.contains(&format!("| plan execution | {:.3} ± ", mean(&plan_returns))),
         "{md}"
     );
     assert!(md.contains("l2e above plan execution"));

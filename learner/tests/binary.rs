@@ -155,7 +155,7 @@ async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints
 
     // SIGTERM: drain, checkpoint, exit 0
     let status = client
-        .status(pb::StatusRequest {})
+        .status(pb::StatusRequest::default())
         .await
         .unwrap()
         .into_inner();

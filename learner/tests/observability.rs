@@ -155,12 +155,12 @@ async fn a_tls_token_learner_trains_from_a_tls_token_shard_and_exports_metrics()
         .await
         .unwrap();
     let e = LearnerClient::new(channel.clone())
-        .status(pb::StatusRequest {})
+        .status(pb::StatusRequest::default())
         .await
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::Unauthenticated);
     let s = LearnerClient::with_interceptor(channel, client.interceptor())
-        .status(pb::StatusRequest {})
+        .status(pb::StatusRequest::default())
         .await
         .expect("with the token");
     assert_eq!(s.into_inner().role, pb::Role::Learner as i32);

@@ -59,7 +59,11 @@ async fn learner_client(addr: &str) -> LearnerClient<tonic::transport::Channel> 
 }
 
 async fn learner_status(c: &mut LearnerClient<tonic::transport::Channel>) -> pb::LearnerStatus {
-    let s = c.status(pb::StatusRequest {}).await.unwrap().into_inner();
+    let s = c
+        .status(pb::StatusRequest::default())
+        .await
+        .unwrap()
+        .into_inner();
     assert_eq!(s.role, pb::Role::Learner as i32);
     match s.detail {
         Some(pb::status::Detail::Learner(l)) => l,

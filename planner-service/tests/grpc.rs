@@ -392,7 +392,7 @@ async fn bad_requests_are_rejected_naming_the_field() {
     assert_eq!(plan_of(&results[0]).length, 50);
 
     let status = client
-        .status(pb::StatusRequest {})
+        .status(pb::StatusRequest::default())
         .await
         .unwrap()
         .into_inner();

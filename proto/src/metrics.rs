@@ -101,7 +101,7 @@ impl StatusSource for GrpcStatus {
     fn status(&self) -> Pin<Box<dyn Future<Output = Result<pb::Status, String>> + Send + '_>> {
         Box::pin(async move {
             let ch = self.channel.clone();
-            let req = pb::StatusRequest {};
+            let req = pb::StatusRequest::default();
             let reply = match self.role {
                 pb::Role::Planner => pb::planner_client::PlannerClient::new(ch).status(req).await,
                 pb::Role::Replay => pb::replay_client::ReplayClient::new(ch).status(req).await,

@@ -100,7 +100,9 @@ async fn status(addr: SocketAddr, client: &ClientSecurity) -> Result<pb::Status,
         .await
         .map_err(|e| tonic::Status::unavailable(format!("{e:?}")))?;
     let mut c = AgentClient::with_interceptor(channel, client.interceptor());
-    c.status(pb::StatusRequest {}).await.map(|r| r.into_inner())
+    c.status(pb::StatusRequest::default())
+        .await
+        .map(|r| r.into_inner())
 }
 
 async fn health(addr: SocketAddr, client: &ClientSecurity) -> Result<i32, tonic::Status> {
@@ -187,7 +189,7 @@ async fn a_client_without_the_token_is_refused_and_logged() {
             .await
             .unwrap(),
     );
-    c.status(pb::StatusRequest {})
+    c.status(pb::StatusRequest::default())
         .await
         .expect("authed channel");
 }

@@ -1,13 +1,10 @@
 //! The shard's configuration: the run configuration plus the shard's index, data directory, workers and limits.
 
 use crate::error::{Error, Result};
-use crate::validate::Limits;
+use crate::limits::Limits;
 use l2e_core::config::RunConfig;
-use l2e_core::relabel::MAX_HER_STEPS;
 use std::path::PathBuf;
 
-/// Default largest encoded episode (16 MiB: a 250-step pushing episode is about 20 KB).
-pub const DEFAULT_MAX_EPISODE_BYTES: usize = 16 << 20;
 /// Default relabelling workers.
 pub const DEFAULT_WORKERS: usize = 2;
 
@@ -22,7 +19,7 @@ pub struct ShardConfig {
     pub data_dir: Option<PathBuf>,
     /// Relabelling worker threads.
     pub workers: usize,
-    /// Size limits of one episode.
+    /// The bounds on what clients can make the shard hold.
     pub limits: Limits,
     /// TLS and the token check of the server (default: plain).
     pub security: l2e_proto::security::ServerSecurity,
@@ -36,10 +33,7 @@ impl ShardConfig {
             shard_id,
             data_dir: None,
             workers: DEFAULT_WORKERS,
-            limits: Limits {
-                max_steps: MAX_HER_STEPS,
-                max_episode_bytes: DEFAULT_MAX_EPISODE_BYTES,
-            },
+            limits: Limits::default(),
             security: l2e_proto::security::ServerSecurity::plain(),
         }
     }
@@ -72,11 +66,6 @@ impl ShardConfig {
                 reason: "workers must be >= 1".into(),
             });
         }
-        if self.limits.max_steps == 0 || self.limits.max_episode_bytes == 0 {
-            return Err(Error::Config {
-                reason: "episode limits must be >= 1".into(),
-            });
-        }
-        Ok(())
+        self.limits.validate()
     }
 }

@@ -14,6 +14,18 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+    /// A request past one of the shard's configured bounds (RESOURCE_EXHAUSTED).
+    #[error("{field}: {reason} (limit {limit}: {value})")]
+    Exhausted {
+        /// What the request asked for, for example `SampleRequest.batch_size`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+        /// The bound, as its flag is spelled (`--max-sample-streams`).
+        limit: &'static str,
+        /// The bound's value.
+        value: u64,
+    },
     /// A shard configuration that cannot serve.
     #[error("config: {reason}")]
     Config {
@@ -63,6 +75,21 @@ impl Error {
         }
     }
 
+    /// Shorthand for [`Error::Exhausted`].
+    pub fn exhausted(
+        field: impl Into<String>,
+        reason: impl Into<String>,
+        limit: &'static str,
+        value: impl TryInto<u64>,
+    ) -> Self {
+        Error::Exhausted {
+            field: field.into(),
+            reason: reason.into(),
+            limit,
+            value: value.try_into().unwrap_or(u64::MAX),
+        }
+    }
+
     /// Shorthand for [`Error::Internal`].
     pub fn internal(reason: impl Into<String>) -> Self {
         Error::Internal {
@@ -75,6 +102,7 @@ impl Error {
     pub fn ack_message(&self) -> String {
         let name = match self.code() {
             Code::InvalidArgument => "INVALID_ARGUMENT",
+            Code::ResourceExhausted => "RESOURCE_EXHAUSTED",
             Code::Unavailable => "UNAVAILABLE",
             _ => "INTERNAL",
         };
@@ -87,6 +115,7 @@ impl Error {
     pub fn code(&self) -> Code {
         match self {
             Error::InvalidArgument { .. } => Code::InvalidArgument,
+            Error::Exhausted { .. } => Code::ResourceExhausted,
             Error::Rpc(s) => s.code(),
             Error::Transport(_) => Code::Unavailable,
             Error::Config { .. }

@@ -7,10 +7,13 @@
 //! functions behind `l2e load` and the replay keys of `l2e bench`.
 
 pub mod bench;
+#[cfg(test)]
+mod bounds_tests;
 pub mod config;
 mod crc;
 pub mod error;
 mod fenwick;
+pub mod limits;
 pub mod load;
 pub mod rate;
 mod server;

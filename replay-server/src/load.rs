@@ -58,7 +58,10 @@ pub async fn fetch_status(endpoint: &str) -> Result<pb::Status> {
 /// [`fetch_status`] with TLS and the token of `security`.
 pub async fn fetch_status_with(endpoint: &str, security: &ClientSecurity) -> Result<pb::Status> {
     let mut client = connect_with(endpoint, security).await?;
-    Ok(client.status(pb::StatusRequest {}).await?.into_inner())
+    Ok(client
+        .status(pb::StatusRequest::default())
+        .await?
+        .into_inner())
 }
 
 /// A synthetic episode with the shapes `run` sets (scenario, plan length,

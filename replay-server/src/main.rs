@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use l2e_core::config::{ConfigSource, RunConfig};
 use l2e_core::telemetry::LogFormat;
-use l2e_replay::ShardConfig;
+use l2e_replay::{ShardConfig, limits};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -40,6 +40,53 @@ struct Args {
     metrics_listen: Option<String>,
     #[command(flatten)]
     security: l2e_proto::security::SecurityArgs,
+    #[command(flatten)]
+    limits: LimitArgs,
+}
+
+/// The bounds on what clients can make the shard hold (`l2e_replay::limits`).
+#[derive(clap::Args, Debug)]
+struct LimitArgs {
+    /// Largest encoded episode, in bytes.
+    #[arg(long, default_value_t = limits::DEFAULT_MAX_EPISODE_BYTES)]
+    max_episode_bytes: usize,
+    /// Longest actor id, in bytes.
+    #[arg(long, default_value_t = limits::DEFAULT_MAX_ID_BYTES)]
+    max_id_bytes: usize,
+    /// Most distinct actor ids the shard keeps idempotency keys for.
+    #[arg(long, default_value_t = limits::DEFAULT_MAX_ACTOR_IDS)]
+    max_actor_ids: usize,
+    /// Most sample streams open at once.
+    #[arg(long, default_value_t = limits::DEFAULT_MAX_SAMPLE_STREAMS)]
+    max_sample_streams: usize,
+    /// Largest batch one Sample request may ask for, in rows.
+    #[arg(long, default_value_t = limits::DEFAULT_MAX_SAMPLE_BATCH)]
+    max_sample_batch: u32,
+    /// Most bytes one sample stream holds prepared.
+    #[arg(long, default_value_t = limits::DEFAULT_MAX_SAMPLE_BUFFER_BYTES)]
+    max_sample_buffer_bytes: usize,
+    /// Most actors listed in a Status that names none.
+    #[arg(long, default_value_t = limits::DEFAULT_STATUS_MAX_ACTORS)]
+    status_max_actors: usize,
+    /// Seconds an insert stream may wait for its next message.
+    #[arg(long, default_value_t = limits::DEFAULT_IDLE_TIMEOUT.as_secs())]
+    idle_timeout_s: u64,
+}
+
+impl LimitArgs {
+    fn limits(&self) -> limits::Limits {
+        limits::Limits {
+            max_episode_bytes: self.max_episode_bytes,
+            max_id_bytes: self.max_id_bytes,
+            max_actor_ids: self.max_actor_ids,
+            max_sample_streams: self.max_sample_streams,
+            max_sample_batch: self.max_sample_batch,
+            max_sample_buffer_bytes: self.max_sample_buffer_bytes,
+            status_max_actors: self.status_max_actors,
+            idle_timeout: std::time::Duration::from_secs(self.idle_timeout_s),
+            ..limits::Limits::default()
+        }
+    }
 }
 
 fn load_config(args: &Args) -> Result<RunConfig> {
@@ -59,6 +106,7 @@ async fn main() -> Result<()> {
     config.workers = args.workers;
     config.data_dir = args.data_dir.clone();
     config.security = args.security.load()?;
+    config.limits = args.limits.limits();
     config.validate()?;
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await

@@ -98,12 +98,12 @@ impl RateLimiter {
         }
     }
 
-    /// Starts from restored contents at the centre of the band, as if the
-    /// learner had kept up exactly (sampled counts are not logged).
-    pub fn restore(&self, stored_real: u64) {
+    /// Starts from the restored count of environment steps at the centre of
+    /// the band, as if the learner had kept up exactly (sampled counts are not logged).
+    pub fn restore(&self, env_steps: u64) {
         let mut c = self.counts.lock().expect("limiter lock");
-        c.inserted = stored_real as f64;
-        c.sampled = (self.spi * (stored_real.saturating_sub(self.min_size)) as f64).max(0.0);
+        c.inserted = env_steps as f64;
+        c.sampled = (self.spi * (env_steps.saturating_sub(self.min_size)) as f64).max(0.0);
     }
 
     fn diff(&self, c: &Counts) -> f64 {
@@ -148,14 +148,17 @@ impl RateLimiter {
         self.wake();
     }
 
-    /// Waits until a batch of `rows` may be sampled (the shard stores at least
-    /// `min_size` real transitions, as `stored_real` reports, and the ratio
-    /// allows it) and counts it.
-    pub async fn acquire_sample(&self, rows: u64, min_size: u64, stored_real: impl Fn() -> u64) {
+    /// Waits until a batch of `rows` may be sampled (the shard has stored at
+    /// least `min_size` environment steps since the run began, as `env_steps`
+    /// reports, and the ratio allows it) and counts it. Warm-up counts steps
+    /// taken, not steps held, as the reference's `learning_starts` does: a
+    /// shard whose capacity holds fewer real transitions than `min_size` (a
+    /// strategy with many relabelled copies per episode) still warms up.
+    pub async fn acquire_sample(&self, rows: u64, min_size: u64, env_steps: impl Fn() -> u64) {
         let mut timer = None;
         loop {
             let notified = self.notify.notified();
-            if stored_real() >= min_size.max(self.min_size).max(1) {
+            if env_steps() >= min_size.max(self.min_size).max(1) {
                 let mut c = self.counts.lock().expect("limiter lock");
                 if !self.enabled || self.diff(&c) >= self.min_diff() {
                     c.sampled += rows as f64;
@@ -190,11 +193,11 @@ impl RateLimiter {
         }
     }
 
-    /// The protocol view, given the real transitions stored now.
-    pub fn state(&self, stored_real: u64) -> pb::RateLimiterState {
+    /// The protocol view, given the environment steps stored since the run began.
+    pub fn state(&self, env_steps: u64) -> pb::RateLimiterState {
         let c = *self.counts.lock().expect("limiter lock");
         let d = self.diff(&c);
-        let throttle = if stored_real < self.min_size.max(1) {
+        let throttle = if env_steps < self.min_size.max(1) {
             pb::Throttle::Warmup
         } else if !self.enabled {
             pb::Throttle::Open

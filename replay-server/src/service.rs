@@ -9,6 +9,7 @@ use l2e_proto::v1::replay_server::Replay;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
+use std::sync::atomic::AtomicUsize;
 use std::sync::atomic::Ordering::Relaxed;
 use std::time::Instant;
 use tokio::sync::{mpsc, oneshot};
@@ -18,10 +19,6 @@ use tracing::{debug, instrument, warn};
 
 /// Episodes of one insert stream in flight at once (relabelling or committing).
 pub const INSERT_IN_FLIGHT: usize = 8;
-/// Batches a sample stream prepares ahead of the client.
-pub const SAMPLE_PREFETCH: usize = 4;
-/// Largest batch a Sample request may ask for.
-pub const MAX_BATCH: u32 = 1 << 16;
 
 /// The Replay service of one shard.
 #[derive(Debug, Clone)]
@@ -29,6 +26,32 @@ pub struct ReplayService {
     shard: Arc<Shard>,
     workers: Arc<Workers>,
     started: Instant,
+    /// Sample streams open now (bounded by `--max-sample-streams`).
+    sample_streams: Arc<AtomicUsize>,
+}
+
+/// One open sample stream's place under `--max-sample-streams`, given back when the stream ends.
+struct StreamSlot(Arc<AtomicUsize>);
+
+impl StreamSlot {
+    fn take(open: &Arc<AtomicUsize>, max: usize) -> Result<StreamSlot, Error> {
+        open.fetch_update(Relaxed, Relaxed, |n| (n < max).then_some(n + 1))
+            .map(|_| StreamSlot(open.clone()))
+            .map_err(|n| {
+                Error::exhausted(
+                    "Sample",
+                    format!("{n} sample streams are open"),
+                    "--max-sample-streams",
+                    max,
+                )
+            })
+    }
+}
+
+impl Drop for StreamSlot {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Relaxed);
+    }
 }
 
 type AckResult = Result<pb::InsertAck, Status>;
@@ -40,6 +63,7 @@ impl ReplayService {
             shard,
             workers,
             started: Instant::now(),
+            sample_streams: Arc::new(AtomicUsize::new(0)),
         }
     }
 
@@ -72,10 +96,14 @@ impl ReplayService {
     }
 
     /// Submits one episode after the rate limiter lets it go; the receiver yields its ack.
+    /// An episode refused on arrival is answered at once and leaves nothing behind.
     async fn submit(&self, ep: pb::Episode) -> oneshot::Receiver<AckResult> {
         let shard = self.shard.clone();
         let steps = u64::from(ep.steps);
-        shard.note_received(&ep.actor_id, ep.sequence);
+        let arrival = match shard.arrive(&ep) {
+            Ok(a) => a,
+            Err(e) => return ready(self.rejected(ep.actor_id, ep.sequence, e)),
+        };
         shard.stats.limiter.acquire_insert(steps).await;
         shard.stats.queue_depth.fetch_add(1, Relaxed);
         self.workers.submit(move || {
@@ -85,11 +113,62 @@ impl ReplayService {
             if !matches!(r, Ok(crate::InsertResult { outcome: Outcome::Stored(_), .. })) {
                 shard.stats.limiter.refund_insert(steps);
             }
+            if matches!(r, Ok(crate::InsertResult { outcome: Outcome::Rejected(_), .. })) {
+                shard.forget_arrival(arrival);
+            }
             if let Err(e) = &r {
                 warn!(shard = shard.config().shard_id, actor = %actor, sequence = seq, error = %e, "insert failed");
             }
             Self::ack(&shard, actor, seq, r)
         })
+    }
+
+    /// The REJECTED ack of an episode refused before it reached a worker
+    /// (already counted). A refused actor id is not echoed back (it may be
+    /// the oversized part).
+    fn rejected(&self, actor_id: String, sequence: u64, e: Error) -> AckResult {
+        let id_ok = actor_id.len() <= self.shard.config().limits.max_id_bytes;
+        Self::ack(
+            &self.shard,
+            if id_ok { actor_id } else { String::new() },
+            sequence,
+            Ok(crate::InsertResult {
+                outcome: Outcome::Rejected(e),
+                stored_episodes: self.shard.stats.stored_episodes(),
+                stored_transitions: self.shard.stats.stored_real(),
+            }),
+        )
+    }
+
+    /// The next message of an insert stream: `Ok(None)` at its end, `Err`
+    /// with the status that ends it when it breaks a bound (a message over
+    /// the decoding limit, or none for `--idle-timeout-s`).
+    async fn next_insert(
+        &self,
+        input: &mut Streaming<pb::InsertEpisodesRequest>,
+    ) -> Result<Option<pb::InsertEpisodesRequest>, Status> {
+        let idle = self.shard.config().limits.idle_timeout;
+        match tokio::time::timeout(idle, input.message()).await {
+            Err(_) => Err(Error::exhausted(
+                "InsertEpisodes",
+                "no message arrived in time",
+                "--idle-timeout-s",
+                idle.as_secs(),
+            )
+            .into()),
+            Ok(Ok(m)) => Ok(m),
+            Ok(Err(status)) if status.code() == tonic::Code::OutOfRange => Err(Error::exhausted(
+                "InsertEpisodesRequest",
+                format!("the message is too large ({})", status.message()),
+                "MAX_MESSAGE_BYTES",
+                crate::MAX_MESSAGE_BYTES,
+            )
+            .into()),
+            Ok(Err(status)) => {
+                debug!(error = %status, "insert stream ended by the client");
+                Ok(None)
+            }
+        }
     }
 }
 
@@ -118,34 +197,20 @@ impl Replay for ReplayService {
         let this = self.clone();
         tokio::spawn(async move {
             loop {
-                let msg = match input.message().await {
-                    Ok(Some(m)) => m,
+                let rx = match this.next_insert(&mut input).await {
+                    Ok(Some(pb::InsertEpisodesRequest { episode: Some(ep) })) => {
+                        this.submit(ep).await
+                    }
+                    Ok(Some(pb::InsertEpisodesRequest { episode: None })) => {
+                        let missing = Error::invalid("InsertEpisodesRequest.episode", "is missing");
+                        this.shard.stats.reject(&missing);
+                        ready(this.rejected(String::new(), 0, missing))
+                    }
                     Ok(None) => break,
                     Err(status) => {
-                        debug!(error = %status, "insert stream ended by the client");
+                        // after the acks of everything before it, the stream ends with this status
+                        let _ = job_tx.send(ready(Err(status))).await;
                         break;
-                    }
-                };
-                let rx = match msg.episode {
-                    Some(ep) => this.submit(ep).await,
-                    None => {
-                        this.shard.stats.reject(&Error::invalid(
-                            "InsertEpisodesRequest.episode",
-                            "is missing",
-                        ));
-                        ready(Self::ack(
-                            &this.shard,
-                            String::new(),
-                            0,
-                            Ok(crate::InsertResult {
-                                outcome: Outcome::Rejected(Error::invalid(
-                                    "InsertEpisodesRequest.episode",
-                                    "is missing",
-                                )),
-                                stored_episodes: this.shard.stats.stored_episodes(),
-                                stored_transitions: this.shard.stats.stored_real(),
-                            }),
-                        ))
                     }
                 };
                 if job_tx.send(rx).await.is_err() {
@@ -168,7 +233,7 @@ impl Replay for ReplayService {
     }
 
     /// Streams batches drawn uniformly over all stored transitions, once the
-    /// shard stores `max(min_size, replay.min_size)` real transitions, paced
+    /// shard has stored `max(min_size, replay.min_size)` environment steps, paced
     /// by the rate limiter.
     #[instrument(skip_all, fields(shard = self.shard.config().shard_id, batch_size, seed))]
     async fn sample(
@@ -181,18 +246,27 @@ impl Replay for ReplayService {
         } else {
             req.batch_size
         };
-        if rows > MAX_BATCH {
-            return Err(Error::invalid(
+        let limits = &self.shard.config().limits;
+        if rows > limits.max_sample_batch {
+            return Err(Error::exhausted(
                 "SampleRequest.batch_size",
-                format!("{rows} exceeds the limit of {MAX_BATCH}"),
+                format!("{rows} rows are too many"),
+                "--max-sample-batch",
+                limits.max_sample_batch,
             )
             .into());
         }
+        let layout = self.shard.layout();
+        let bytes =
+            crate::limits::batch_bytes(rows as usize, layout.row_width(), layout.action_dim);
+        let prefetch = limits.sample_prefetch(bytes)?;
+        let slot = StreamSlot::take(&self.sample_streams, limits.max_sample_streams)?;
         tracing::Span::current().record("batch_size", rows);
         tracing::Span::current().record("seed", req.seed);
         let shard = self.shard.clone();
-        let (tx, rx) = mpsc::channel(SAMPLE_PREFETCH);
+        let (tx, rx) = mpsc::channel(prefetch);
         tokio::spawn(async move {
+            let _slot = slot;
             let mut rng =
                 ChaCha8Rng::seed_from_u64(req.seed ^ (u64::from(shard.config().shard_id) << 56));
             let mut buf = Batch::default();
@@ -201,7 +275,7 @@ impl Replay for ReplayService {
                 let s = shard.clone();
                 tokio::select! {
                     _ = tx.closed() => break,
-                    _ = shard.stats.limiter.acquire_sample(u64::from(rows), req.min_size, move || s.stored_real()) => {}
+                    _ = shard.stats.limiter.acquire_sample(u64::from(rows), req.min_size, move || s.stats.env_steps()) => {}
                 }
                 let s = shard.clone();
                 let job = tokio::task::spawn_blocking(move || {
@@ -248,11 +322,21 @@ impl Replay for ReplayService {
     #[instrument(skip_all, fields(shard = self.shard.config().shard_id))]
     async fn status(
         &self,
-        _request: Request<pb::StatusRequest>,
+        request: Request<pb::StatusRequest>,
     ) -> Result<Response<pb::Status>, Status> {
         let shard = self.shard.clone();
         let uptime = self.started.elapsed().as_secs_f64();
-        let status = tokio::task::spawn_blocking(move || shard.status(uptime))
+        let actor = request.into_inner().actor_id;
+        if actor.len() > shard.config().limits.max_id_bytes {
+            return Err(Error::exhausted(
+                "StatusRequest.actor_id",
+                format!("{} bytes are too many", actor.len()),
+                "--max-id-bytes",
+                shard.config().limits.max_id_bytes,
+            )
+            .into());
+        }
+        let status = tokio::task::spawn_blocking(move || shard.status(uptime, &actor))
             .await
             .map_err(|e| Status::internal(e.to_string()))?;
         Ok(Response::new(status))

@@ -81,6 +81,11 @@ pub struct Snapshot {
     /// Idempotency keys and insert counts per actor.
     #[prost(message, repeated, tag = "9")]
     pub keys: Vec<SnapshotKeys>,
+    /// Real transitions stored since the shard's first start, evicted ones
+    /// included (the run's environment steps; 0 in snapshots written before
+    /// this field).
+    #[prost(uint64, tag = "10")]
+    pub env_steps: u64,
 }
 
 fn snap_err(path: &Path, e: impl std::fmt::Display) -> Error {

@@ -43,6 +43,17 @@ pub struct Stats {
     actors: Mutex<HashMap<Arc<str>, u64>>,
 }
 
+/// The per-actor maps of one Status answer, and how many actors there are in all.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ActorMaps {
+    /// By actor id, the sequence after the highest received.
+    pub next_sequence: HashMap<String, u64>,
+    /// By actor id, episodes stored since start.
+    pub episodes: HashMap<String, u64>,
+    /// Distinct actor ids the shard knows.
+    pub known: u64,
+}
+
 impl Stats {
     /// Zero counters and the limiter of `run.replay()` (its batch units turned
     /// into transitions with `replay.batch_size`).
@@ -97,10 +108,17 @@ impl Stats {
             .or_default() += 1;
     }
 
-    /// Restore: per-actor insert counts and the store's contents.
-    pub fn restore(&self, counts: HashMap<Arc<str>, u64>, store: &Store) {
+    /// Restore: per-actor insert counts, the environment steps of a snapshot
+    /// (0 for a snapshot written before they were kept: the stored real
+    /// transitions stand in) and the store's contents.
+    pub fn restore(&self, counts: HashMap<Arc<str>, u64>, env_steps: u64, store: &Store) {
         self.inserted.store(counts.values().sum(), Relaxed);
-        self.env_steps.store(store.real(), Relaxed);
+        let steps = if env_steps > 0 {
+            env_steps
+        } else {
+            store.real()
+        };
+        self.env_steps.store(steps, Relaxed);
         self.evicted.store(store.evicted(), Relaxed);
         self.episodes.store(store.episodes_len() as u64, Relaxed);
         self.real.store(store.real(), Relaxed);
@@ -144,6 +162,10 @@ impl Stats {
     pub fn stored_real(&self) -> u64 {
         self.real.load(Relaxed)
     }
+    /// Real transitions stored since the run began (evicted ones included): the environment steps.
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps.load(Relaxed)
+    }
     /// Episodes stored.
     pub fn stored_episodes(&self) -> u64 {
         self.episodes.load(Relaxed)
@@ -165,7 +187,7 @@ impl Stats {
         v[i]
     }
 
-    /// The Status message.
+    /// The Status message (`actors`: the per-actor maps, already bounded).
     pub fn status(
         &self,
         uptime_seconds: f64,
@@ -173,7 +195,7 @@ impl Stats {
         pool_len: usize,
         strategy: Strategy,
         run: &RunConfig,
-        actor_next_sequence: HashMap<String, u64>,
+        actors: ActorMaps,
     ) -> pb::Status {
         let recent = self.recent.lock().expect("stats lock");
         let success = if recent.is_empty() {
@@ -182,13 +204,6 @@ impl Stats {
             recent.iter().filter(|&&s| s).count() as f64 / recent.len() as f64
         };
         drop(recent);
-        let actor_episodes = self
-            .actors
-            .lock()
-            .expect("stats lock")
-            .iter()
-            .map(|(k, v)| (k.to_string(), *v))
-            .collect();
         let replay = pb::ReplayStatus {
             shard_id: self.shard_id,
             episodes: store.episodes_len() as u64,
@@ -202,14 +217,15 @@ impl Stats {
             batches_served: self.batches_served.load(Relaxed),
             relabel_p50_ms: self.quantile(0.5),
             relabel_p99_ms: self.quantile(0.99),
-            rate_limiter: Some(self.limiter.state(store.real())),
+            rate_limiter: Some(self.limiter.state(self.env_steps())),
             recent_success_rate: success,
-            actor_episodes,
+            actor_episodes: actors.episodes,
             capacity_transitions: store.capacity(),
             relabel_queue_depth: self.queue_depth.load(Relaxed) as u32,
             plan_pool_size: pool_len as u64,
             strategy: strategy.to_string(),
-            actor_next_sequence,
+            actor_next_sequence: actors.next_sequence,
+            actors_known: actors.known,
         };
         let mem = store.memory();
         let waits = self.limiter.waits();

@@ -565,9 +565,14 @@ fn episodes_over_the_byte_limit_are_rejected() {
         .unwrap()
         .outcome
     {
-        Outcome::Rejected(crate::Error::InvalidArgument { field, reason }) => {
+        Outcome::Rejected(crate::Error::Exhausted {
+            field,
+            limit,
+            value,
+            ..
+        }) => {
             assert_eq!(field, "Episode");
-            assert!(reason.contains("limit of 200"), "{reason}");
+            assert_eq!((limit, value), ("--max-episode-bytes", 200));
         }
         other => panic!("{other:?}"),
     }
@@ -749,9 +754,9 @@ fn status_reports_where_each_actor_sequence_continues() {
             .unwrap();
     }
     // received but not yet stored (waiting for the rate limiter or a worker)
-    shard.note_received("c", 9);
-    shard.note_received("a", 1);
-    let st = shard.status(0.0);
+    shard.arrive(&maze_episode(&mut rng, "c", 9, 4)).unwrap();
+    shard.arrive(&maze_episode(&mut rng, "a", 1, 4)).unwrap();
+    let st = shard.status(0.0, "");
     let Some(pb::status::Detail::Replay(r)) = st.detail else {
         panic!("{st:?}")
     };

@@ -1,19 +1,10 @@
 //! Validation of inserted episodes: shapes, finite numbers, scenario, limits; every error names the field.
 
 use crate::error::{Error, Result};
+use crate::limits::Limits;
 use crate::store::Layout;
 use l2e_core::encoder::PlanEncoder;
 use l2e_proto::v1 as pb;
-use prost::Message as _;
-
-/// Size limits of one inserted episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Limits {
-    /// Most transitions T one episode may have.
-    pub max_steps: usize,
-    /// Most bytes one encoded episode may take.
-    pub max_episode_bytes: usize,
-}
 
 /// A validated episode, its arrays moved out of the message.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,18 +80,9 @@ pub fn validate(
     ep: pb::Episode,
     layout: &Layout,
     encoder: &PlanEncoder,
-    limits: Limits,
+    limits: &Limits,
 ) -> Result<Validated> {
-    let bytes = ep.encoded_len();
-    if bytes > limits.max_episode_bytes {
-        return Err(Error::invalid(
-            "Episode",
-            format!(
-                "{bytes} bytes exceed the limit of {}",
-                limits.max_episode_bytes
-            ),
-        ));
-    }
+    limits.check_arrival(&ep)?;
     let scenario = core_scenario(ep.scenario)?;
     if scenario != layout.scenario {
         return Err(Error::invalid(

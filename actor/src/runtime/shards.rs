@@ -34,7 +34,7 @@ impl ShardCounter {
     pub async fn env_steps(&mut self, episode_len: u64) -> Option<u64> {
         let mut total = 0u64;
         for (i, endpoint) in self.endpoints.iter().enumerate() {
-            let status = match ask(&mut self.clients[i], endpoint, self.timeout).await {
+            let status = match ask(&mut self.clients[i], endpoint, self.timeout, "").await {
                 Ok(s) => s,
                 Err(e) => {
                     self.clients[i] = None;
@@ -66,6 +66,7 @@ async fn ask(
     client: &mut Option<ReplayClient<crate::runtime::spool::Chan>>,
     endpoint: &str,
     timeout: Duration,
+    actor_id: &str,
 ) -> Result<pb::Status, String> {
     let c = match client {
         Some(c) => c,
@@ -75,7 +76,9 @@ async fn ask(
                 .map_err(|e| e.to_string())?,
         )),
     };
-    let mut req = tonic::Request::new(pb::StatusRequest {});
+    let mut req = tonic::Request::new(pb::StatusRequest {
+        actor_id: actor_id.to_owned(),
+    });
     req.set_timeout(timeout.min(Duration::from_secs(10)));
     c.status(req)
         .await
@@ -96,7 +99,7 @@ pub async fn next_sequence(
     let mut client = None;
     let mut wait = Duration::from_millis(100);
     for attempt in 1u64.. {
-        match ask(&mut client, endpoint, timeout).await {
+        match ask(&mut client, endpoint, timeout, actor_id).await {
             Ok(pb::Status {
                 detail: Some(pb::status::Detail::Replay(r)),
                 ..

@@ -209,7 +209,7 @@ pub async fn status(addr: &str) -> Result<pb::Status> {
         .connect_timeout(Duration::from_secs(2))
         .connect()
         .await?;
-    let mut req = tonic::Request::new(pb::StatusRequest {});
+    let mut req = tonic::Request::new(pb::StatusRequest::default());
     req.set_timeout(Duration::from_secs(5));
     // Agent and Replay share the Status method shape; ask through the right client.
     let mut agent = pb::agent_client::AgentClient::new(channel.clone());
@@ -217,7 +217,10 @@ pub async fn status(addr: &str) -> Result<pb::Status> {
         Ok(r) => Ok(r.into_inner()),
         Err(s) if s.code() == tonic::Code::Unimplemented => {
             let mut replay = pb::replay_client::ReplayClient::new(channel);
-            Ok(replay.status(pb::StatusRequest {}).await?.into_inner())
+            Ok(replay
+                .status(pb::StatusRequest::default())
+                .await?
+                .into_inner())
         }
         Err(s) => Err(s.into()),
     }

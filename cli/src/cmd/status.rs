@@ -95,7 +95,7 @@ pub(crate) async fn query_with(
 
 /// Asks the services in turn; the first that implements Status answers.
 async fn fetch_status(channel: AuthChannel) -> Result<pb::Status, String> {
-    let req = || pb::StatusRequest {};
+    let req = || pb::StatusRequest::default();
     macro_rules! ask {
         ($client:ty) => {
             match <$client>::new(channel.clone()).status(req()).await {

@@ -449,11 +449,9 @@ impl Manifest {
                 .set(&c.key, &value_text(&c.value))
                 .map_err(|e| invalid(format!("scale change[{j}] ({})", c.key), e.to_string()))?;
         }
-        for (k, v) in &arm.set {
-            source
-                .set(k, &value_text(v))
-                .map_err(|e| invalid(format!("arm[{i}].set.{k}"), e.to_string()))?;
-        }
+        source
+            .set_all(arm.set.iter().map(|(k, v)| (k.as_str(), value_text(v))))
+            .map_err(|(k, e)| invalid(format!("arm[{i}].set.{k}"), e.to_string()))?;
         let name = format!("{}-{}-{}-s{seed}", self.name, tag, arm.key);
         for (k, v) in [
             ("run.seed", seed.to_string()),
@@ -596,5 +594,39 @@ reason = "fits"
             }
         }
         assert_eq!(n, 8, "one manifest per figure of reference section 8");
+    }
+
+    #[test]
+    fn every_arm_runs_with_the_keys_it_sets_whatever_their_order() {
+        // `replay.strategy` drops n, m and k when set: set last (as a sorted map
+        // would), the arm would run the strategy's defaults instead of its own
+        let dir = Path::new(REPO).join("experiments");
+        let mut checked = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "toml") {
+                continue;
+            }
+            let m = Manifest::load(&path).unwrap();
+            for run in m.runs("paper", Some(1), Path::new(REPO), "t").unwrap() {
+                let resolved: toml::Table = run.config.to_toml_string().parse().unwrap();
+                for (key, want) in &m.arms[run.arm].set {
+                    let (section, name) = key.split_once('.').unwrap();
+                    let got = &resolved[section][name];
+                    let same = match (got, want) {
+                        (toml::Value::Float(g), toml::Value::Integer(w)) => *g == *w as f64,
+                        (g, w) => g == w,
+                    };
+                    assert!(
+                        same,
+                        "{}: arm {} sets {key} = {want}, runs with {got}",
+                        path.display(),
+                        m.arms[run.arm].key
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 30, "{checked}");
     }
 }

@@ -50,10 +50,16 @@ pub struct SeedResult {
     pub final_env_steps: Option<u64>,
     /// Mean success over the evaluated range of a finished run (trapezoidal area / range).
     pub auc: Option<f64>,
+    /// Mean return under the plan at the last evaluation of a finished run.
+    pub final_return: Option<f64>,
+    /// Mean return under the plan over the evaluated range of a finished run (trapezoidal area / range).
+    pub return_auc: Option<f64>,
     /// Wall seconds over all launches.
     pub wall_s: f64,
     /// The curve: (environment transitions, success rate).
     pub curve: Vec<(u64, f64)>,
+    /// The return curve: (environment transitions, mean return under the plan).
+    pub return_curve: Vec<(u64, f64)>,
 }
 
 /// One arm over its seeds.
@@ -73,6 +79,10 @@ pub struct ArmSummary {
     pub final_success: Option<Stat>,
     /// Over seeds.
     pub auc: Option<Stat>,
+    /// Over seeds.
+    pub final_return: Option<Stat>,
+    /// Over seeds.
+    pub return_auc: Option<Stat>,
     /// Seeds whose run finished.
     pub finished: usize,
     /// Mean wall seconds per finished seed.
@@ -138,21 +148,27 @@ fn seed_result(
     scale: &Scale,
 ) -> Result<SeedResult> {
     let rec = layout::read_run(dir, key, seed);
-    let xy: Vec<(f64, f64)> = match kind {
+    let (xy, ret) = match kind {
         ArmKind::Train => match plot::read_curve(&dir.join("curve.csv")) {
-            Ok(c) => plot_xy(&c),
-            Err(_) => Vec::new(),
+            Ok(c) => (
+                plot::sorted_xy(&c),
+                plot::sorted_xy_of(&c, |p| p.mean_return),
+            ),
+            Err(_) => (Vec::new(), Vec::new()),
         },
         ArmKind::Plan | ArmKind::Idm => {
             let path = dir.join(RESULT_FILE);
             if path.exists() {
                 let v: serde_json::Value = layout::read_json(&path)?;
-                let s = v["success_rate"]
-                    .as_f64()
-                    .with_context(|| format!("{}: no success_rate", path.display()))?;
-                vec![(0.0, s), (scale.max_env_steps as f64, s)]
+                let number = |field: &str| {
+                    v[field]
+                        .as_f64()
+                        .with_context(|| format!("{}: no {field}", path.display()))
+                };
+                let flat = |y: f64| vec![(0.0, y), (scale.max_env_steps as f64, y)];
+                (flat(number("success_rate")?), flat(number("mean_return")?))
             } else {
-                Vec::new()
+                (Vec::new(), Vec::new())
             }
         }
     };
@@ -170,13 +186,12 @@ fn seed_result(
         final_success: xy.last().filter(|_| finished).map(|p| p.1),
         final_env_steps: xy.last().map(|p| p.0 as u64),
         auc: auc(&xy).filter(|_| finished),
+        final_return: ret.last().filter(|_| finished).map(|p| p.1),
+        return_auc: auc(&ret).filter(|_| finished),
         wall_s: rec.wall_s,
         curve: xy.iter().map(|&(x, y)| (x as u64, y)).collect(),
+        return_curve: ret.iter().map(|&(x, y)| (x as u64, y)).collect(),
     })
-}
-
-fn plot_xy(c: &Curve) -> Vec<(f64, f64)> {
-    plot::sorted_xy(c)
 }
 
 fn check(c: &Check, arms: &[ArmSummary]) -> CheckResult {
@@ -248,6 +263,8 @@ pub fn summarise(dir: &Path) -> Result<Summary> {
             at_budgets,
             final_success: over(&|r: &SeedResult| r.final_success),
             auc: over(&|r: &SeedResult| r.auc),
+            final_return: over(&|r: &SeedResult| r.final_return),
+            return_auc: over(&|r: &SeedResult| r.return_auc),
             finished: results
                 .iter()
                 .filter(|r| r.status == RunStatus::Finished)
@@ -343,6 +360,7 @@ pub fn markdown(s: &Summary) -> String {
          deterministic policy on fresh test episodes. Final success and AUC (mean success over the evaluated \
          range) count finished runs only. Non-learning baselines are flat.\n"
     );
+    return_table(&mut md, s);
     if !s.checks.is_empty() {
         let _ = writeln!(md, "## The paper's claims, checked\n");
         for c in &s.checks {
@@ -375,6 +393,29 @@ pub fn markdown(s: &Summary) -> String {
         s.machine, s.manifest_path
     );
     md
+}
+
+/// The second table: the mean return under the plan, which moves before success does.
+fn return_table(md: &mut String, s: &Summary) {
+    let _ = writeln!(md, "## Progress before success: return under the plan\n");
+    let _ = writeln!(md, "| arm | final return | mean return over the range |");
+    let _ = writeln!(md, "|---|---|---|");
+    for a in &s.arms {
+        let n = a.seeds.len();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} |",
+            a.label,
+            cell(&a.final_return, n),
+            cell(&a.return_auc, n)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nThe undiscounted return of the same test episodes under each episode's plan (the plan-shaped \
+         reward, the same for every arm whatever reward it trains on; an episode ends at the goal, so a success \
+         shortens it). Not a number of the paper: it shows progress where success is still near 0.\n"
+    );
 }
 
 /// The figure: one colour per arm, mean ± s.e.m. over seeds.
@@ -466,6 +507,8 @@ mod tests {
             at_budgets: vec![Some(Stat { mean, sem, n: 3 })],
             final_success: Some(Stat { mean, sem, n: 3 }),
             auc: None,
+            final_return: None,
+            return_auc: None,
             finished: 3,
             wall_s_per_seed: None,
         };

@@ -20,7 +20,7 @@ pub use curve::{COLUMNS, Curve, CurvePoint, parse_curve, read_curve};
     reason = "API for callers that lay out around the plot"
 )]
 pub use render::{HEIGHT, Series, WIDTH, render_png, render_series};
-pub use stats::{interpolate, sorted_xy};
+pub use stats::{interpolate, sorted_xy, sorted_xy_of};
 
 use std::path::{Path, PathBuf};
 

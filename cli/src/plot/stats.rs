@@ -5,17 +5,22 @@
 //! data). When all runs share their x points this is exactly the per-point mean. The standard error is
 //! the sample standard deviation (n - 1 in the denominator) over sqrt(n), and 0 where n = 1.
 
-use super::Curve;
+use super::{Curve, CurvePoint};
 
 /// Success rate against environment steps, sorted by x, one y per distinct x.
 pub type Xy = Vec<(f64, f64)>;
 
 /// The points of `curve` as `(env_steps, success_rate)` sorted by x; rows with the same x are averaged.
 pub fn sorted_xy(curve: &Curve) -> Xy {
+    sorted_xy_of(curve, |p| p.success_rate)
+}
+
+/// The same with `y` taken from each point by `field` (for example the mean return).
+pub fn sorted_xy_of(curve: &Curve, field: impl Fn(&CurvePoint) -> f64) -> Xy {
     let mut pts: Vec<(f64, f64)> = curve
         .points
         .iter()
-        .map(|p| (p.env_steps as f64, p.success_rate))
+        .map(|p| (p.env_steps as f64, field(p)))
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut out: Xy = Vec::with_capacity(pts.len());

@@ -26,6 +26,15 @@ mod overrides;
 mod raw;
 mod resolve;
 mod sections;
+/// The keys of the same section that setting `parts` drops: they belong to the previous choice.
+fn stale_keys(parts: &[&str]) -> &'static [&'static str] {
+    match parts {
+        ["replay", "strategy"] => &["n", "m", "k"],
+        ["sac", "ent_coef"] => &["ent_coef_init"],
+        _ => &[],
+    }
+}
+
 #[cfg(test)]
 mod tests;
 mod validate;
@@ -287,8 +296,8 @@ impl ConfigSource {
     /// values of the wrong type are rejected here; ranges are checked by build.
     ///
     /// Setting `replay.strategy` drops `replay.n`, `m` and `k` (the new
-    /// strategy's defaults apply; set them after it), and setting
-    /// `sac.ent_coef` drops `sac.ent_coef_init`.
+    /// strategy's defaults apply; set them after it, or use [`Self::set_all`]),
+    /// and setting `sac.ent_coef` drops `sac.ent_coef_init`.
     pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
         let parts = overrides::split_key(key)?;
         let parsed = overrides::parse_value(value);
@@ -309,17 +318,29 @@ impl ConfigSource {
         }
     }
 
+    /// Sets several keys as one change, in an order that makes their order
+    /// irrelevant: keys that drop others (`replay.strategy`, `sac.ent_coef`)
+    /// first. The error names the key that failed.
+    pub fn set_all<'a>(
+        &mut self,
+        pairs: impl IntoIterator<Item = (&'a str, String)>,
+    ) -> std::result::Result<(), (String, Error)> {
+        let mut pairs: Vec<(&str, String)> = pairs.into_iter().collect();
+        pairs.sort_by_key(|(k, _)| {
+            let parts: Vec<&str> = k.split('.').collect();
+            stale_keys(&parts).is_empty()
+        });
+        for (k, v) in pairs {
+            self.set(k, &v).map_err(|e| (k.to_owned(), e))?;
+        }
+        Ok(())
+    }
+
     /// The tree with `parts` set, if it still deserialises.
     fn try_set(&self, parts: &[&str], value: toml::Value) -> Result<toml::Table> {
         let mut table = self.table.clone();
-        // Keys that belong to the previous choice go with it.
-        let stale: &[&str] = match parts {
-            ["replay", "strategy"] => &["n", "m", "k"],
-            ["sac", "ent_coef"] => &["ent_coef_init"],
-            _ => &[],
-        };
         if let Some(toml::Value::Table(section)) = table.get_mut(parts[0]) {
-            for key in stale {
+            for key in stale_keys(parts) {
                 section.remove(*key);
             }
         }

@@ -47,6 +47,14 @@ pub enum Outcome {
     Rejected(Error),
 }
 
+/// What [`Shard::arrive`] noted for one episode.
+#[derive(Debug)]
+pub struct Arrival {
+    actor: String,
+    next: u64,
+    previous: Option<u64>,
+}
+
 /// An insert's outcome with the shard's contents after it.
 #[derive(Debug)]
 pub struct InsertResult {
@@ -153,6 +161,16 @@ impl Shard {
         if let Some(dir) = shard.config.data_dir.clone() {
             shard.restore(&dir)?;
         }
+        // every id with stored keys counts towards --max-actor-ids from the start
+        let restored: HashMap<String, u64> = shard
+            .commit
+            .get_mut()
+            .expect("commit lock")
+            .dedup
+            .next_sequences()
+            .map(|(id, next)| (id.to_owned(), next))
+            .collect();
+        *shard.received.get_mut().expect("received lock") = restored;
         Ok(shard)
     }
 
@@ -220,16 +238,54 @@ impl Shard {
         }
     }
 
-    /// Notes that `actor`'s episode `sequence` has arrived, before it waits
-    /// for the rate limiter and a relabelling worker: Status's
-    /// `actor_next_sequence` counts it at once, so an actor restarted under
-    /// the same id meanwhile never reuses its key.
-    pub fn note_received(&self, actor: &str, sequence: u64) {
+    /// Admits `ep` as it arrives, before it waits for the rate limiter and a
+    /// relabelling worker: checks what needs none of its arrays (size, actor
+    /// id, sequence, the bound on distinct actors) and, if it passes, notes
+    /// its sequence so that Status's `actor_next_sequence` counts it at once
+    /// and an actor restarted under the same id meanwhile never reuses its
+    /// key. A refused episode leaves nothing behind; one rejected later is
+    /// taken back with [`Shard::forget_arrival`].
+    pub fn arrive(&self, ep: &pb::Episode) -> Result<Arrival> {
+        self.admit(ep).inspect_err(|e| self.stats.reject(e))
+    }
+
+    fn admit(&self, ep: &pb::Episode) -> Result<Arrival> {
+        let limits = &self.config.limits;
+        limits.check_arrival(ep)?;
         let mut received = self.received.lock().expect("received lock");
-        match received.get_mut(actor) {
-            Some(n) => *n = (*n).max(sequence.saturating_add(1)),
-            None => {
-                received.insert(actor.to_owned(), sequence.saturating_add(1));
+        let previous = received.get(&ep.actor_id).copied();
+        if previous.is_none() && received.len() >= limits.max_actor_ids {
+            return Err(Error::exhausted(
+                "Episode.actor_id",
+                format!(
+                    "{} actor ids are known, a new one is refused",
+                    received.len()
+                ),
+                "--max-actor-ids",
+                limits.max_actor_ids,
+            ));
+        }
+        let next = ep.sequence + 1;
+        received.insert(ep.actor_id.clone(), previous.map_or(next, |p| p.max(next)));
+        Ok(Arrival {
+            actor: ep.actor_id.clone(),
+            next,
+            previous,
+        })
+    }
+
+    /// Takes back what [`Shard::arrive`] noted for an episode that was then
+    /// rejected, unless a later episode of the same actor has moved it on.
+    pub fn forget_arrival(&self, arrival: Arrival) {
+        let mut received = self.received.lock().expect("received lock");
+        if received.get(&arrival.actor) == Some(&arrival.next) {
+            match arrival.previous {
+                Some(p) => {
+                    received.insert(arrival.actor, p);
+                }
+                None => {
+                    received.remove(&arrival.actor);
+                }
             }
         }
     }
@@ -248,7 +304,7 @@ impl Shard {
             self.stats.duplicate();
             return Ok(self.result(Outcome::Duplicate));
         }
-        let v = match validate(ep, &self.layout, &self.encoder, self.config.limits) {
+        let v = match validate(ep, &self.layout, &self.encoder, &self.config.limits) {
             Ok(v) => v,
             Err(e) => {
                 self.stats.reject(&e);
@@ -449,8 +505,23 @@ impl Shard {
     }
 
     /// The Status message.
-    pub fn status(&self, uptime_seconds: f64) -> pb::Status {
+    pub fn status(&self, uptime_seconds: f64, actor_id: &str) -> pb::Status {
         let pool_len = self.pool_len();
+        let actors = self.actor_maps(actor_id);
+        let store = self.store.read().expect("store lock");
+        self.stats.status(
+            uptime_seconds,
+            &store,
+            pool_len,
+            self.strategy,
+            &self.config.run,
+            actors,
+        )
+    }
+
+    /// The per-actor maps of Status: the one actor asked for, or at most
+    /// `--status-max-actors` of them (the first by id) when none is.
+    fn actor_maps(&self, actor_id: &str) -> crate::stats::ActorMaps {
         let mut next_sequence: HashMap<String, u64> =
             self.received.lock().expect("received lock").clone();
         for (id, next) in self
@@ -463,14 +534,29 @@ impl Shard {
             let n = next_sequence.entry(id.to_owned()).or_default();
             *n = (*n).max(next);
         }
-        let store = self.store.read().expect("store lock");
-        self.stats.status(
-            uptime_seconds,
-            &store,
-            pool_len,
-            self.strategy,
-            &self.config.run,
+        let known = next_sequence.len() as u64;
+        let mut episodes = self.stats.actor_counts();
+        if actor_id.is_empty() {
+            let mut ids: Vec<&String> = next_sequence.keys().collect();
+            ids.sort_unstable();
+            let keep: std::collections::HashSet<String> = ids
+                .into_iter()
+                .take(self.config.limits.status_max_actors)
+                .cloned()
+                .collect();
+            next_sequence.retain(|id, _| keep.contains(id));
+            episodes.retain(|id, _| keep.contains(&**id));
+        } else {
+            next_sequence.retain(|id, _| id == actor_id);
+            episodes.retain(|id, _| &**id == actor_id);
+        }
+        crate::stats::ActorMaps {
             next_sequence,
-        )
+            episodes: episodes
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect(),
+            known,
+        }
     }
 }

@@ -67,7 +67,7 @@ impl Shard {
         commit.generation = generation;
         self.recovery = recovery;
         let store = self.store.read().expect("store lock");
-        self.stats.limiter.restore(store.real());
+        self.stats.limiter.restore(self.stats.env_steps());
         info!(
             dir = %dir.display(),
             shard = id,
@@ -139,7 +139,7 @@ impl Shard {
             let stored = Self::stored_episode(rec, actor, plan_id)?;
             store.insert(stored, &lookup)?;
         }
-        self.stats.restore(counts, store);
+        self.stats.restore(counts, snap.env_steps, store);
         Ok(())
     }
 
@@ -198,6 +198,7 @@ impl Shard {
                 episodes,
                 first_eid: store.episodes().next().map_or(store.next_eid(), |e| e.eid),
                 evicted: store.evicted(),
+                env_steps: self.stats.env_steps(),
                 keys,
             }
         };

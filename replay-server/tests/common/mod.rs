@@ -84,7 +84,7 @@ impl Server {
         let s = self
             .client()
             .await
-            .status(pb::StatusRequest {})
+            .status(pb::StatusRequest::default())
             .await
             .unwrap()
             .into_inner();
