@@ -17,7 +17,8 @@ pub const DEFAULT_MAX_SAMPLE_STREAMS: usize = 16;
 /// Default largest batch a Sample request may ask for, in rows.
 pub const DEFAULT_MAX_SAMPLE_BATCH: u32 = 1 << 16;
 /// Default most bytes one sample stream may hold prepared (its prefetched batches, the one being
-/// drawn and the one being sent).
+/// drawn among them, the two the transport holds, being encoded and being sent, and one batch of
+/// allocator slack).
 pub const DEFAULT_MAX_SAMPLE_BUFFER_BYTES: usize = 64 << 20;
 /// Default most actors listed in an unfiltered Status.
 pub const DEFAULT_STATUS_MAX_ACTORS: usize = 64;
@@ -25,8 +26,10 @@ pub const DEFAULT_STATUS_MAX_ACTORS: usize = 64;
 pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(120);
 /// Batches a sample stream prepares ahead of the client at most.
 pub const SAMPLE_PREFETCH: usize = 4;
-/// Batches a sample stream holds besides its prefetched ones: one being drawn, one being sent.
-const SAMPLE_IN_HAND: usize = 2;
+/// Batches a sample stream takes besides its prefetched ones: one the transport encodes, one it
+/// sends, and one of memory the allocator keeps from freed batches (measured: 12 stalled streams
+/// of 4 MiB batches grow the shard's resident memory by about 4 batches each).
+const SAMPLE_IN_HAND: usize = 3;
 
 /// Every bound of one shard.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -184,9 +187,9 @@ mod tests {
             ..Limits::default()
         };
         assert_eq!(l.sample_prefetch(10).unwrap(), SAMPLE_PREFETCH);
-        assert_eq!(l.sample_prefetch(250).unwrap(), 2);
-        assert_eq!(l.sample_prefetch(333).unwrap(), 1);
-        let e = l.sample_prefetch(334).unwrap_err();
+        assert_eq!(l.sample_prefetch(200).unwrap(), 2);
+        assert_eq!(l.sample_prefetch(250).unwrap(), 1);
+        let e = l.sample_prefetch(251).unwrap_err();
         assert_eq!(e.code(), tonic::Code::ResourceExhausted);
         assert!(e.to_string().contains("--max-sample-buffer-bytes"));
         assert_eq!(batch_bytes(2, 3, 1), 2 * 4 * 9);

@@ -172,6 +172,75 @@ impl ReplayService {
     }
 }
 
+type BatchSender = mpsc::Sender<Result<pb::SampleBatch, Status>>;
+
+/// Feeds one sample stream until the client leaves or `num_batches` are
+/// sent. A batch is drawn only into a reserved place of the channel, so the
+/// stream never holds more than the channel's batches (plus the one the
+/// transport is sending).
+async fn sample_stream(
+    shard: Arc<Shard>,
+    req: pb::SampleRequest,
+    rows: u32,
+    tx: BatchSender,
+    _slot: StreamSlot,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(req.seed ^ (u64::from(shard.config().shard_id) << 56));
+    let mut buf = Batch::default();
+    let mut index = 0u64;
+    while req.num_batches == 0 || index < req.num_batches {
+        let Ok(place) = tx.reserve().await else {
+            break;
+        };
+        let s = shard.clone();
+        tokio::select! {
+            _ = tx.closed() => break,
+            _ = shard.stats.limiter.acquire_sample(u64::from(rows), req.min_size, move || s.stats.env_steps()) => {}
+        }
+        let s = shard.clone();
+        let job = tokio::task::spawn_blocking(move || {
+            let r = s.sample_blocking(&mut rng, rows as usize, &mut buf, false);
+            (rng, buf, r)
+        });
+        let result;
+        (rng, buf, result) = match job.await {
+            Ok(v) => v,
+            Err(e) => {
+                place.send(Err(Status::internal(format!("sampler failed: {e}"))));
+                break;
+            }
+        };
+        if let Err(e) = result {
+            place.send(Err(e.into()));
+            break;
+        }
+        place.send(Ok(take_batch(
+            &mut buf,
+            rows,
+            shard.config().shard_id,
+            index,
+        )));
+        index += 1;
+    }
+}
+
+/// The protocol batch of a drawn one, its columns moved out.
+fn take_batch(buf: &mut Batch, rows: u32, shard_id: u32, index: u64) -> pb::SampleBatch {
+    pb::SampleBatch {
+        batch_size: rows,
+        obs_dim: buf.obs_dim as u32,
+        action_dim: buf.action_dim as u32,
+        obs: std::mem::take(&mut buf.obs).into(),
+        action: std::mem::take(&mut buf.action).into(),
+        reward: std::mem::take(&mut buf.reward).into(),
+        next_obs: std::mem::take(&mut buf.next_obs).into(),
+        done: std::mem::take(&mut buf.done).into(),
+        shard_id,
+        batch_index: index,
+        relabelled: buf.relabelled as u32,
+    }
+}
+
 fn ready(ack: AckResult) -> oneshot::Receiver<AckResult> {
     let (tx, rx) = oneshot::channel();
     let _ = tx.send(ack);
@@ -263,59 +332,8 @@ impl Replay for ReplayService {
         let slot = StreamSlot::take(&self.sample_streams, limits.max_sample_streams)?;
         tracing::Span::current().record("batch_size", rows);
         tracing::Span::current().record("seed", req.seed);
-        let shard = self.shard.clone();
         let (tx, rx) = mpsc::channel(prefetch);
-        tokio::spawn(async move {
-            let _slot = slot;
-            let mut rng =
-                ChaCha8Rng::seed_from_u64(req.seed ^ (u64::from(shard.config().shard_id) << 56));
-            let mut buf = Batch::default();
-            let mut index = 0u64;
-            while req.num_batches == 0 || index < req.num_batches {
-                let s = shard.clone();
-                tokio::select! {
-                    _ = tx.closed() => break,
-                    _ = shard.stats.limiter.acquire_sample(u64::from(rows), req.min_size, move || s.stats.env_steps()) => {}
-                }
-                let s = shard.clone();
-                let job = tokio::task::spawn_blocking(move || {
-                    let r = s.sample_blocking(&mut rng, rows as usize, &mut buf, false);
-                    (rng, buf, r)
-                });
-                let (r2, b2, result) = match job.await {
-                    Ok(v) => v,
-                    Err(e) => {
-                        let _ = tx
-                            .send(Err(Status::internal(format!("sampler failed: {e}"))))
-                            .await;
-                        break;
-                    }
-                };
-                rng = r2;
-                buf = b2;
-                if let Err(e) = result {
-                    let _ = tx.send(Err(e.into())).await;
-                    break;
-                }
-                let batch = pb::SampleBatch {
-                    batch_size: rows,
-                    obs_dim: buf.obs_dim as u32,
-                    action_dim: buf.action_dim as u32,
-                    obs: std::mem::take(&mut buf.obs).into(),
-                    action: std::mem::take(&mut buf.action).into(),
-                    reward: std::mem::take(&mut buf.reward).into(),
-                    next_obs: std::mem::take(&mut buf.next_obs).into(),
-                    done: std::mem::take(&mut buf.done).into(),
-                    shard_id: shard.config().shard_id,
-                    batch_index: index,
-                    relabelled: buf.relabelled as u32,
-                };
-                if tx.send(Ok(batch)).await.is_err() {
-                    break;
-                }
-                index += 1;
-            }
-        });
+        tokio::spawn(sample_stream(self.shard.clone(), req, rows, tx, slot));
         Ok(Response::new(ReceiverStream::new(rx)))
     }
 

@@ -33,8 +33,14 @@ impl Server {
 
     /// Starts the binary on an existing config and data directory.
     pub fn start_with(config: PathBuf, data_dir: PathBuf) -> Server {
+        Self::start_args(config, data_dir, &[])
+    }
+
+    /// The same with extra flags (limits, say).
+    pub fn start_args(config: PathBuf, data_dir: PathBuf, extra: &[&str]) -> Server {
         let mut child = Command::new(env!("CARGO_BIN_EXE_l2e-replay"))
             .args(["--listen", "127.0.0.1:0", "--shard", "0", "--workers", "2"])
+            .args(extra)
             .arg("--data-dir")
             .arg(&data_dir)
             .arg("--config")
@@ -60,6 +66,17 @@ impl Server {
             config,
             data_dir,
         }
+    }
+
+    /// Resident memory of the server process, in bytes (VmRSS from /proc).
+    pub fn rss_bytes(&self) -> u64 {
+        let text = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap();
+        let kb: u64 = text
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            .expect("VmRSS in /proc/PID/status");
+        kb * 1024
     }
 
     pub fn url(&self) -> String {
