@@ -11,6 +11,8 @@ pub mod bench;
 mod bounds_tests;
 pub mod config;
 mod crc;
+#[cfg(test)]
+mod damage_tests;
 pub mod error;
 mod fenwick;
 pub mod limits;

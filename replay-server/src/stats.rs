@@ -41,6 +41,8 @@ pub struct Stats {
     relabel_ms: Mutex<VecDeque<f64>>,
     recent: Mutex<VecDeque<bool>>,
     actors: Mutex<HashMap<Arc<str>, u64>>,
+    /// What opening the log found (cut tail, damaged regions skipped).
+    recovery: Mutex<crate::wal::Recovery>,
 }
 
 /// The per-actor maps of one Status answer, and how many actors there are in all.
@@ -83,6 +85,7 @@ impl Stats {
             relabel_ms: Mutex::new(VecDeque::new()),
             recent: Mutex::new(VecDeque::new()),
             actors: Mutex::new(HashMap::new()),
+            recovery: Mutex::new(crate::wal::Recovery::default()),
         }
     }
 
@@ -124,6 +127,11 @@ impl Stats {
         self.real.store(store.real(), Relaxed);
         self.relabelled.store(store.relabelled(), Relaxed);
         *self.actors.lock().expect("stats lock") = counts;
+    }
+
+    /// Records what opening the log found, for Status.
+    pub fn recovered(&self, r: &crate::wal::Recovery) {
+        *self.recovery.lock().expect("stats lock") = *r;
     }
 
     /// Episodes inserted per actor.
@@ -229,6 +237,7 @@ impl Stats {
         };
         let mem = store.memory();
         let waits = self.limiter.waits();
+        let recovery = *self.recovery.lock().expect("stats lock");
         let counters: HashMap<String, f64> = [
             ("episodes", replay.episodes as f64),
             ("transitions", replay.real_transitions as f64),
@@ -252,6 +261,9 @@ impl Stats {
             ("rate_limiter_insert_wait_seconds", waits.insert_seconds),
             ("rate_limiter_sample_waits", waits.samples as f64),
             ("rate_limiter_sample_wait_seconds", waits.sample_seconds),
+            ("wal_cut_bytes", recovery.cut_bytes as f64),
+            ("wal_damaged_regions", recovery.damaged_regions as f64),
+            ("wal_damaged_bytes", recovery.damaged_bytes as f64),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))

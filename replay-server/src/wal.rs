@@ -1,12 +1,19 @@
-//! The write-ahead log: an append-only file of accepted episodes with their relabelling outcome, a CRC-32 per record, torn tails cut on open.
+//! The write-ahead log: an append-only file of accepted episodes with their relabelling outcome, a CRC-32 per record, torn tails cut and damage in the middle skipped on open.
 //!
 //! File layout: the 8-byte magic `L2EWAL01`, then records of
 //! `[payload length u32 LE][crc32(payload) u32 LE][payload]`, the payload a
-//! prost-encoded [`WalRecord`]. A record is written with one `write` call
-//! before its episode is acknowledged, so it survives a killed process;
-//! `fsync` decides when it also survives a lost machine. On open, the first
-//! record that is short, fails its checksum or does not decode ends the log:
-//! the file is cut there and nothing after it is restored.
+//! prost-encoded [`WalRecord`] with an episode. A record is written with one
+//! `write` call before its episode is acknowledged, so it survives a killed
+//! process; `fsync` decides when it also survives a lost machine.
+//!
+//! On open, a record that is short, empty, fails its checksum or does not
+//! decode to an episode is damage. If no intact record follows it, it is a
+//! torn tail (a crash mid-write, or zero-filled blocks a filesystem left):
+//! the file is cut there. If one does, the damage is in the middle: the
+//! original file is copied beside it (`<file>.damaged-<unix ms>`), only the
+//! damaged bytes are skipped, every intact record after them is kept, and
+//! each damaged region is logged with the file and its offset and counted in
+//! [`Recovery`].
 
 use crate::crc::crc32;
 use crate::error::{Error, Result};
@@ -16,6 +23,7 @@ use prost::Message;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use tracing::warn;
 
 /// The magic at the start of every log file.
 pub const MAGIC: &[u8; 8] = b"L2EWAL01";
@@ -59,6 +67,69 @@ pub struct Recovery {
     pub records: usize,
     /// Bytes cut from a torn or corrupt tail.
     pub cut_bytes: u64,
+    /// Damaged regions skipped in the middle of a log (intact records followed each).
+    pub damaged_regions: u64,
+    /// Bytes in those regions.
+    pub damaged_bytes: u64,
+}
+
+/// The record at `pos` of `bytes` and its size on disk, if it is intact.
+fn record_at(bytes: &[u8], pos: usize) -> Option<(WalRecord, usize)> {
+    let rest = bytes.get(pos..)?;
+    if rest.len() < 8 {
+        return None;
+    }
+    let len = u32::from_le_bytes(rest[0..4].try_into().expect("4 bytes")) as usize;
+    let crc = u32::from_le_bytes(rest[4..8].try_into().expect("4 bytes"));
+    // an empty payload (zero-filled blocks read as length 0, checksum 0) is no record
+    if len == 0 || len > MAX_RECORD_BYTES || rest.len() < 8 + len {
+        return None;
+    }
+    let payload = &rest[8..8 + len];
+    if crc32(payload) != crc {
+        return None;
+    }
+    let rec = WalRecord::decode(payload).ok()?;
+    rec.episode.is_some().then_some((rec, 8 + len))
+}
+
+/// The first offset after `from` where an intact record starts, if any.
+fn resync(bytes: &[u8], from: usize) -> Option<usize> {
+    (from..bytes.len().saturating_sub(8)).find(|&p| record_at(bytes, p).is_some())
+}
+
+/// The records of a log body (after the magic), the damaged regions skipped
+/// as `(offset, length)`, and where the intact part ends (a torn tail starts).
+fn scan(bytes: &[u8]) -> (Vec<WalRecord>, Vec<(usize, usize)>, usize) {
+    let (mut records, mut damaged) = (Vec::new(), Vec::new());
+    let mut pos = MAGIC.len();
+    while pos < bytes.len() {
+        if let Some((rec, size)) = record_at(bytes, pos) {
+            records.push(rec);
+            pos += size;
+            continue;
+        }
+        match resync(bytes, pos + 1) {
+            Some(next) => {
+                damaged.push((pos, next - pos));
+                pos = next;
+            }
+            None => break,
+        }
+    }
+    (records, damaged, pos.min(bytes.len()))
+}
+
+/// Copies a damaged log beside itself before anything in it is skipped; returns the copy's path.
+fn quarantine(path: &Path, bytes: &[u8]) -> Result<PathBuf> {
+    let millis = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis());
+    let mut name = path.as_os_str().to_owned();
+    name.push(format!(".damaged-{millis}"));
+    let copy = PathBuf::from(name);
+    std::fs::write(&copy, bytes).map_err(|e| wal_err(&copy, e))?;
+    Ok(copy)
 }
 
 /// An open log, positioned at its end.
@@ -91,32 +162,23 @@ impl Wal {
             .map_err(|e| wal_err(path, e))?;
         let mut bytes = Vec::new();
         file.read_to_end(&mut bytes).map_err(|e| wal_err(path, e))?;
-        let mut records = Vec::new();
-        let mut good = 0usize;
+        let (mut records, mut damaged, mut good) = (Vec::new(), Vec::new(), 0usize);
         if bytes.len() >= MAGIC.len() && &bytes[..MAGIC.len()] == MAGIC {
-            good = MAGIC.len();
-            loop {
-                let rest = &bytes[good..];
-                if rest.len() < 8 {
-                    break;
-                }
-                let len = u32::from_le_bytes(rest[0..4].try_into().expect("4 bytes")) as usize;
-                let crc = u32::from_le_bytes(rest[4..8].try_into().expect("4 bytes"));
-                if len > MAX_RECORD_BYTES || rest.len() < 8 + len {
-                    break;
-                }
-                let payload = &rest[8..8 + len];
-                if crc32(payload) != crc {
-                    break;
-                }
-                let Ok(rec) = WalRecord::decode(payload) else {
-                    break;
-                };
-                records.push(rec);
-                good += 8 + len;
-            }
+            (records, damaged, good) = scan(&bytes);
         } else if !bytes.is_empty() && !MAGIC.starts_with(&bytes[..bytes.len().min(MAGIC.len())]) {
             return Err(wal_err(path, "not an l2e write-ahead log (bad magic)"));
+        }
+        if !damaged.is_empty() {
+            let copy = quarantine(path, &bytes)?;
+            for &(offset, len) in &damaged {
+                warn!(
+                    path = %path.display(),
+                    offset,
+                    bytes = len,
+                    original = %copy.display(),
+                    "skipped a damaged region of the log; every intact record after it is kept"
+                );
+            }
         }
         let cut = (bytes.len() - good) as u64;
         if good < MAGIC.len() {
@@ -135,6 +197,8 @@ impl Wal {
         let recovery = Recovery {
             records: records.len(),
             cut_bytes: if bytes.len() < MAGIC.len() { 0 } else { cut },
+            damaged_regions: damaged.len() as u64,
+            damaged_bytes: damaged.iter().map(|&(_, n)| n as u64).sum(),
         };
         Ok((
             Wal {

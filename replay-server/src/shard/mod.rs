@@ -160,6 +160,11 @@ impl Shard {
         };
         if let Some(dir) = shard.config.data_dir.clone() {
             shard.restore(&dir)?;
+            if shard.recovery.damaged_regions > 0 {
+                // the renumbered contents become the snapshot, and the damaged
+                // generation (its original copied beside it) is retired
+                shard.snapshot()?;
+            }
         }
         // every id with stored keys counts towards --max-actor-ids from the start
         let restored: HashMap<String, u64> = shard

@@ -13,6 +13,63 @@ use std::sync::Arc;
 use std::time::Instant;
 use tracing::{info, warn};
 
+/// Plan ids of logged records across records lost to damage. Each record
+/// names its own plan's pool id, assigned in push order; the records of a
+/// damaged region leave a gap there. The ids after a gap move down over it
+/// (the pool stays contiguous) and copies of a lost plan are dropped.
+#[derive(Debug, Default)]
+struct PlanIds {
+    /// Lost ranges of logged ids, ascending, with the ids lost below each range's end.
+    lost: Vec<(PlanId, PlanId, u64)>,
+}
+
+impl PlanIds {
+    fn shift_below(&self, id: PlanId) -> Option<u64> {
+        let mut shift = 0;
+        for &(start, end, below) in &self.lost {
+            if id < start {
+                break;
+            }
+            if id < end {
+                return None;
+            }
+            shift = below;
+        }
+        Some(shift)
+    }
+
+    /// `rec` with its ids in the pool's numbering, `next` being the pool's next id.
+    fn renumber(&mut self, mut rec: WalRecord, next: PlanId) -> Result<WalRecord> {
+        let lost_so_far = self.lost.last().map_or(0, |l| l.2);
+        let expected = next + lost_so_far;
+        if rec.plan_id < expected {
+            return Err(Error::internal(format!(
+                "plan id {} out of order (expected {expected} or later)",
+                rec.plan_id
+            )));
+        }
+        if rec.plan_id > expected {
+            let gap = rec.plan_id - expected;
+            self.lost.push((expected, rec.plan_id, lost_so_far + gap));
+            warn!(
+                first = expected,
+                plans = gap,
+                "plans of damaged log records are lost; later ids move down"
+            );
+        }
+        if self.lost.is_empty() {
+            return Ok(rec);
+        }
+        rec.plan_id = next;
+        rec.copy_plans = rec
+            .copy_plans
+            .iter()
+            .filter_map(|&id| self.shift_below(id).map(|s| id - s))
+            .collect();
+        Ok(rec)
+    }
+}
+
 impl Shard {
     /// Loads the snapshot (if any) and replays the log generations after it.
     pub(super) fn restore(&mut self, dir: &Path) -> Result<()> {
@@ -21,9 +78,10 @@ impl Shard {
         let fsync = self.config.run.replay().fsync;
         let started = Instant::now();
         let mut first_gen = 0;
-        if let Some(snap) = snapshot::read(&snapshot_path(dir, id))? {
+        let snap_path = snapshot_path(dir, id);
+        if let Some(snap) = snapshot::read(&snap_path)? {
             first_gen = snap.generation;
-            self.load_snapshot(snap)?;
+            self.load_snapshot(snap, &snap_path)?;
         }
         let gens = snapshot::generations(dir, id)?;
         for &g in gens.iter().filter(|&&g| g < first_gen) {
@@ -33,17 +91,25 @@ impl Shard {
         let gens: Vec<u64> = gens.into_iter().filter(|&g| g >= first_gen).collect();
         let mut recovery = Recovery::default();
         let mut current: Option<(u64, Wal)> = None;
+        let mut ids = PlanIds::default();
         for (i, &g) in gens.iter().enumerate() {
             let path = wal_path(dir, id, g);
             let (wal, records, r) = Wal::open(&path, fsync)?;
             let commit = self.commit.get_mut().expect("commit lock");
             let pool = self.pool.get_mut().expect("pool lock");
             let store = self.store.get_mut().expect("store lock");
-            for rec in records {
-                Self::apply(&self.stats, rec, pool, store, &mut commit.dedup)?;
+            for (k, rec) in records.into_iter().enumerate() {
+                let in_file = |e: Error| Error::Wal {
+                    path: path.display().to_string(),
+                    reason: format!("record {k}: {e}"),
+                };
+                let rec = ids.renumber(rec, pool.next_id()).map_err(in_file)?;
+                Self::apply(&self.stats, rec, pool, store, &mut commit.dedup).map_err(in_file)?;
             }
             recovery.records += r.records;
             recovery.cut_bytes += r.cut_bytes;
+            recovery.damaged_regions += r.damaged_regions;
+            recovery.damaged_bytes += r.damaged_bytes;
             current = Some((g, wal));
             if r.cut_bytes > 0 {
                 warn!(path = %path.display(), cut_bytes = r.cut_bytes, "cut a torn or corrupt log tail");
@@ -66,6 +132,7 @@ impl Shard {
         commit.wal = Some(wal);
         commit.generation = generation;
         self.recovery = recovery;
+        self.stats.recovered(&recovery);
         let store = self.store.read().expect("store lock");
         self.stats.limiter.restore(self.stats.env_steps());
         info!(
@@ -82,9 +149,9 @@ impl Shard {
         Ok(())
     }
 
-    fn load_snapshot(&mut self, snap: Snapshot) -> Result<()> {
+    fn load_snapshot(&mut self, snap: Snapshot, path: &Path) -> Result<()> {
         let bad = |what: &str| Error::Wal {
-            path: "snapshot".into(),
+            path: path.display().to_string(),
             reason: what.into(),
         };
         let (l, d, e) = (
