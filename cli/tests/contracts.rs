@@ -260,7 +260,12 @@ fn malformed_relabel_input_names_the_field_and_exits_2() {
 
 #[test]
 fn bench_json_has_the_contract_keys() {
-    let out = ok_json(&["bench", "--json", "--quick"], "");
+    // the portable kernel runs on every CPU; the flag makes the run time it
+    let out = ok_json(
+        &["bench", "--json", "--quick", "--relabel-kernel", "portable"],
+        "",
+    );
+    assert_eq!(out["relabel_kernel"], "portable");
     for key in [
         "relabel_bias_100_1000_ms",
         "push_env_steps_per_s",
@@ -276,6 +281,17 @@ fn bench_json_has_the_contract_keys() {
             .unwrap_or_else(|| panic!("{key} missing in {out}"));
         assert!(v.is_finite() && v > 0.0, "{key} = {v}");
     }
+}
+
+#[test]
+fn an_unknown_relabel_kernel_exits_2_naming_the_flag() {
+    let o = l2e(&["bench", "--relabel-kernel", "avx1024"], "");
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--relabel-kernel") && err.contains("avx1024"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result, bail};
 use l2e_core::Scenario;
-use l2e_core::relabel::{KernelKind, Strategy, bench::bench_strategy_ms};
+use l2e_core::relabel::{KernelKind, Strategy, bench::bench_strategy_ms_with};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -30,6 +30,10 @@ pub struct BenchArgs {
     /// figures; default: `l2e-learner` beside this binary.
     #[arg(long)]
     learner_bin: Option<PathBuf>,
+    /// The relabelling kernel to time (portable, avx2 or avx512; it must run
+    /// on this CPU); default: the fastest this CPU runs, as the shards pick.
+    #[arg(long, value_parser = parse_kernel)]
+    relabel_kernel: Option<KernelKind>,
     /// Folder of the side-by-side anchor scripts.
     #[arg(long, default_value = "../shared/anchors")]
     anchors_dir: PathBuf,
@@ -42,15 +46,28 @@ struct Row {
     what: &'static str,
 }
 
+fn parse_kernel(name: &str) -> std::result::Result<KernelKind, String> {
+    let kind = KernelKind::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = KernelKind::ALL.iter().map(|k| k.name()).collect();
+        format!("unknown kernel {name:?} (one of {})", names.join(", "))
+    })?;
+    if !kind.is_available() {
+        return Err(format!("the {name} kernel does not run on this CPU"));
+    }
+    Ok(kind)
+}
+
 /// Runs the benchmarks and prints them.
 pub fn run(args: &BenchArgs) -> Result<()> {
+    let kernel = args.relabel_kernel.unwrap_or_else(KernelKind::detect);
     let (reps, push_steps, maze_steps, plans) = if args.quick {
         (2, 500, 200_000, 20)
     } else {
         (20, 20_000, 20_000_000, 500)
     };
     let bias_ms = |n, m, reps| {
-        bench_strategy_ms(Strategy::Biased { n, m }, reps, args.seed).context("relabel bench")
+        bench_strategy_ms_with(Strategy::Biased { n, m }, reps, args.seed, kernel)
+            .context("relabel bench")
     };
     let rrt = l2e_planner::bench::rrt_bench(plans, args.seed);
     let memory_episodes = if args.quick { 4 } else { 40 };
@@ -86,7 +103,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         },
         Row {
             key: "relabel_uni_1000_ms",
-            value: bench_strategy_ms(Strategy::Uniform { n: 1000 }, reps, args.seed)
+            value: bench_strategy_ms_with(Strategy::Uniform { n: 1000 }, reps, args.seed, kernel)
                 .context("relabel bench")?,
             unit: "ms/episode",
             what: "S^uni_1000 (rewards of 1000 plans), same episode",
@@ -197,7 +214,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     actor_rows(args, &mut rows)?;
     learner_rows(args, &mut rows)?;
-    let kernel = KernelKind::detect().name();
+    let kernel = kernel.name();
     if args.json {
         let mut obj = serde_json::Map::new();
         for r in &rows {

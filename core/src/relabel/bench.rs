@@ -5,6 +5,7 @@
 //! T = 250 achieved goals, every number uniform in [-1.3, 1.3].
 
 use crate::error::{Error, Result};
+use crate::relabel::kernel::KernelKind;
 use crate::relabel::pool::PlanPool;
 use crate::relabel::relabeler::Relabeler;
 use crate::relabel::strategy::{Relabelling, Strategy};
@@ -66,12 +67,24 @@ impl BenchSetup {
 }
 
 /// Milliseconds per episode of `strategy` on the benchmark setup, single
-/// threaded: one warm-up episode, then the mean over `reps` episodes.
+/// threaded, with the detected kernel: one warm-up episode, then the mean over `reps` episodes.
 pub fn bench_strategy_ms(strategy: Strategy, reps: usize, seed: u64) -> Result<f64> {
+    bench_strategy_ms_with(strategy, reps, seed, KernelKind::detect())
+}
+
+/// The same with `kernel` (which must run on this CPU).
+pub fn bench_strategy_ms_with(
+    strategy: Strategy,
+    reps: usize,
+    seed: u64,
+    kernel: KernelKind,
+) -> Result<f64> {
     if reps == 0 {
         return Err(Error::invalid("reps", "must be at least 1"));
     }
     let mut setup = BenchSetup::new(seed);
+    let rf = *setup.relabeler.reward_fn();
+    setup.relabeler = Relabeler::with_kernel(rf, kernel)?;
     std::hint::black_box(setup.run(strategy)?);
     let start = Instant::now();
     for _ in 0..reps {

@@ -87,6 +87,11 @@ impl KernelKind {
         }
     }
 
+    /// The kernel of a [`KernelKind::name`], if there is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        KernelKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
     /// A short name for logs and bench output.
     pub fn name(self) -> &'static str {
         match self {
