@@ -33,9 +33,10 @@ fn small_run(name: &str) -> RunConfig {
     s.build().expect("config")
 }
 
-async fn http_get(addr: SocketAddr, path: &str) -> (u16, String) {
+async fn http_get(addr: SocketAddr, path: &str, token: &str) -> (u16, String) {
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
-    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes())
+    let auth = format!("Authorization: Bearer {token}\r\n");
+    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n{auth}\r\n").as_bytes())
         .await
         .unwrap();
     let mut out = String::new();
@@ -54,7 +55,7 @@ fn value(body: &str, series: &str) -> Option<f64> {
 async fn until(metrics: SocketAddr, series: &str, ok: impl Fn(f64) -> bool) -> String {
     let mut last = String::new();
     for _ in 0..600 {
-        let (code, body) = http_get(metrics, "/metrics").await;
+        let (code, body) = http_get(metrics, "/metrics", "learner-token").await;
         if code == 200 && value(&body, series).is_some_and(&ok) {
             return body;
         }

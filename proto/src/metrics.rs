@@ -18,6 +18,11 @@
 //!
 //! Every sample carries the labels `role` and `instance` (and `shard` for a
 //! replay shard). Names are sanitised to Prometheus' rules.
+//!
+//! When the service has a token, so has its metrics endpoint: a scrape
+//! without `Authorization: Bearer <token>` gets 401 (Prometheus sends it with
+//! `authorization: {credentials_file: ...}` in the scrape config). The
+//! endpoint itself is plain HTTP: bind it to loopback or a private network.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -33,7 +38,7 @@ use tokio::task::JoinHandle;
 use tracing::{debug, info, warn};
 
 use crate::error::{Error, Result};
-use crate::security::{AuthChannel, ClientSecurity, ServerSecurity};
+use crate::security::{AUTHORIZATION, AuthChannel, ClientSecurity, ServerSecurity, Token};
 use crate::v1 as pb;
 
 /// The content type of the text exposition format.
@@ -118,16 +123,24 @@ impl StatusSource for GrpcStatus {
     }
 }
 
-/// Serves `/metrics` on `listener` from `source` until the runtime ends.
-pub fn spawn(listener: TcpListener, source: impl StatusSource) -> JoinHandle<()> {
+/// Serves `/metrics` on `listener` from `source` until the runtime ends; with
+/// `token`, only to requests that carry it.
+pub fn spawn(
+    listener: TcpListener,
+    source: impl StatusSource,
+    token: Option<Token>,
+) -> JoinHandle<()> {
     let source: Arc<dyn StatusSource> = Arc::new(source);
+    let token = Arc::new(token);
     tokio::spawn(async move {
         loop {
             match listener.accept().await {
                 Ok((stream, peer)) => {
-                    let source = source.clone();
+                    let (source, token) = (source.clone(), token.clone());
                     tokio::spawn(async move {
-                        if let Err(e) = answer(stream, source.as_ref()).await {
+                        if let Err(e) =
+                            answer(stream, source.as_ref(), token.as_ref().as_ref()).await
+                        {
                             debug!(%peer, error = %e, "metrics request failed");
                         }
                     });
@@ -160,13 +173,27 @@ pub async fn serve(
         .map_err(|e| bad(format!("binding: {e}")))?;
     let bound = listener.local_addr().map_err(|e| bad(e.to_string()))?;
     let source = GrpcStatus::loopback(role, grpc_bound, security)?;
-    spawn(listener, source);
+    spawn(listener, source, security.token.clone());
     info!(addr = %bound, "metrics on {bound}");
     Ok(bound)
 }
 
+/// Whether a request head carries `authorization: Bearer <token>` (the header name in any case).
+fn authorized(head: &str, token: &Token) -> bool {
+    head.lines().skip(1).any(|line| {
+        line.split_once(':').is_some_and(|(name, value)| {
+            name.trim().eq_ignore_ascii_case(AUTHORIZATION)
+                && token.accepts(value.trim().as_bytes())
+        })
+    })
+}
+
 /// Reads one request head and answers it, then closes the connection.
-async fn answer(mut stream: TcpStream, source: &dyn StatusSource) -> std::io::Result<()> {
+async fn answer(
+    mut stream: TcpStream,
+    source: &dyn StatusSource,
+    token: Option<&Token>,
+) -> std::io::Result<()> {
     let head = match tokio::time::timeout(STATUS_TIMEOUT, read_head(&mut stream)).await {
         Ok(head) => head?,
         Err(_) => return Ok(()),
@@ -178,6 +205,16 @@ async fn answer(mut stream: TcpStream, source: &dyn StatusSource) -> std::io::Re
     let (method, target) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
     let path = target.split('?').next().unwrap_or("");
     let with_body = method != "HEAD";
+    if token.is_some_and(|t| !authorized(&head, t)) {
+        return respond(
+            &mut stream,
+            401,
+            "text/plain",
+            "unauthorized: this endpoint needs the service's token\n",
+            with_body,
+        )
+        .await;
+    }
     if path != "/metrics" || !(method == "GET" || method == "HEAD") {
         return respond(&mut stream, 404, "text/plain", "not found\n", with_body).await;
     }
@@ -227,11 +264,17 @@ async fn respond(
     let reason = match code {
         200 => "OK",
         400 => "Bad Request",
+        401 => "Unauthorized",
         404 => "Not Found",
         _ => "Service Unavailable",
     };
+    let challenge = if code == 401 {
+        "WWW-Authenticate: Bearer\r\n"
+    } else {
+        ""
+    };
     let mut out = format!(
-        "HTTP/1.1 {code} {reason}\r\nContent-Type: {content_type}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        "HTTP/1.1 {code} {reason}\r\n{challenge}Content-Type: {content_type}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
         body.len()
     )
     .into_bytes();

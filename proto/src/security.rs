@@ -85,7 +85,7 @@ impl Token {
 
     /// Whether `value` (an `authorization` header) is `Bearer <this token>`,
     /// compared in time independent of where the bytes differ.
-    fn accepts(&self, value: &[u8]) -> bool {
+    pub(crate) fn accepts(&self, value: &[u8]) -> bool {
         let Some(given) = value.strip_prefix(b"Bearer ") else {
             return false;
         };

@@ -264,8 +264,13 @@ fn bad_security_files_name_the_flag() {
 
 /// GET `path` from an HTTP server; (status code, body).
 async fn http_get(addr: SocketAddr, path: &str) -> (u16, String) {
+    http_get_with(addr, path, "").await
+}
+
+/// The same with extra header lines (each ending in CRLF).
+async fn http_get_with(addr: SocketAddr, path: &str, headers: &str) -> (u16, String) {
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
-    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes())
+    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n{headers}\r\n").as_bytes())
         .await
         .unwrap();
     let mut out = String::new();
@@ -290,7 +295,21 @@ async fn metrics_follow_the_status_of_a_tls_and_token_server() {
         .await
         .unwrap();
 
-    let (code, body) = http_get(metrics, "/metrics").await;
+    // without the token, or with another one: refused, nothing of the status shown
+    for headers in [
+        "",
+        "Authorization: Bearer other\r\n",
+        "Authorization: m-token\r\n",
+    ] {
+        let (code, body) = http_get_with(metrics, "/metrics", headers).await;
+        assert_eq!(code, 401, "{headers:?}: {body}");
+        assert!(
+            !body.contains("actor-7") && !body.contains("l2e_"),
+            "{body}"
+        );
+    }
+    let auth = "authorization: Bearer m-token\r\n";
+    let (code, body) = http_get_with(metrics, "/metrics", auth).await;
     assert_eq!(code, 200, "{body}");
     let base = r#"role="actor",instance="actor-7""#;
     for line in [
@@ -302,12 +321,13 @@ async fn metrics_follow_the_status_of_a_tls_and_token_server() {
         assert!(body.lines().any(|l| l == line), "no {line:?} in\n{body}");
     }
     steps.store(250, Ordering::Relaxed);
-    let (_, body) = http_get(metrics, "/metrics?x=1").await;
+    let (_, body) = http_get_with(metrics, "/metrics?x=1", auth).await;
     assert!(
         body.lines()
             .any(|l| l == format!("l2e_actor_env_steps_total{{{base}}} 250")),
         "{body}"
     );
-    assert_eq!(http_get(metrics, "/").await.0, 404);
-    assert_eq!(http_get(metrics, "/metricsx").await.0, 404);
+    assert_eq!(http_get_with(metrics, "/", auth).await.0, 404);
+    assert_eq!(http_get_with(metrics, "/metricsx", auth).await.0, 404);
+    assert_eq!(http_get(metrics, "/").await.0, 401);
 }

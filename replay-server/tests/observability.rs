@@ -29,9 +29,10 @@ rate_limiter = false
 "#;
 
 /// GET `path`; (status code, body).
-async fn http_get(addr: SocketAddr, path: &str) -> (u16, String) {
+async fn http_get(addr: SocketAddr, path: &str, token: &str) -> (u16, String) {
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
-    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes())
+    let auth = format!("Authorization: Bearer {token}\r\n");
+    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n{auth}\r\n").as_bytes())
         .await
         .unwrap();
     let mut out = String::new();
@@ -83,7 +84,7 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     // wait until the shard is restored and serving
     let mut before = None;
     for _ in 0..100 {
-        if let (200, body) = http_get(metrics, "/metrics").await {
+        if let (200, body) = http_get(metrics, "/metrics", "replay-token").await {
             before = Some(body);
             break;
         }
@@ -150,7 +151,7 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     }
     assert_eq!(batches, 2);
 
-    let (code, after) = http_get(metrics, "/metrics").await;
+    let (code, after) = http_get(metrics, "/metrics", "replay-token").await;
     assert_eq!(code, 200);
     assert_eq!(value(&after, &inserted), 12.0);
     assert_eq!(value(&after, &served), 32.0);
@@ -261,7 +262,7 @@ fn the_binary_serves_metrics_and_logs_a_refused_client() {
         .unwrap();
     rt.block_on(async {
         let body = loop {
-            match http_get(metrics, "/metrics").await {
+            match http_get(metrics, "/metrics", "bin-token").await {
                 (200, body) => break body,
                 _ => tokio::time::sleep(Duration::from_millis(50)).await,
             }
