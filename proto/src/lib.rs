@@ -7,6 +7,7 @@
 
 pub mod conv;
 pub mod error;
+mod idle;
 pub mod metrics;
 pub mod security;
 pub mod serve;

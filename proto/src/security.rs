@@ -268,7 +268,7 @@ impl ServerSecurity {
         Server<tower_layer::Stack<TokenLayer, tower_layer::Identity>>,
         tonic::transport::Error,
     > {
-        let mut builder = Server::builder();
+        let mut builder = crate::serve::keepalive(Server::builder(), crate::serve::CONNECTION_IDLE);
         if let Some(tls) = &self.tls {
             builder = builder.tls_config(tls.server_tls_config())?;
         }

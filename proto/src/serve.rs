@@ -1,6 +1,9 @@
-//! Serving plumbing shared by every l2e gRPC server and client: health, reflection, TCP_NODELAY incoming connections, endpoint URLs.
+//! Serving plumbing shared by every l2e gRPC server and client: health, reflection, TCP_NODELAY incoming connections closed when idle, HTTP/2 keep-alive, endpoint URLs.
 
+pub use crate::idle::{IdleIncoming, IdleIo};
+use std::time::Duration;
 use tokio::net::TcpListener;
+use tonic::transport::Server;
 use tonic::transport::server::TcpIncoming;
 use tonic_health::ServingStatus;
 use tonic_health::pb::health_server::{Health, HealthServer};
@@ -45,10 +48,28 @@ pub async fn set_not_serving(reporter: &HealthReporter, service: &'static str) {
     }
 }
 
-/// The listener's connections with TCP_NODELAY: without it a response's frames
-/// wait on delayed ACKs (about 40 ms a call on loopback).
-pub fn incoming(listener: TcpListener) -> TcpIncoming {
-    TcpIncoming::from(listener).with_nodelay(Some(true))
+/// How long a connection may send nothing before it is closed; servers ping
+/// every third of it ([`keepalive`]), so a live peer always answers in time.
+pub const CONNECTION_IDLE: Duration = Duration::from_secs(60);
+
+/// The listener's connections with TCP_NODELAY (without it a response's
+/// frames wait on delayed ACKs, about 40 ms a call on loopback), each closed
+/// after [`CONNECTION_IDLE`] without a byte from the peer.
+pub fn incoming(listener: TcpListener) -> IdleIncoming {
+    incoming_idle(listener, CONNECTION_IDLE)
+}
+
+/// The same with another idle limit (a server with its own, in tests).
+pub fn incoming_idle(listener: TcpListener, idle: Duration) -> IdleIncoming {
+    IdleIncoming::new(TcpIncoming::from(listener).with_nodelay(Some(true)), idle)
+}
+
+/// HTTP/2 keep-alive for connections closed after `idle` without a byte: a
+/// ping every third of it, answered within another third.
+pub fn keepalive<L>(builder: Server<L>, idle: Duration) -> Server<L> {
+    builder
+        .http2_keepalive_interval(Some(idle / 3))
+        .http2_keepalive_timeout(Some(idle / 3))
 }
 
 /// `http://` in front of an endpoint given as `host:port`; a URL is kept as it is.

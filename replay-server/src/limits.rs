@@ -22,6 +22,8 @@ pub const DEFAULT_MAX_SAMPLE_BATCH: u32 = 1 << 16;
 pub const DEFAULT_MAX_SAMPLE_BUFFER_BYTES: usize = 64 << 20;
 /// Default most actors listed in an unfiltered Status.
 pub const DEFAULT_STATUS_MAX_ACTORS: usize = 64;
+/// Default longest time a connection may send nothing (not even the answer to a keep-alive ping).
+pub const DEFAULT_CONNECTION_IDLE: Duration = l2e_proto::serve::CONNECTION_IDLE;
 /// Default longest wait for the next message of an insert stream.
 pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(120);
 /// Batches a sample stream prepares ahead of the client at most.
@@ -52,6 +54,8 @@ pub struct Limits {
     pub status_max_actors: usize,
     /// Longest wait for the next message of an insert stream before it is ended.
     pub idle_timeout: Duration,
+    /// Longest time a connection may send nothing before it is closed.
+    pub connection_idle: Duration,
 }
 
 impl Default for Limits {
@@ -66,6 +70,7 @@ impl Default for Limits {
             max_sample_buffer_bytes: DEFAULT_MAX_SAMPLE_BUFFER_BYTES,
             status_max_actors: DEFAULT_STATUS_MAX_ACTORS,
             idle_timeout: DEFAULT_IDLE_TIMEOUT,
+            connection_idle: DEFAULT_CONNECTION_IDLE,
         }
     }
 }
@@ -92,6 +97,11 @@ impl Limits {
         if self.idle_timeout.is_zero() {
             return Err(Error::Config {
                 reason: "--idle-timeout-s must be > 0".into(),
+            });
+        }
+        if self.connection_idle < Duration::from_secs(1) {
+            return Err(Error::Config {
+                reason: "--connection-idle-s must be >= 1".into(),
             });
         }
         Ok(())

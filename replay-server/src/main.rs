@@ -71,6 +71,9 @@ struct LimitArgs {
     /// Seconds an insert stream may wait for its next message.
     #[arg(long, default_value_t = limits::DEFAULT_IDLE_TIMEOUT.as_secs())]
     idle_timeout_s: u64,
+    /// Seconds a connection may send nothing (the shard pings every third of it).
+    #[arg(long, default_value_t = limits::DEFAULT_CONNECTION_IDLE.as_secs())]
+    connection_idle_s: u64,
 }
 
 impl LimitArgs {
@@ -84,6 +87,7 @@ impl LimitArgs {
             max_sample_buffer_bytes: self.max_sample_buffer_bytes,
             status_max_actors: self.status_max_actors,
             idle_timeout: std::time::Duration::from_secs(self.idle_timeout_s),
+            connection_idle: std::time::Duration::from_secs(self.connection_idle_s),
             ..limits::Limits::default()
         }
     }

@@ -100,10 +100,9 @@ pub async fn serve(
         token = security.token.is_some(),
         "replay shard serving"
     );
-    let served = shard
-        .config()
-        .security
-        .server_builder()?
+    let idle = shard.config().limits.connection_idle;
+    let mut builder = l2e_proto::serve::keepalive(shard.config().security.server_builder()?, idle);
+    let served = builder
         .add_service(health)
         .add_service(reflection)
         .add_service(
@@ -111,7 +110,7 @@ pub async fn serve(
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
         )
-        .serve_with_incoming_shutdown(l2e_proto::serve::incoming(listener), shutdown)
+        .serve_with_incoming_shutdown(l2e_proto::serve::incoming_idle(listener, idle), shutdown)
         .await;
     for task in [syncer, snapshotter].into_iter().flatten() {
         task.abort();

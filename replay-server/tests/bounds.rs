@@ -248,3 +248,52 @@ async fn warm_up_counts_environment_steps_not_the_real_transitions_held() {
         .unwrap();
     assert_eq!(batch.batch_size, 16);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_connection_that_stops_mid_handshake_is_closed_and_a_quiet_live_one_is_kept() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let config = MAZE.replace("min_size = 64", "min_size = 100");
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(dir.path(), &config, &["--connection-idle-s", "2"]);
+    let run = RunConfig::from_toml_str(&config).unwrap();
+    // half the HTTP/2 preface, then nothing
+    let mut raw = tokio::net::TcpStream::connect(&server.addr).await.unwrap();
+    raw.write_all(b"PRI * HTTP/2.0\r\n").await.unwrap();
+    // a live client whose sample stream waits for warm-up with nothing on the wire
+    let mut client = server.client().await;
+    let mut waiting = client
+        .sample(pb::SampleRequest {
+            batch_size: 8,
+            num_batches: 1,
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let t0 = Instant::now();
+    let mut buf = [0u8; 64];
+    let closed = tokio::time::timeout(Duration::from_secs(15), async {
+        loop {
+            match raw.read(&mut buf).await {
+                Ok(0) | Err(_) => break,
+                Ok(_) => {}
+            }
+        }
+    })
+    .await;
+    assert!(closed.is_ok(), "the half-open connection was not closed");
+    assert!(
+        t0.elapsed() >= Duration::from_secs(1),
+        "closed after {:?}",
+        t0.elapsed()
+    );
+    // well past the limit, the quiet stream is still open: warm-up passes and it gets its batch
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    fill(&server, &run, 3).await;
+    let batch = tokio::time::timeout(Duration::from_secs(10), waiting.message())
+        .await
+        .expect("a batch")
+        .expect("the quiet stream survived")
+        .expect("one batch");
+    assert_eq!(batch.batch_size, 8);
+}
