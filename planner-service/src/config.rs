@@ -6,8 +6,16 @@ use l2e_core::config::RunConfig;
 use l2e_core::encoder::Encoding;
 use std::time::Duration;
 
-/// Default largest number of problems in one PlanBatch call.
-pub const DEFAULT_MAX_BATCH: usize = 4096;
+/// Default largest number of problems in one PlanBatch call: with the slowest
+/// problem (an unsolvable maze, all RRT* iterations) about 2.5 ms on one
+/// worker, one call is at most about 0.6 s of work.
+pub const DEFAULT_MAX_BATCH: usize = 256;
+/// Default largest response of one call: every plan's states and encoding.
+pub const DEFAULT_MAX_RESPONSE_BYTES: usize = 16 << 20;
+/// Problems of one call handed to the workers at a time: calls take turns
+/// chunk by chunk, so a single plan waits for at most one chunk of another
+/// call's batch, not for all of it.
+pub const FAIR_CHUNK_PER_WORKER: usize = 2;
 /// Default largest plan length L a problem may ask for.
 pub const DEFAULT_MAX_PLAN_LEN: usize = 10_000;
 /// Default time in-flight calls get to finish after shutdown begins.
@@ -26,6 +34,8 @@ pub struct PlannerConfig {
     pub max_batch: usize,
     /// Largest plan length L a problem may ask for.
     pub max_plan_len: usize,
+    /// Largest response of one call, in bytes (plans' states and encodings).
+    pub max_response_bytes: usize,
     /// After shutdown begins, connections still open after this long are
     /// closed (a client that never answers the server's GOAWAY would
     /// otherwise hold the shutdown up).
@@ -42,6 +52,7 @@ impl PlannerConfig {
             run,
             max_batch: DEFAULT_MAX_BATCH,
             max_plan_len: DEFAULT_MAX_PLAN_LEN,
+            max_response_bytes: DEFAULT_MAX_RESPONSE_BYTES,
             drain_timeout: DEFAULT_DRAIN_TIMEOUT,
             security: l2e_proto::security::ServerSecurity::plain(),
         }
@@ -53,6 +64,7 @@ impl PlannerConfig {
             ("workers", self.workers, 1),
             ("max_batch", self.max_batch, 1),
             ("max_plan_len", self.max_plan_len, 2),
+            ("max_response_bytes", self.max_response_bytes, 1024),
         ];
         match minimum.iter().find(|(_, v, min)| v < min) {
             Some((name, _, min)) => Err(Error::Config {

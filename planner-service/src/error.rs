@@ -14,6 +14,18 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+    /// A request past one of the service's bounds (RESOURCE_EXHAUSTED).
+    #[error("{field}: {reason} (limit {limit}: {value})")]
+    Exhausted {
+        /// What the request asked for, for example `problems`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+        /// The bound, as its flag is spelled (`--max-response-bytes`).
+        limit: &'static str,
+        /// The bound's value.
+        value: u64,
+    },
     /// RRT* found no collision-free path in its iterations; the caller should
     /// draw a new episode (reference 4.3).
     #[error(
@@ -85,11 +97,13 @@ impl Error {
     }
 
     /// The gRPC status code of this error: INVALID_ARGUMENT for bad input,
+    /// RESOURCE_EXHAUSTED for a request past a bound,
     /// FAILED_PRECONDITION for a problem that has no plan (draw a new
     /// episode), INTERNAL for the rest.
     pub fn code(&self) -> Code {
         match self {
             Error::InvalidArgument { .. } => Code::InvalidArgument,
+            Error::Exhausted { .. } => Code::ResourceExhausted,
             Error::NoPath { .. } | Error::NoClearPlan { .. } => Code::FailedPrecondition,
             Error::Config { .. }
             | Error::WorkerPool { .. }

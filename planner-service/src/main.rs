@@ -32,6 +32,9 @@ struct Args {
     /// Largest number of problems in one PlanBatch call.
     #[arg(long, default_value_t = l2e_planner::config::DEFAULT_MAX_BATCH)]
     max_batch: usize,
+    /// Largest response of one call, in bytes (every plan's states and encoding).
+    #[arg(long, default_value_t = l2e_planner::config::DEFAULT_MAX_RESPONSE_BYTES)]
+    max_response_bytes: usize,
     /// Seconds in-flight calls get after a shutdown signal before remaining
     /// connections are closed.
     #[arg(long, default_value_t = l2e_planner::config::DEFAULT_DRAIN_TIMEOUT.as_secs_f64())]
@@ -58,6 +61,7 @@ async fn main() -> Result<()> {
         config.workers = workers;
     }
     config.max_batch = args.max_batch;
+    config.max_response_bytes = args.max_response_bytes;
     config.drain_timeout = Duration::try_from_secs_f64(args.drain_timeout_s)
         .context("--drain-timeout-s must be a non-negative number of seconds")?;
     config.security = args.security.load()?;

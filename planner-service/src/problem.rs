@@ -158,6 +158,13 @@ impl Task {
         })
     }
 
+    /// An upper bound on the bytes of this task's plan in a response: its
+    /// states, an encoding at most as wide (the plan given whole), keyframes
+    /// and framing.
+    pub fn response_bytes(&self) -> usize {
+        8 * self.len * self.scenario.state_dim() + 256
+    }
+
     /// Plans the task with a ChaCha8 stream seeded from its seed and returns
     /// the protocol plan with its encoding (per [`PlannerConfig::encoding`])
     /// and box keyframes (start, intermediate, corner, goal; none for the maze).

@@ -1,6 +1,6 @@
 //! The `l2e.v1.Planner` gRPC service: validation on the runtime, planning on a rayon pool, results in request order.
 
-use crate::config::PlannerConfig;
+use crate::config::{FAIR_CHUNK_PER_WORKER, PlannerConfig};
 use crate::error::{Error, Result};
 use crate::problem::Task;
 use crate::stats::Stats;
@@ -54,8 +54,38 @@ impl PlannerService {
     }
 
     /// Plans the tasks on the worker pool (in parallel) and returns one
-    /// result per task, in order; the async caller only waits.
-    pub async fn plan_tasks(&self, tasks: Vec<Task>) -> Result<Vec<Result<pb::Plan>>> {
+    /// result per task, in order; the async caller only waits. The tasks go
+    /// to the pool a chunk at a time ([`FAIR_CHUNK_PER_WORKER`] per worker),
+    /// so concurrent calls take turns: a single plan waits for at most one
+    /// chunk of another call's batch.
+    pub async fn plan_tasks(&self, mut tasks: Vec<Task>) -> Result<Vec<Result<pb::Plan>>> {
+        self.check_response(&tasks)?;
+        let chunk = (self.config.workers * FAIR_CHUNK_PER_WORKER).max(1);
+        let mut results = Vec::with_capacity(tasks.len());
+        while !tasks.is_empty() {
+            let rest = tasks.split_off(chunk.min(tasks.len()));
+            results.extend(self.plan_chunk(std::mem::replace(&mut tasks, rest)).await?);
+        }
+        Ok(results)
+    }
+
+    /// Refuses a call whose plans could exceed `max_response_bytes`.
+    fn check_response(&self, tasks: &[Task]) -> Result<()> {
+        let bytes: usize = tasks.iter().map(Task::response_bytes).sum();
+        if bytes > self.config.max_response_bytes {
+            Stats::bump(&self.stats.invalid_requests);
+            return Err(Error::Exhausted {
+                field: "problems".into(),
+                reason: format!("{} plans would take up to {bytes} bytes", tasks.len()),
+                limit: "--max-response-bytes",
+                value: self.config.max_response_bytes as u64,
+            });
+        }
+        Ok(())
+    }
+
+    /// Plans one chunk of tasks on the pool.
+    async fn plan_chunk(&self, tasks: Vec<Task>) -> Result<Vec<Result<pb::Plan>>> {
         let (tx, rx) = oneshot::channel();
         let (config, stats) = (self.config.clone(), self.stats.clone());
         self.pool.spawn(move || {
@@ -108,6 +138,7 @@ impl PlannerService {
             ("failures", Stats::get(&s.failures)),
             ("workers", self.config.workers as u64),
             ("max_batch", self.config.max_batch as u64),
+            ("max_response_bytes", self.config.max_response_bytes as u64),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v as f64))
@@ -168,14 +199,12 @@ impl Planner for PlannerService {
         Stats::bump(&self.stats.requests);
         let problems = request.into_inner().problems;
         if problems.len() > self.config.max_batch {
-            return Err(self.reject(Error::invalid(
-                "problems",
-                format!(
-                    "a batch of {} problems exceeds the maximum of {}",
-                    problems.len(),
-                    self.config.max_batch
-                ),
-            )));
+            return Err(self.reject(Error::Exhausted {
+                field: "problems".into(),
+                reason: format!("a batch of {} problems is too large", problems.len()),
+                limit: "--max-batch",
+                value: self.config.max_batch as u64,
+            }));
         }
         // The first bad problem rejects the whole call.
         let tasks = problems

@@ -353,14 +353,14 @@ async fn bad_requests_are_rejected_naming_the_field() {
     }
     let e = client
         .plan_batch(pb::PlanBatchRequest {
-            problems: vec![good.clone(); 4097],
+            problems: vec![good.clone(); 257],
         })
         .await
         .unwrap_err();
-    assert_eq!(e.code(), Code::InvalidArgument);
+    assert_eq!(e.code(), Code::ResourceExhausted);
     assert_eq!(
         e.message(),
-        "problems: a batch of 4097 problems exceeds the maximum of 4096"
+        "problems: a batch of 257 problems is too large (limit --max-batch: 256)"
     );
     let e = client
         .plan(pb::PlanRequest {
@@ -487,4 +487,79 @@ async fn sigterm_shuts_down_gracefully() {
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
     assert!(status.success(), "{status:?}");
+}
+
+#[tokio::test]
+async fn a_response_past_the_size_bound_is_refused_before_any_planning() {
+    let server = Server::start_with(&["--max-response-bytes", "100000"]);
+    let mut client = server.client().await;
+    let long = |seed| pb::PlanProblem {
+        length: 2000,
+        ..maze([0.1, 0.1], [0.9, 0.9], obstacles(), seed)
+    };
+    // one long plan fits, four do not (each up to 8 * 2000 * 2 + 256 bytes)
+    let one = client
+        .plan_batch(pb::PlanBatchRequest {
+            problems: vec![long(1)],
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(plan_of(&one.results[0]).length, 2000);
+    let e = client
+        .plan_batch(pb::PlanBatchRequest {
+            problems: (0..4).map(long).collect(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::ResourceExhausted, "{e:?}");
+    assert!(e.message().contains("--max-response-bytes"), "{e:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_single_plan_is_answered_while_another_clients_large_batch_runs() {
+    // one worker: the batch and the single plan compete for it
+    let server = Server::start_with(&["--workers", "1"]);
+    let mut batch_client = server.client().await;
+    let mut single_client = server.client().await;
+    let unsolvable: Vec<pb::PlanProblem> = (0..256)
+        .map(|s| maze([0.1, 0.1], [0.8, 0.8], enclosed(), s))
+        .collect();
+    let order = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let o = order.clone();
+    let batch = tokio::spawn(async move {
+        let r = batch_client
+            .plan_batch(pb::PlanBatchRequest {
+                problems: unsolvable,
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        o.lock().unwrap().push("batch");
+        r
+    });
+    // the batch is under way (its first chunks are planned) before the single plan is asked
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let single = single_client
+        .plan(pb::PlanRequest {
+            problem: Some(maze([0.1, 0.1], [0.9, 0.9], obstacles(), 7)),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    order.lock().unwrap().push("single");
+    assert!(single.plan.is_some());
+    let batch = batch.await.unwrap();
+    assert_eq!(batch.results.len(), 256);
+    assert!(
+        batch
+            .results
+            .iter()
+            .all(|r| matches!(r.result, Some(pb::plan_result::Result::Error(_))))
+    );
+    assert_eq!(
+        *order.lock().unwrap(),
+        ["single", "batch"],
+        "the single plan waited for the whole batch"
+    );
 }

@@ -60,6 +60,60 @@ pub struct Spool {
     work: Notify,
     capacity: usize,
     counters: Arc<Counters>,
+    backpressure: Mutex<Backpressure>,
+}
+
+/// How often pauses for a full spool are summarised in the log at most. A
+/// pause is normal backpressure (the rate limiter holds inserts while the
+/// learner catches up), so it is counted (`spool_full_waits`,
+/// `spool_wait_s`) and logged per event only at DEBUG.
+pub const BACKPRESSURE_LOG_EVERY: Duration = Duration::from_secs(60);
+
+/// Pauses since the last summary line.
+#[derive(Debug)]
+pub struct Backpressure {
+    since: Instant,
+    pauses: u64,
+    paused_s: f64,
+}
+
+/// One summary line's numbers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BackpressureSummary {
+    /// Pauses since the last summary.
+    pub pauses: u64,
+    /// Seconds paused in all.
+    pub paused_s: f64,
+    /// Seconds the summary covers.
+    pub over_s: f64,
+}
+
+impl Backpressure {
+    /// Nothing counted yet, as of `now`.
+    pub fn new(now: Instant) -> Self {
+        Backpressure {
+            since: now,
+            pauses: 0,
+            paused_s: 0.0,
+        }
+    }
+
+    /// Counts a pause of `waited` seconds; a summary when [`BACKPRESSURE_LOG_EVERY`] has passed.
+    pub fn note(&mut self, waited: f64, now: Instant) -> Option<BackpressureSummary> {
+        self.pauses += 1;
+        self.paused_s += waited;
+        let over = now.saturating_duration_since(self.since);
+        if over < BACKPRESSURE_LOG_EVERY {
+            return None;
+        }
+        let s = BackpressureSummary {
+            pauses: self.pauses,
+            paused_s: self.paused_s,
+            over_s: over.as_secs_f64(),
+        };
+        *self = Backpressure::new(now);
+        Some(s)
+    }
 }
 
 impl std::fmt::Debug for Spool {
@@ -84,6 +138,12 @@ impl Spool {
             work: Notify::new(),
             capacity: capacity.max(1),
             counters,
+            // the first pause is summarised at once, later ones every BACKPRESSURE_LOG_EVERY
+            backpressure: Mutex::new(Backpressure::new(
+                Instant::now()
+                    .checked_sub(BACKPRESSURE_LOG_EVERY)
+                    .unwrap_or_else(Instant::now),
+            )),
         }
     }
 
@@ -102,29 +162,40 @@ impl Spool {
     pub fn push(&self, episode: pb::Episode, stop: &Stop) -> Option<Duration> {
         let t0 = Instant::now();
         let mut inner = self.lock();
-        let mut warned = false;
+        let mut paused = false;
         while inner.queue.len() >= self.capacity {
             if stop.is_raised() {
                 return None;
             }
-            if !warned {
-                warn!(
-                    capacity = self.capacity,
-                    "spool full: stepping paused until the shard acknowledges"
-                );
-                warned = true;
-            }
+            paused = true;
             inner = self
                 .not_full
                 .wait_timeout(inner, Duration::from_millis(50))
                 .expect("spool lock")
                 .0;
         }
-        if warned {
-            info!(
-                waited_s = t0.elapsed().as_secs_f64(),
-                "spool has room again: stepping"
+        if paused {
+            let waited = t0.elapsed().as_secs_f64();
+            self.counters.spool_full_waits.fetch_add(1, Relaxed);
+            debug!(
+                capacity = self.capacity,
+                waited_s = waited,
+                "spool was full: stepping paused"
             );
+            let now = Instant::now();
+            if let Some(s) = self
+                .backpressure
+                .lock()
+                .expect("spool lock")
+                .note(waited, now)
+            {
+                info!(
+                    pauses = s.pauses,
+                    paused_s = s.paused_s,
+                    over_s = s.over_s,
+                    "backpressure: stepping paused while the shard held inserts (its rate limiter waits for the learner)"
+                );
+            }
         }
         inner.queue.push_back(Entry {
             sequence: episode.sequence,
@@ -346,6 +417,25 @@ pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeo
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn backpressure_is_summarised_once_per_interval_not_per_pause() {
+        let t0 = Instant::now();
+        let mut b = Backpressure::new(t0);
+        // a thousand pauses within the interval: not one line
+        for k in 0..1000u32 {
+            let at = t0 + BACKPRESSURE_LOG_EVERY * k / 1001;
+            assert_eq!(b.note(0.01, at), None, "pause {k}");
+        }
+        let s = b
+            .note(0.5, t0 + BACKPRESSURE_LOG_EVERY)
+            .expect("one line when the interval is over");
+        assert_eq!(s.pauses, 1001);
+        assert!((s.paused_s - 10.5).abs() < 1e-9, "{s:?}");
+        assert!((s.over_s - BACKPRESSURE_LOG_EVERY.as_secs_f64()).abs() < 1e-9);
+        // and the count starts again
+        assert_eq!(b.note(0.1, t0 + BACKPRESSURE_LOG_EVERY * 3 / 2), None);
+    }
+
     use super::*;
 
     fn episode(sequence: u64) -> pb::Episode {

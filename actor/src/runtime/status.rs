@@ -67,6 +67,8 @@ pub struct Counters {
     pub plan_calls: AtomicU64,
     /// Seconds the rollout thread waited on the planner.
     pub planner_wait_s: AtomicF64,
+    /// Times the rollout thread paused for room in the spool.
+    pub spool_full_waits: AtomicU64,
     /// Seconds the rollout thread waited for room in the spool (the shard is the bottleneck or away).
     pub spool_wait_s: AtomicF64,
     /// Seconds the rollout thread spent stepping (policy and physics).
@@ -184,6 +186,7 @@ impl AgentService {
             ("plan_calls", u(&c.plan_calls)),
             ("planner_wait_s", c.planner_wait_s.get()),
             ("spool_wait_s", c.spool_wait_s.get()),
+            ("spool_full_waits", u(&c.spool_full_waits)),
             ("step_s", c.step_s.get()),
             ("ack_latency_s_sum", c.ack_latency_s.get()),
             ("evaluations", u(&c.evaluations)),
