@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Builds the l2e image end to end: base image, host build, stage, docker build.
+# Builds the l2e image end to end: base image, host build, stage, docker build;
+# then the Prometheus image of the compose file (<name>-prometheus:<tag>).
 #
 #   bash deploy/build-image.sh [--base IMAGE] [--tag TAG] [--no-build] [--profile release|debug]
 #
@@ -43,6 +44,16 @@ fi
 bash "$here/stage.sh" "${build[@]}" --profile "$profile" --base "$base" >/dev/null
 echo "build-image: docker build FROM $base as $tag" >&2
 docker build -q --build-arg BASE="$base" -t "$tag" -f "$here/Dockerfile" "$here" >&2
+# The Kubernetes manifests name the workspace version (l2e:0.1.0): tag it too.
+version="$(sed -n 's/^version = "\(.*\)"$/\1/p' "$here/../Cargo.toml" | head -n 1)"
+if [ "$tag" = l2e:latest ] && [ -n "$version" ]; then
+    docker tag "$tag" "l2e:$version"
+fi
+# Prometheus for the compose file, on the same base: l2e:TAG -> l2e-prometheus:TAG.
+prom_tag="${tag%:*}-prometheus:${tag##*:}"
+[ "${tag#*:}" = "$tag" ] && prom_tag="$tag-prometheus"
+echo "build-image: docker build FROM $base as $prom_tag" >&2
+docker build -q --build-arg BASE="$base" -t "$prom_tag" "$here/prometheus" >&2
 # Untagged leftovers of earlier builds of this image only (the check stage, replaced tags).
 docker image prune -f --filter label=l2e.build=1 >/dev/null || true
 echo "build-image: $tag ready in $((SECONDS - start)) s" >&2

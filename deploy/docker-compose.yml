@@ -9,6 +9,10 @@
 #   docker compose -f deploy/docker-compose.yml exec evaluator cat /var/lib/l2e/curves/curve.csv
 #   docker compose -f deploy/docker-compose.yml down          # -v also drops the volumes (and certificates)
 #
+# Metrics: every service serves /metrics on port 9464 (with the token), and the
+# `prometheus` service scrapes them all (actors found by DNS):
+#   curl "http://$(docker compose -f deploy/docker-compose.yml port prometheus 9090)/api/v1/targets"
+#
 # GPU learner: add -f deploy/docker-compose.gpu.yml (an image staged on a GPU host).
 # Another run config: L2E_CONFIG=./configs/maze.toml (relative to this file).
 # Every service reads the same config file; L2E_<SECTION>_<KEY> variables override
@@ -82,6 +86,7 @@ services:
     command:
       - planner
       - --listen=0.0.0.0:50051
+      - --metrics-listen=0.0.0.0:9464
       - --config=/etc/l2e/config.toml
       - --log-format=${L2E_LOG_FORMAT:-text}
     ports: ["127.0.0.1::50051"]
@@ -94,6 +99,7 @@ services:
     command:
       - replay
       - --listen=0.0.0.0:50061
+      - --metrics-listen=0.0.0.0:9464
       - --shard=0
       - --data-dir=/var/lib/l2e/replay
       - --config=/etc/l2e/config.toml
@@ -113,6 +119,7 @@ services:
     command:
       - replay
       - --listen=0.0.0.0:50061
+      - --metrics-listen=0.0.0.0:9464
       - --shard=1
       - --data-dir=/var/lib/l2e/replay
       - --config=/etc/l2e/config.toml
@@ -132,6 +139,7 @@ services:
     command:
       - learner
       - --listen=0.0.0.0:50071
+      - --metrics-listen=0.0.0.0:9464
       - --replay=replay-0:50061,replay-1:50061
       - --config=/etc/l2e/config.toml
       - --checkpoint-dir=/var/lib/l2e/checkpoints
@@ -166,6 +174,7 @@ services:
       - --replay=replay-0:50061,replay-1:50061
       - --weights=shm
       - --listen=0.0.0.0:50081
+      - --metrics-listen=0.0.0.0:9464
       - --config=/etc/l2e/config.toml
       - --log-format=${L2E_LOG_FORMAT:-text}
     ipc: "service:learner"
@@ -195,6 +204,7 @@ services:
       - --weights=shm
       - --curve=/var/lib/l2e/curves/curve.csv
       - --listen=0.0.0.0:50081
+      - --metrics-listen=0.0.0.0:9464
       - --config=/etc/l2e/config.toml
       - --log-format=${L2E_LOG_FORMAT:-text}
     ipc: "service:learner"
@@ -213,6 +223,22 @@ services:
     healthcheck:
       <<: *health
       test: ["CMD", "/usr/local/bin/l2e-entrypoint", "health", "127.0.0.1:50081"]
+
+  # Prometheus (Debian's package, built beside the l2e image by build-image.sh)
+  # scraping every role's /metrics with the token: http://127.0.0.1:PORT with
+  # PORT from `docker compose port prometheus 9090`.
+  prometheus:
+    image: ${L2E_PROMETHEUS_IMAGE:-l2e-prometheus:latest}
+    build:
+      context: ./prometheus
+      args:
+        BASE: ${L2E_BASE_IMAGE:-debian:bookworm-slim}
+    restart: on-failure
+    environment:
+      L2E_TOKEN: ${L2E_TOKEN:-l2e-compose-local}
+    ports: ["127.0.0.1::9090"]
+    depends_on:
+      learner: { condition: service_healthy }
 
 volumes:
   tls:

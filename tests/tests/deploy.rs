@@ -284,6 +284,101 @@ fn flag(workload: &Value, flag: &str) -> Option<String> {
         .find_map(|a| a.strip_prefix(&prefix).map(str::to_owned))
 }
 
+/// Every workload serves /metrics on 9464 and is annotated for Prometheus;
+/// the network policy admits Prometheus to that port; the documented scrape
+/// job sends the token.
+fn check_k8s_metrics(r: &Rendered) -> Result<()> {
+    let name = &r.name;
+    for w in r.workloads() {
+        let wname = w["metadata"]["name"].as_str().unwrap_or_default();
+        ensure!(
+            flag(w, "--metrics-listen").as_deref() == Some("0.0.0.0:9464"),
+            "{name}/{wname}: no --metrics-listen=0.0.0.0:9464"
+        );
+        let ports = container(w)["ports"].as_array().context("ports")?;
+        ensure!(
+            ports
+                .iter()
+                .any(|p| p["name"] == "metrics" && p["containerPort"] == 9464),
+            "{name}/{wname}: no metrics port: {ports:?}"
+        );
+        let a = &w["spec"]["template"]["metadata"]["annotations"];
+        ensure!(
+            a["prometheus.io/scrape"] == "true" && a["prometheus.io/port"] == "9464",
+            "{name}/{wname}: not annotated for Prometheus: {a}"
+        );
+    }
+    let policy = r.find("NetworkPolicy", "l2e-internal")?;
+    let admits = policy["spec"]["ingress"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .any(|rule| {
+            rule["ports"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .any(|p| p["port"] == 9464)
+                && rule["from"].as_array().into_iter().flatten().any(|f| {
+                    f["podSelector"]["matchLabels"]["app.kubernetes.io/name"] == "prometheus"
+                })
+        });
+    ensure!(
+        admits,
+        "{name}: the network policy keeps Prometheus off port 9464"
+    );
+    let scrape = yaml_docs(&std::fs::read_to_string(
+        deploy().join("k8s/prometheus-scrape.yml"),
+    )?)?;
+    let job = &scrape[0]["scrape_configs"][0];
+    ensure!(
+        job["authorization"]["credentials_file"].is_string()
+            && job["kubernetes_sd_configs"][0]["role"] == "pod",
+        "prometheus-scrape.yml: {job}"
+    );
+    Ok(())
+}
+
+/// What operators expect: disruption budgets, shards spread over nodes, and an
+/// image tag that names a version (the workspace's), not `latest`.
+fn check_k8s_operations(r: &Rendered) -> Result<()> {
+    let name = &r.name;
+    for (pdb, app) in [
+        ("replay", "l2e-replay"),
+        ("planner", "l2e-planner"),
+        ("actor", "l2e-actor"),
+    ] {
+        let p = r.find("PodDisruptionBudget", pdb)?;
+        ensure!(
+            p["spec"]["selector"]["matchLabels"]["app.kubernetes.io/name"] == app
+                && (p["spec"]["maxUnavailable"].is_string()
+                    || p["spec"]["maxUnavailable"].is_u64()),
+            "{name}: PodDisruptionBudget {pdb}: {p}"
+        );
+    }
+    let replay = r.find("StatefulSet", "replay")?;
+    let anti = &replay["spec"]["template"]["spec"]["affinity"]["podAntiAffinity"];
+    ensure!(
+        anti.to_string().contains("kubernetes.io/hostname")
+            && anti.to_string().contains("l2e-replay"),
+        "{name}: replay shards are not spread over nodes: {anti}"
+    );
+    let cargo = std::fs::read_to_string(repo().join("Cargo.toml"))?;
+    let version = cargo
+        .lines()
+        .find_map(|l| l.strip_prefix("version = \"")?.strip_suffix('"'))
+        .context("workspace version")?;
+    for w in r.workloads() {
+        let image = container(w)["image"].as_str().unwrap_or_default();
+        ensure!(
+            image.ends_with(&format!(":{version}")),
+            "{name}/{}: image {image} does not name version {version}",
+            w["metadata"]["name"]
+        );
+    }
+    Ok(())
+}
+
 fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<()> {
     let name = &r.name;
     // Namespace and configs: the ConfigMap holds deploy/configs verbatim.
@@ -309,6 +404,9 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
         .as_str()
         .context("L2E_CLUSTER_REPLAY_SHARDS")?
         .parse()?;
+
+    check_k8s_metrics(r)?;
+    check_k8s_operations(r)?;
 
     // Planner: Deployment behind a Service.
     r.find("Deployment", "planner")?;
@@ -756,6 +854,58 @@ fn env(service: &Value, key: &str) -> Option<String> {
     }
 }
 
+/// Every l2e role serves /metrics on 9464, and the Prometheus service's
+/// configuration scrapes each of them with the token (actors by DNS).
+fn check_compose_prometheus(services: &serde_json::Map<String, Value>) -> Result<()> {
+    for (name, s) in services
+        .iter()
+        .filter(|(n, _)| *n != "certs" && *n != "prometheus")
+    {
+        ensure!(
+            command(s).contains(&"--metrics-listen=0.0.0.0:9464".to_owned()),
+            "{name}: no --metrics-listen=0.0.0.0:9464"
+        );
+    }
+    let prom = &services["prometheus"];
+    ensure!(
+        env(prom, "L2E_TOKEN").is_some_and(|t| !t.is_empty()),
+        "prometheus: no L2E_TOKEN"
+    );
+    let text = std::fs::read_to_string(deploy().join("prometheus/prometheus.yml"))?;
+    let config = yaml_docs(&text)?.remove(0);
+    let jobs = config["scrape_configs"]
+        .as_array()
+        .context("scrape_configs")?;
+    let mut targets = BTreeSet::new();
+    for job in jobs {
+        ensure!(
+            job["authorization"]["credentials_file"] == "/tmp/l2e-token",
+            "job {} scrapes without the token",
+            job["job_name"]
+        );
+        for sc in job["static_configs"].as_array().into_iter().flatten() {
+            for t in sc["targets"].as_array().into_iter().flatten() {
+                targets.insert(t.as_str().unwrap_or_default().to_owned());
+            }
+        }
+        for sd in job["dns_sd_configs"].as_array().into_iter().flatten() {
+            for n in sd["names"].as_array().into_iter().flatten() {
+                targets.insert(format!("{}:{}", n.as_str().unwrap_or_default(), sd["port"]));
+            }
+        }
+    }
+    for name in services
+        .keys()
+        .filter(|n| *n != "certs" && *n != "prometheus")
+    {
+        ensure!(
+            targets.contains(&format!("{name}:9464")),
+            "Prometheus does not scrape {name}: {targets:?}"
+        );
+    }
+    Ok(())
+}
+
 #[test]
 fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
     let c = compose_config(&["docker-compose.yml"])?;
@@ -769,9 +919,18 @@ fn compose_file_validates_with_health_checks_and_shared_memory() -> Result<()> {
         "learner",
         "actor",
         "evaluator",
+        "prometheus",
     ]
     .into();
     ensure!(names == expected, "services {names:?}");
+    check_compose_prometheus(services)?;
+    // the l2e roles, below: every service but the one-shot certs and Prometheus
+    let services: serde_json::Map<String, Value> = services
+        .iter()
+        .filter(|(n, _)| *n != "prometheus")
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let services = &services;
 
     // TLS: the one-shot `certs` service writes the certificates for every
     // service name into the `tls` volume, only when none are there yet.
@@ -1167,6 +1326,8 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
 
 /// Image tag of the tests (kept apart from a user's l2e:latest).
 const TEST_IMAGE: &str = "l2e:deploy-test";
+/// The Prometheus image build-image.sh makes beside it.
+const TEST_PROMETHEUS_IMAGE: &str = "l2e-prometheus:deploy-test";
 
 /// Builds the image once per test binary: base image (offline: made from
 /// Debian's packages), release build, stage, docker build.
@@ -1260,7 +1421,8 @@ impl Project {
     fn cmd(&self) -> Command {
         let mut c = compose();
         c.args(["-f", "docker-compose.yml", "-p", &self.name])
-            .env("L2E_IMAGE", TEST_IMAGE);
+            .env("L2E_IMAGE", TEST_IMAGE)
+            .env("L2E_PROMETHEUS_IMAGE", TEST_PROMETHEUS_IMAGE);
         c
     }
 
@@ -1379,6 +1541,51 @@ fn compose_cluster_trains_over_tls_and_refuses_other_clients() -> Result<()> {
         start.elapsed().as_secs_f64(),
         project.logs()
     );
+
+    // Prometheus scrapes every role (both shards and both actors) with the token
+    let want: BTreeMap<&str, usize> = [
+        ("planner", 1),
+        ("replay", 2),
+        ("learner", 1),
+        ("evaluator", 1),
+        ("actor", 2),
+    ]
+    .into();
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let up = loop {
+        let out = project
+            .exec(
+                "prometheus",
+                &[
+                    "promtool",
+                    "query",
+                    "instant",
+                    "http://127.0.0.1:9090",
+                    "up",
+                ],
+            )
+            .unwrap_or_default();
+        let mut up: BTreeMap<String, usize> = BTreeMap::new();
+        for line in out.lines().filter(|l| l.contains("=> 1 @")) {
+            if let Some(job) = line
+                .split("job=\"")
+                .nth(1)
+                .and_then(|r| r.split('"').next())
+            {
+                *up.entry(job.to_owned()).or_default() += 1;
+            }
+        }
+        if want.iter().all(|(j, n)| up.get(*j) == Some(n)) {
+            break up;
+        }
+        ensure!(
+            Instant::now() < deadline,
+            "Prometheus does not scrape every role: {up:?} (want {want:?}):\n{out}\n{}",
+            project.service_logs("prometheus")
+        );
+        std::thread::sleep(Duration::from_secs(5));
+    };
+    println!("prometheus: every role up: {up:?}");
 
     // `l2e status` answers for every role over TLS with the CA and the token;
     // actors share the certificate name `actor` (their containers' names are not in it).

@@ -148,6 +148,9 @@ pub enum Metric {
     Early,
     /// Area under the success curve (mean success over the budget).
     Auc,
+    /// Mean return under the plan over the run (the report's progress
+    /// measure, not a number of the paper: it moves before success does).
+    ReturnAuc,
 }
 
 /// A machine-checked form of the paper's claim: some arm of `arms` above

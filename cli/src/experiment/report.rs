@@ -199,6 +199,7 @@ fn check(c: &Check, arms: &[ArmSummary]) -> CheckResult {
         Metric::Final => a.final_success,
         Metric::Auc => a.auc,
         Metric::Early => a.at_budgets.first().copied().flatten(),
+        Metric::ReturnAuc => a.return_auc,
     };
     let find = |k: &str| arms.iter().find(|a| a.key == k);
     let other = find(&c.other).and_then(pick);
@@ -307,6 +308,7 @@ fn metric_name(m: Metric) -> &'static str {
         Metric::Final => "final success",
         Metric::Early => "success at the first budget",
         Metric::Auc => "area under the curve",
+        Metric::ReturnAuc => "mean return under the plan over the run, not the paper's measure",
     }
 }
 

@@ -12,6 +12,11 @@ spec:
       app.kubernetes.io/name: l2e-actor
   template:
     metadata:
+      # Prometheus' kubernetes_sd pod role keeps these (deploy/k8s/prometheus-scrape.yml).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
       labels:
         app.kubernetes.io/name: l2e-actor
     spec:
@@ -41,11 +46,14 @@ spec:
             - --replay=replay-0.replay:50061,replay-1.replay:50061
             - --weights=grpc://learner:50071
             - --listen=0.0.0.0:50081
+            - --metrics-listen=0.0.0.0:9464
             - --config=/etc/l2e/configs/$(CONFIG_FILE)
             - --log-format=json
           ports:
             - name: grpc
               containerPort: 50081
+            - name: metrics
+              containerPort: 9464
           envFrom:
             - configMapRef:
                 name: l2e-run

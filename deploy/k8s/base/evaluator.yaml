@@ -23,6 +23,11 @@ spec:
       app.kubernetes.io/name: l2e-evaluator
   template:
     metadata:
+      # Prometheus' kubernetes_sd pod role keeps these (deploy/k8s/prometheus-scrape.yml).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
       labels:
         app.kubernetes.io/name: l2e-evaluator
     spec:
@@ -46,11 +51,14 @@ spec:
             - --weights=grpc://learner:50071
             - --curve=/var/lib/l2e/curves/curve.csv
             - --listen=0.0.0.0:50081
+            - --metrics-listen=0.0.0.0:9464
             - --config=/etc/l2e/configs/$(CONFIG_FILE)
             - --log-format=json
           ports:
             - name: grpc
               containerPort: 50081
+            - name: metrics
+              containerPort: 9464
           envFrom:
             - configMapRef:
                 name: l2e-run

@@ -12,8 +12,9 @@
 #       --hosts planner,replay-0.replay,replay-1.replay,learner,evaluator
 #   tr -dc A-Za-z0-9 </dev/urandom | head -c 40 >deploy/k8s/base/token
 #
-# The image is l2e:latest (deploy/build-image.sh); set your registry's name under
-# `images:` (or `kustomize edit set image l2e=REGISTRY/l2e:TAG`).
+# The image is l2e:0.1.0, the workspace version (deploy/build-image.sh tags it
+# beside l2e:latest); set your registry's name under `images:` (or
+# `kustomize edit set image l2e=REGISTRY/l2e:TAG`).
 apiVersion: kustomize.config.k8s.io/v1beta1
 kind: Kustomization
 namespace: l2e
@@ -30,6 +31,7 @@ resources:
   - actor.yaml
   - evaluator.yaml
   - network-policy.yaml
+  - disruption.yaml
 configMapGenerator:
   # Which file of deploy/configs every service runs with (CONFIG_FILE).
   - name: l2e-run
@@ -58,4 +60,4 @@ secretGenerator:
 images:
   - name: l2e
     newName: l2e
-    newTag: latest
+    newTag: 0.1.0

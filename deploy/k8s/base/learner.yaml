@@ -24,6 +24,11 @@ spec:
       app.kubernetes.io/name: l2e-learner
   template:
     metadata:
+      # Prometheus' kubernetes_sd pod role keeps these (deploy/k8s/prometheus-scrape.yml).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
       labels:
         app.kubernetes.io/name: l2e-learner
     spec:
@@ -46,6 +51,7 @@ spec:
           args:
             - learner
             - --listen=0.0.0.0:50071
+            - --metrics-listen=0.0.0.0:9464
             - --replay=replay-0.replay:50061,replay-1.replay:50061
             - --checkpoint-dir=/var/lib/l2e/checkpoints
             - --resume-if-present=/var/lib/l2e/checkpoints
@@ -55,6 +61,8 @@ spec:
           ports:
             - name: grpc
               containerPort: 50071
+            - name: metrics
+              containerPort: 9464
           envFrom:
             - configMapRef:
                 name: l2e-run

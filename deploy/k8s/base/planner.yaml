@@ -10,6 +10,11 @@ spec:
       app.kubernetes.io/name: l2e-planner
   template:
     metadata:
+      # Prometheus' kubernetes_sd pod role keeps these (deploy/k8s/prometheus-scrape.yml).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
       labels:
         app.kubernetes.io/name: l2e-planner
     spec:
@@ -28,11 +33,14 @@ spec:
           args:
             - planner
             - --listen=0.0.0.0:50051
+            - --metrics-listen=0.0.0.0:9464
             - --config=/etc/l2e/configs/$(CONFIG_FILE)
             - --log-format=json
           ports:
             - name: grpc
               containerPort: 50051
+            - name: metrics
+              containerPort: 9464
           envFrom:
             - configMapRef:
                 name: l2e-run

@@ -14,9 +14,24 @@ spec:
       app.kubernetes.io/name: l2e-replay
   template:
     metadata:
+      # Prometheus' kubernetes_sd pod role keeps these (deploy/k8s/prometheus-scrape.yml).
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
       labels:
         app.kubernetes.io/name: l2e-replay
     spec:
+      # Shards on different nodes where there are enough: one node lost takes one shard.
+      affinity:
+        podAntiAffinity:
+          preferredDuringSchedulingIgnoredDuringExecution:
+            - weight: 100
+              podAffinityTerm:
+                topologyKey: kubernetes.io/hostname
+                labelSelector:
+                  matchLabels:
+                    app.kubernetes.io/name: l2e-replay
       securityContext:
         runAsNonRoot: true
         runAsUser: 10001
@@ -32,6 +47,7 @@ spec:
           args:
             - replay
             - --listen=0.0.0.0:50061
+            - --metrics-listen=0.0.0.0:9464
             - --shard=auto
             - --data-dir=/var/lib/l2e/replay
             - --config=/etc/l2e/configs/$(CONFIG_FILE)
@@ -39,6 +55,8 @@ spec:
           ports:
             - name: grpc
               containerPort: 50061
+            - name: metrics
+              containerPort: 9464
           envFrom:
             - configMapRef:
                 name: l2e-run
