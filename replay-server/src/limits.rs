@@ -122,18 +122,24 @@ impl Limits {
         if ep.actor_id.is_empty() {
             return Err(Error::invalid("Episode.actor_id", "is empty"));
         }
-        if ep.actor_id.len() > self.max_id_bytes {
-            return Err(Error::exhausted(
-                "Episode.actor_id",
-                format!("{} bytes are too many", ep.actor_id.len()),
-                "--max-id-bytes",
-                self.max_id_bytes,
-            ));
-        }
+        self.check_id("Episode.actor_id", &ep.actor_id)?;
         if ep.sequence == u64::MAX {
             return Err(Error::invalid(
                 "Episode.sequence",
                 "2^64 - 1 is reserved: the sequence after it would not fit",
+            ));
+        }
+        Ok(())
+    }
+
+    /// `id` (an actor id, in the request field `field`) within `--max-id-bytes`.
+    pub fn check_id(&self, field: &str, id: &str) -> Result<()> {
+        if id.len() > self.max_id_bytes {
+            return Err(Error::exhausted(
+                field,
+                format!("{} bytes are too many", id.len()),
+                "--max-id-bytes",
+                self.max_id_bytes,
             ));
         }
         Ok(())

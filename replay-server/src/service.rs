@@ -345,15 +345,10 @@ impl Replay for ReplayService {
         let shard = self.shard.clone();
         let uptime = self.started.elapsed().as_secs_f64();
         let actor = request.into_inner().actor_id;
-        if actor.len() > shard.config().limits.max_id_bytes {
-            return Err(Error::exhausted(
-                "StatusRequest.actor_id",
-                format!("{} bytes are too many", actor.len()),
-                "--max-id-bytes",
-                shard.config().limits.max_id_bytes,
-            )
-            .into());
-        }
+        shard
+            .config()
+            .limits
+            .check_id("StatusRequest.actor_id", &actor)?;
         let status = tokio::task::spawn_blocking(move || shard.status(uptime, &actor))
             .await
             .map_err(|e| Status::internal(e.to_string()))?;

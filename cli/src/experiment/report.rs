@@ -532,5 +532,22 @@ mod tests {
             check(&c, &[arm("a", 0.9, 0.0), arm("b", 0.1, 0.0)]).verdict,
             "no data"
         );
+        // progress: the mean return under the plan, when success says nothing yet
+        let with_return = |key: &str, ret: f64| ArmSummary {
+            return_auc: Some(Stat {
+                mean: ret,
+                sem: 1.0,
+                n: 3,
+            }),
+            ..arm(key, 0.0, 0.0)
+        };
+        let c = Check {
+            metric: Metric::ReturnAuc,
+            ..c
+        };
+        let r = check(&c, &[with_return("a", 19.0), with_return("b", 3.0)]);
+        assert_eq!((r.verdict.as_str(), r.margins[0].1), ("holds", 16.0));
+        let r = check(&c, &[with_return("a", 4.0), with_return("b", 3.0)]);
+        assert_eq!(r.verdict, "does not hold");
     }
 }
