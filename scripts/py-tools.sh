@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Python tools of the deploy tests, in a venv under the cache (made once, then
 # reused): kubernetes-validate (schema checks of the rendered Kubernetes
-# manifests, offline: the package ships the schemas) and PyYAML (YAML to JSON).
+# manifests, offline: the package ships the schemas), PyYAML (YAML to JSON),
+# and the stock Python gRPC tools the protocol tests use (grpcio-tools'
+# protoc, grpcio-reflection's v1alpha client).
 # Prints the venv's bin directory on its last stdout line.
 #
 #   bin="$(bash scripts/py-tools.sh | tail -n 1)"
@@ -13,7 +15,8 @@ set -euo pipefail
 
 KUBERNETES_VALIDATE_VERSION=1.37.0
 PYYAML_VERSION=6.0.2
-pins="kubernetes-validate==$KUBERNETES_VALIDATE_VERSION pyyaml==$PYYAML_VERSION"
+GRPC_VERSION=1.85.5
+pins="kubernetes-validate==$KUBERNETES_VALIDATE_VERSION pyyaml==$PYYAML_VERSION grpcio-tools==$GRPC_VERSION grpcio-reflection==$GRPC_VERSION"
 
 L2E_CACHE="${L2E_CACHE:-/var/cache/l2e}"
 if ! mkdir -p "$L2E_CACHE" 2>/dev/null || [ ! -w "$L2E_CACHE" ]; then

@@ -179,9 +179,10 @@ pub async fn serve(
     // serve once the compute thread is ready (a resumed learner's weights
     // are then available at once) or has ended
     let _ = shared.ready.subscribe().wait_for(|r| *r).await;
-    let (reporter, health, reflection) = l2e_proto::serve::health_and_reflection(SERVICE_NAME)
-        .await
-        .map_err(|e| Error::Grpc(e.to_string()))?;
+    let (reporter, health, reflection, reflection_v1alpha) =
+        l2e_proto::serve::health_and_reflection(SERVICE_NAME)
+            .await
+            .map_err(|e| Error::Grpc(e.to_string()))?;
     let drain_shared = shared.clone();
     let stopped = async move {
         tokio::select! {
@@ -217,6 +218,7 @@ pub async fn serve(
     let served = builder
         .add_service(health)
         .add_service(reflection)
+        .add_service(reflection_v1alpha)
         .add_service(
             LearnerServer::new(service)
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)

@@ -17,7 +17,7 @@ pub const MAX_REQUEST_BYTES: usize = 64 << 20;
 pub const SERVICE_NAME: &str = <PlannerServer<PlannerService> as NamedService>::NAME;
 
 /// Serves `l2e.v1.Planner`, `grpc.health.v1.Health` (SERVING for
-/// `l2e.v1.Planner` and `""`) and reflection (v1) on `listener`, with TLS and
+/// `l2e.v1.Planner` and `""`) and reflection (v1, v1alpha) on `listener`, with TLS and
 /// the token check of `config.security` (health stays open), until
 /// `shutdown` completes; then health turns NOT_SERVING, in-flight calls
 /// finish (connections still open after `config.drain_timeout` are closed)
@@ -34,7 +34,7 @@ pub async fn run(
     let addr = listener.local_addr()?;
     let service = PlannerService::new(config.clone())?;
     let drain_timeout = config.drain_timeout;
-    let (reporter, health, reflection) =
+    let (reporter, health, reflection, reflection_v1alpha) =
         l2e_proto::serve::health_and_reflection(SERVICE_NAME).await?;
     let (began, shutdown_began) = oneshot::channel::<()>();
     let shutdown = async move {
@@ -57,6 +57,7 @@ pub async fn run(
         .server_builder()?
         .add_service(health)
         .add_service(reflection)
+        .add_service(reflection_v1alpha)
         .add_service(PlannerServer::new(service).max_decoding_message_size(MAX_REQUEST_BYTES))
         .serve_with_incoming_shutdown(incoming, shutdown);
     let drain_deadline = async move {

@@ -563,3 +563,46 @@ async fn a_single_plan_is_answered_while_another_clients_large_batch_runs() {
         "the single plan waited for the whole batch"
     );
 }
+
+#[test]
+fn python_reflection_v1alpha_client_lists_the_services() {
+    let server = Server::start();
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap();
+    let tools = Command::new("bash")
+        .arg(repo.join("scripts/py-tools.sh"))
+        .output()
+        .unwrap();
+    assert!(
+        tools.status.success(),
+        "{}",
+        String::from_utf8_lossy(&tools.stderr)
+    );
+    let bin = String::from_utf8(tools.stdout).unwrap();
+    let python = std::path::Path::new(bin.lines().last().unwrap().trim()).join("python");
+    let script = r#"
+import sys, grpc
+from grpc_reflection.v1alpha import reflection_pb2, reflection_pb2_grpc
+stub = reflection_pb2_grpc.ServerReflectionStub(grpc.insecure_channel(sys.argv[1]))
+for r in stub.ServerReflectionInfo(iter([reflection_pb2.ServerReflectionRequest(list_services="")]), timeout=20):
+    print("\n".join(s.name for s in r.list_services_response.service))
+    break
+"#;
+    let out = Command::new(python)
+        .args(["-c", script, &server.addr])
+        .output()
+        .unwrap();
+    let listed = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in ["l2e.v1.Planner", "grpc.health.v1.Health"] {
+        assert!(
+            listed.lines().any(|l| l == name),
+            "{name} not listed: {listed}"
+        );
+    }
+}

@@ -9,10 +9,13 @@ use tonic_health::ServingStatus;
 use tonic_health::pb::health_server::{Health, HealthServer};
 use tonic_health::server::HealthReporter;
 use tonic_reflection::server::v1::{ServerReflection, ServerReflectionServer};
+use tonic_reflection::server::v1alpha;
 
 /// The standard companions of an l2e service: gRPC health (SERVING for
-/// `service` and for `""`) and reflection (v1) over the l2e.v1 and health
-/// descriptor sets. Turn health off at shutdown with [`set_not_serving`].
+/// `service` and for `""`) and reflection, v1 and v1alpha (the one stock
+/// clients such as Python's `grpcio-reflection` and older `grpcurl` ask), over
+/// the l2e.v1 and health descriptor sets. Turn health off at shutdown with
+/// [`set_not_serving`].
 pub async fn health_and_reflection(
     service: &'static str,
 ) -> Result<
@@ -20,6 +23,7 @@ pub async fn health_and_reflection(
         HealthReporter,
         HealthServer<impl Health>,
         ServerReflectionServer<impl ServerReflection>,
+        v1alpha::ServerReflectionServer<impl v1alpha::ServerReflection>,
     ),
     tonic_reflection::server::Error,
 > {
@@ -29,14 +33,21 @@ pub async fn health_and_reflection(
             .set_service_status(name, ServingStatus::Serving)
             .await;
     }
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(crate::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .with_service_name(service)
-        .with_service_name("grpc.health.v1.Health")
-        .with_service_name("grpc.reflection.v1.ServerReflection")
-        .build_v1()?;
-    Ok((reporter, health, reflection))
+    let builder = || {
+        tonic_reflection::server::Builder::configure()
+            .register_encoded_file_descriptor_set(crate::FILE_DESCRIPTOR_SET)
+            .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+            .with_service_name(service)
+            .with_service_name("grpc.health.v1.Health")
+            .with_service_name("grpc.reflection.v1.ServerReflection")
+            .with_service_name("grpc.reflection.v1alpha.ServerReflection")
+    };
+    Ok((
+        reporter,
+        health,
+        builder().build_v1()?,
+        builder().build_v1alpha()?,
+    ))
 }
 
 /// Marks `service` and `""` NOT_SERVING (the first step of a drain).

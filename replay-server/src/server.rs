@@ -50,7 +50,7 @@ pub async fn serve(
     let fsync = shard.config().run.replay().fsync;
     let interval = Duration::from_millis(shard.config().run.replay().fsync_interval_ms.max(1));
     let service = ReplayService::new(shard.clone(), workers);
-    let (reporter, health, reflection) =
+    let (reporter, health, reflection, reflection_v1alpha) =
         l2e_proto::serve::health_and_reflection(SERVICE_NAME).await?;
     let syncer = (shard.is_durable() && fsync == Fsync::Interval).then(|| {
         let shard = shard.clone();
@@ -105,6 +105,7 @@ pub async fn serve(
     let served = builder
         .add_service(health)
         .add_service(reflection)
+        .add_service(reflection_v1alpha)
         .add_service(
             ReplayServer::new(service)
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)

@@ -123,9 +123,10 @@ impl Actor {
         };
         let agent = AgentService::new(counters.clone(), identity);
         crate::runtime::spool::set_client_security(config.security.client());
-        let (reporter, health, reflection) = l2e_proto::serve::health_and_reflection(SERVICE_NAME)
-            .await
-            .map_err(|e| Error::internal(format!("reflection: {e}")))?;
+        let (reporter, health, reflection, reflection_v1alpha) =
+            l2e_proto::serve::health_and_reflection(SERVICE_NAME)
+                .await
+                .map_err(|e| Error::internal(format!("reflection: {e}")))?;
         let (server_stop_tx, server_stop_rx) = tokio::sync::oneshot::channel::<()>();
         let server = tokio::spawn(
             config
@@ -134,6 +135,7 @@ impl Actor {
                 .map_err(|e| Error::internal(format!("server security: {e}")))?
                 .add_service(health)
                 .add_service(reflection)
+                .add_service(reflection_v1alpha)
                 .add_service(AgentServer::new(agent))
                 .serve_with_incoming_shutdown(l2e_proto::serve::incoming(listener), async move {
                     let _ = server_stop_rx.await;
