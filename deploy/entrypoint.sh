@@ -7,7 +7,9 @@
 #   learner   ARGS...  l2e-learner ARGS; `--resume-if-present DIR` becomes
 #                      `--resume DIR` when DIR holds a checkpoint, else nothing
 #   actor     ARGS...  l2e-actor ARGS; `--id auto` (or no --id) becomes the host
-#                      name, unique per container / pod (compose --scale, k8s replicas)
+#                      name, unique per container / pod (compose --scale, k8s replicas);
+#                      `--shard auto` the host name's trailing -N modulo the --replay
+#                      endpoints (a StatefulSet pod: actor-5 with 2 shards -> 1)
 #   evaluator ARGS...  l2e-actor --evaluate ARGS (same --id handling, default `evaluator`)
 #   health    ADDR     exit 0 when the service at ADDR answers Status and reports SERVING
 #                      (gRPC health), over TLS and with the token when they are on
@@ -87,6 +89,46 @@ with_id() {
     [ "$seen" = 1 ] || printf '%s\0' --id "$default"
 }
 
+# shard_auto ARGS...: fills shard_args with ARGS, `--shard auto` replaced by
+# the host name's trailing ordinal (a StatefulSet pod: actor-5 -> 5) modulo
+# the number of --replay endpoints, so that shards get actors evenly.
+shard_auto() {
+    local replay="" next_is_replay=0 next_is_shard=0 a ord n
+    for a in "$@"; do
+        if [ "$next_is_replay" = 1 ]; then
+            next_is_replay=0
+            replay="$a"
+        fi
+        case "$a" in
+            --replay) next_is_replay=1 ;;
+            --replay=*) replay="${a#--replay=}" ;;
+        esac
+    done
+    shard_args=()
+    for a in "$@"; do
+        if [ "$next_is_shard" = 1 ]; then
+            next_is_shard=0
+            if [ "$a" = auto ]; then
+                ord="${host##*-}"
+                case "$ord" in
+                    '' | *[!0-9]*)
+                        echo "l2e-entrypoint: --shard auto: host name $host does not end in -N" >&2
+                        exit 2
+                        ;;
+                esac
+                if [ -z "$replay" ]; then
+                    echo "l2e-entrypoint: --shard auto needs --replay" >&2
+                    exit 2
+                fi
+                n="$(awk -F, '{ print NF }' <<<"$replay")"
+                a="$((10#$ord % n))"
+            fi
+        elif [ "$a" = --shard ]; then
+            next_is_shard=1
+        fi
+        shard_args+=("$a")
+    done
+}
 role="${1:-help}"
 [ $# -gt 0 ] && shift
 # `--flag=value` -> `--flag value` for the flags rewritten below.
@@ -150,6 +192,8 @@ case "$role" in
         ;;
     actor)
         mapfile -d '' args < <(with_id "$host" "$@")
+        shard_auto "${args[@]}"
+        args=(${shard_args[@]+"${shard_args[@]}"})
         security server "${args[@]}"
         exec "$bin"/l2e-actor "${args[@]}" ${server_security[@]+"${server_security[@]}"}
         ;;

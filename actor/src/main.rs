@@ -24,6 +24,11 @@ struct Args {
     /// Replay shard endpoints, shard 0 first, comma-separated.
     #[arg(long, value_delimiter = ',', required = true)]
     replay: Vec<String>,
+    /// The shard (0 to K - 1) this actor's episodes go to; default: a hash of
+    /// its id. Replicas with ordinals give `ordinal % K` (the image's
+    /// entrypoint: `--shard auto`), so shards get actors evenly.
+    #[arg(long)]
+    shard: Option<usize>,
     /// Weights source: `shm` (iceoryx2 on this host), `grpc://HOST:PORT`
     /// (the learner's stream), `file:PATH` (a policy export) or `none`.
     #[arg(long, default_value = "shm")]
@@ -107,6 +112,7 @@ async fn main() -> Result<()> {
     };
     config.max_env_steps = args.max_env_steps;
     config.spool_episodes = args.spool_episodes;
+    config.shard = args.shard;
     config.parallel_envs = args.parallel_envs;
     config.drain_timeout = Duration::try_from_secs_f64(args.drain_timeout_s)
         .context("--drain-timeout-s must be a non-negative number of seconds")?;

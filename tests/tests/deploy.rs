@@ -447,8 +447,12 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
     let expected_replay: Vec<String> = (0..shards)
         .map(|i| format!("replay-{i}.replay:50061"))
         .collect();
-    for w in ["learner", "actor", "evaluator"] {
-        let obj = r.find("Deployment", w)?;
+    for (kind, w) in [
+        ("Deployment", "learner"),
+        ("StatefulSet", "actor"),
+        ("Deployment", "evaluator"),
+    ] {
+        let obj = r.find(kind, w)?;
         let list = flag(obj, "--replay").with_context(|| format!("{w} --replay"))?;
         ensure!(
             list.split(',').map(str::to_owned).collect::<Vec<_>>() == expected_replay,
@@ -496,14 +500,26 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
     ensure!(args(learner).contains(&"--no-shm".to_owned()));
     r.find("Service", "learner")?;
 
-    // Actors: spread over nodes, weights over gRPC, ids from pod names.
-    let actor = r.find("Deployment", "actor")?;
+    // Actors: spread over nodes, weights over gRPC, ids from pod names, and
+    // shards from their ordinals (a StatefulSet, in parallel, with its headless Service).
+    let actor = r.find("StatefulSet", "actor")?;
     ensure!(
         actor["spec"]["replicas"] == actors,
         "{name}: actor replicas"
     );
     ensure!(flag(actor, "--weights").as_deref() == Some("grpc://learner:50071"));
     ensure!(flag(actor, "--id").as_deref() == Some("auto"));
+    ensure!(
+        flag(actor, "--shard").as_deref() == Some("auto"),
+        "{name}: actors do not take their shard from the ordinal"
+    );
+    ensure!(
+        actor["spec"]["podManagementPolicy"] == "Parallel"
+            && actor["spec"]["serviceName"] == "actor",
+        "{name}: actor StatefulSet {}",
+        actor["spec"]
+    );
+    ensure!(r.find("Service", "actor")?["spec"]["clusterIP"] == "None");
     let spread = &actor["spec"]["template"]["spec"]["topologySpreadConstraints"][0];
     ensure!(
         spread["topologyKey"] == "kubernetes.io/hostname",
@@ -1294,6 +1310,31 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
         "l2e-actor --planner p --id abc123"
     );
     assert_eq!(e("a", &["actor", "--id", "a7"])?, "l2e-actor --id a7");
+    // an actor StatefulSet's ordinal modulo the shards: every shard gets actors evenly
+    let routed: Vec<String> = (0..5)
+        .map(|i| {
+            e(
+                &format!("actor-{i}"),
+                &["actor", "--id=auto", "--replay=r0:1,r1:1", "--shard=auto"],
+            )
+        })
+        .collect::<Result<_>>()?;
+    for (i, line) in routed.iter().enumerate() {
+        assert_eq!(
+            *line,
+            format!(
+                "l2e-actor --id actor-{i} --replay=r0:1,r1:1 --shard {}",
+                i % 2
+            )
+        );
+    }
+    assert_eq!(
+        e(
+            "actor-07",
+            &["actor", "--replay", "a,b,c", "--shard", "auto"]
+        )?,
+        "l2e-actor --replay a,b,c --shard 1 --id actor-07"
+    );
     assert_eq!(
         e("e", &["evaluator", "--curve", "c"])?,
         "l2e-actor --evaluate --curve c --id evaluator"
@@ -1318,6 +1359,15 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
     // A StatefulSet-less host name cannot give a shard index.
     let bad = entrypoint_cmd("web", &["replay", "--shard", "auto"], &bin, &[]).output()?;
     assert_eq!(bad.status.code(), Some(2));
+    for args in [
+        &["actor", "--replay=a", "--shard", "auto"][..],
+        &["actor", "--shard", "auto"],
+    ] {
+        let host = if args.len() == 4 { "web" } else { "actor-1" };
+        let bad = entrypoint_cmd(host, args, &bin, &[]).output()?;
+        assert_eq!(bad.status.code(), Some(2), "{host} {args:?}");
+        assert!(bad.stdout.is_empty(), "{args:?} ran a binary");
+    }
     std::fs::remove_dir_all(&dir).ok();
     Ok(())
 }

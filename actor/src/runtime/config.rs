@@ -81,6 +81,10 @@ pub struct ActorConfig {
     pub planner: String,
     /// The replay shards' endpoints, shard 0 first.
     pub replay: Vec<String>,
+    /// The shard this actor's episodes go to; `None`: a hash of its id
+    /// ([`ActorConfig::shard`]). Replicas with ordinals (a StatefulSet) set
+    /// `ordinal % K` so that shards get actors evenly.
+    pub shard: Option<usize>,
     /// Where weights come from.
     pub weights: WeightsSource,
     /// Training actor or evaluator.
@@ -116,6 +120,7 @@ impl ActorConfig {
             actor_id: actor_id.into(),
             planner: planner.into(),
             replay,
+            shard: None,
             weights: WeightsSource::Shm,
             mode: Mode::Train,
             max_env_steps: None,
@@ -126,6 +131,12 @@ impl ActorConfig {
             parallel_envs: false,
             security: l2e_proto::security::ServerSecurity::plain(),
         }
+    }
+
+    /// The shard of this actor's episodes: the one given, else the hash of its id.
+    pub fn shard(&self) -> usize {
+        self.shard
+            .unwrap_or_else(|| crate::runtime::keys::shard_for(&self.actor_id, self.replay.len()))
     }
 
     /// Whether this is an evaluator.
@@ -155,6 +166,15 @@ impl ActorConfig {
             return Err(Error::invalid(
                 "replay",
                 "needs one non-empty endpoint per shard",
+            ));
+        }
+        if let Some(k) = self.shard.filter(|&k| k >= self.replay.len()) {
+            return Err(Error::invalid(
+                "shard",
+                format!(
+                    "{k} is not a shard of --replay ({} endpoints)",
+                    self.replay.len()
+                ),
             ));
         }
         if self.spool_episodes == 0 {
@@ -212,6 +232,21 @@ mod tests {
         );
         let e = "tcp://h".parse::<WeightsSource>().unwrap_err().to_string();
         assert!(e.contains("weights"), "{e}");
+    }
+
+    #[test]
+    fn an_explicit_shard_is_used_and_must_exist() {
+        let run = RunConfig::default_for(Scenario::Maze);
+        let mut c = ActorConfig::new(run, "a-1", "h:1", vec!["h:2".into(), "h:3".into()]);
+        assert_eq!(c.shard(), crate::runtime::keys::shard_for("a-1", 2));
+        for k in 0..2 {
+            c.shard = Some(k);
+            c.validate().unwrap();
+            assert_eq!(c.shard(), k);
+        }
+        c.shard = Some(2);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("shard") && e.contains("2 endpoints"), "{e}");
     }
 
     #[test]

@@ -106,8 +106,7 @@ impl Actor {
         let addr = listener
             .local_addr()
             .map_err(|e| Error::io("status listener", &e))?;
-        let k = config.replay.len();
-        let shard = keys::shard_for(&config.actor_id, k);
+        let shard = config.shard();
         let stop = Stop::new();
         let counters = self.counters.clone();
 

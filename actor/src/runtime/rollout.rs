@@ -447,7 +447,7 @@ impl<E: Env> Rollout<E> {
         // spool's capacity, so the new run starts there. Waves and
         // exploration continue from there too: no episode start repeats.
         let config = self.ctx.config.clone();
-        let shard = crate::runtime::keys::shard_for(&config.actor_id, config.replay.len());
+        let shard = config.shard();
         let stop = self.ctx.stop.clone();
         let seen = self
             .ctx

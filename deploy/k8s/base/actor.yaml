@@ -1,11 +1,16 @@
-# Actors: stateless, spread over nodes; each pod's id is its pod name (`--id=auto`).
-# Weights come from the learner's gRPC stream. Scale with
-# `kubectl -n l2e scale deployment/actor --replicas=N`.
+# Actors: spread over nodes; each pod's id is its pod name (`--id=auto`) and
+# its shard its ordinal modulo the shards (`--shard=auto`: actor-0 -> 0,
+# actor-1 -> 1, actor-2 -> 0, ...), so every shard gets actors evenly. A
+# StatefulSet only for the ordinals: actors keep no state (no volumes) and
+# start and stop in parallel. Weights come from the learner's gRPC stream.
+# Scale with `kubectl -n l2e scale statefulset/actor --replicas=N`.
 apiVersion: apps/v1
-kind: Deployment
+kind: StatefulSet
 metadata:
   name: actor
 spec:
+  serviceName: actor
+  podManagementPolicy: Parallel
   replicas: 4
   selector:
     matchLabels:
@@ -42,6 +47,7 @@ spec:
           args:
             - actor
             - --id=auto
+            - --shard=auto
             - --planner=planner:50051
             - --replay=replay-0.replay:50061,replay-1.replay:50061
             - --weights=grpc://learner:50071
@@ -121,3 +127,18 @@ spec:
             defaultMode: 0440
         - name: tmp
           emptyDir: {}
+---
+# The StatefulSet's governing Service (headless): actor-N.actor names each pod.
+apiVersion: v1
+kind: Service
+metadata:
+  name: actor
+spec:
+  clusterIP: None
+  selector:
+    app.kubernetes.io/name: l2e-actor
+  ports:
+    - name: grpc
+      port: 50081
+      targetPort: grpc
+      appProtocol: grpc

@@ -42,7 +42,7 @@ patches:
           cpu: 500m
           memory: 1Gi
   - target:
-      kind: Deployment
+      kind: StatefulSet
       name: actor
     patch: |-
       - op: replace
