@@ -61,10 +61,10 @@ impl PlannerConfig {
     /// Checks the limits.
     pub fn validate(&self) -> Result<()> {
         let minimum = [
-            ("workers", self.workers, 1),
-            ("max_batch", self.max_batch, 1),
+            ("--workers", self.workers, 1),
+            ("--max-batch", self.max_batch, 1),
             ("max_plan_len", self.max_plan_len, 2),
-            ("max_response_bytes", self.max_response_bytes, 1024),
+            ("--max-response-bytes", self.max_response_bytes, 1024),
         ];
         match minimum.iter().find(|(_, v, min)| v < min) {
             Some((name, _, min)) => Err(Error::Config {
@@ -135,7 +135,7 @@ mod tests {
             bad.validate()
                 .unwrap_err()
                 .to_string()
-                .contains("max_batch")
+                .contains("--max-batch")
         );
     }
 }

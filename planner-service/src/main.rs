@@ -65,6 +65,11 @@ async fn main() -> Result<()> {
     config.drain_timeout = Duration::try_from_secs_f64(args.drain_timeout_s)
         .context("--drain-timeout-s must be a non-negative number of seconds")?;
     config.security = args.security.load()?;
+    if let Err(e) = config.validate() {
+        // a bad flag or config value: named, exit 2, nothing started
+        eprintln!("l2e-planner: {e}");
+        std::process::exit(2);
+    }
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await
         .with_context(|| format!("binding {}", args.listen))?;

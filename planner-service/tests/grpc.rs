@@ -606,3 +606,21 @@ for r in stub.ServerReflectionInfo(iter([reflection_pb2.ServerReflectionRequest(
         );
     }
 }
+
+#[test]
+fn a_bad_bound_is_refused_at_start_naming_the_flag() {
+    for (flag, value) in [
+        ("--max-response-bytes", "10"),
+        ("--max-batch", "0"),
+        ("--workers", "0"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_l2e-planner"))
+            .args(["--listen", "127.0.0.1:0", flag, value])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag), "{flag}: {err}");
+        assert!(out.stdout.is_empty(), "{flag}: it started listening");
+    }
+}

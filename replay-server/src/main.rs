@@ -111,7 +111,11 @@ async fn main() -> Result<()> {
     config.data_dir = args.data_dir.clone();
     config.security = args.security.load()?;
     config.limits = args.limits.limits();
-    config.validate()?;
+    if let Err(e) = config.validate() {
+        // a bad flag or config value: named, exit 2, nothing started
+        eprintln!("l2e-replay: {e}");
+        std::process::exit(2);
+    }
     let listener = tokio::net::TcpListener::bind(&args.listen)
         .await
         .with_context(|| format!("binding {}", args.listen))?;

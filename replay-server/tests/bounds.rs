@@ -297,3 +297,21 @@ async fn a_connection_that_stops_mid_handshake_is_closed_and_a_quiet_live_one_is
         .expect("one batch");
     assert_eq!(batch.batch_size, 8);
 }
+
+#[test]
+fn a_bound_of_zero_is_refused_at_start_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("config.toml");
+    std::fs::write(&config, MAZE).unwrap();
+    for flag in ["--max-sample-streams", "--max-id-bytes", "--max-actor-ids"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_l2e-replay"))
+            .args(["--listen", "127.0.0.1:0", flag, "0", "--config"])
+            .arg(&config)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag), "{flag}: {err}");
+        assert!(out.stdout.is_empty(), "{flag}: it started listening");
+    }
+}
