@@ -89,11 +89,22 @@ with_id() {
     [ "$seen" = 1 ] || printf '%s\0' --id "$default"
 }
 
+# host_ordinal: sets `ordinal` to the host name's trailing -N (a StatefulSet
+# pod: replay-1 -> 1), or exits 2 (called in this shell, never in a subshell).
+host_ordinal() {
+    ordinal="${host##*-}"
+    case "$ordinal" in
+        '' | *[!0-9]*)
+            echo "l2e-entrypoint: --shard auto: host name $host does not end in -N" >&2
+            exit 2
+            ;;
+    esac
+}
 # shard_auto ARGS...: fills shard_args with ARGS, `--shard auto` replaced by
 # the host name's trailing ordinal (a StatefulSet pod: actor-5 -> 5) modulo
 # the number of --replay endpoints, so that shards get actors evenly.
 shard_auto() {
-    local replay="" next_is_replay=0 next_is_shard=0 a ord n
+    local replay="" next_is_replay=0 next_is_shard=0 a n
     for a in "$@"; do
         if [ "$next_is_replay" = 1 ]; then
             next_is_replay=0
@@ -109,19 +120,13 @@ shard_auto() {
         if [ "$next_is_shard" = 1 ]; then
             next_is_shard=0
             if [ "$a" = auto ]; then
-                ord="${host##*-}"
-                case "$ord" in
-                    '' | *[!0-9]*)
-                        echo "l2e-entrypoint: --shard auto: host name $host does not end in -N" >&2
-                        exit 2
-                        ;;
-                esac
+                host_ordinal
                 if [ -z "$replay" ]; then
                     echo "l2e-entrypoint: --shard auto needs --replay" >&2
                     exit 2
                 fi
                 n="$(awk -F, '{ print NF }' <<<"$replay")"
-                a="$((10#$ord % n))"
+                a="$((10#$ordinal % n))"
             fi
         elif [ "$a" = --shard ]; then
             next_is_shard=1
@@ -152,13 +157,8 @@ case "$role" in
             if [ "$next_is_shard" = 1 ]; then
                 next_is_shard=0
                 if [ "$a" = auto ]; then
-                    a="${host##*-}"
-                    case "$a" in
-                        '' | *[!0-9]*)
-                            echo "l2e-entrypoint: --shard auto: host name $host does not end in -N" >&2
-                            exit 2
-                            ;;
-                    esac
+                    host_ordinal
+                    a="$ordinal"
                 fi
             elif [ "$a" = --shard ]; then
                 next_is_shard=1
