@@ -5,7 +5,10 @@
 #   replay    ARGS...  l2e-replay ARGS; `--shard auto` takes the index from the
 #                      host name's trailing -N (a StatefulSet pod: replay-1 -> 1)
 #   learner   ARGS...  l2e-learner ARGS; `--resume-if-present DIR` becomes
-#                      `--resume DIR` when DIR holds a checkpoint, else nothing
+#                      `--resume DIR` when DIR holds a checkpoint, else nothing;
+#                      `--replay auto` (learner, actor, evaluator) becomes every shard's
+#                      endpoint: L2E_CLUSTER_REPLAY_SHARDS of L2E_SHARD_ENDPOINT
+#                      (default replay-{i}.replay:50061, {i} the shard index)
 #   actor     ARGS...  l2e-actor ARGS; `--id auto` (or no --id) becomes the host
 #                      name, unique per container / pod (compose --scale, k8s replicas);
 #                      `--shard auto` the host name's trailing -N modulo the --replay
@@ -134,6 +137,57 @@ shard_auto() {
         shard_args+=("$a")
     done
 }
+# replay_list: sets `list` to every shard's endpoint, L2E_CLUSTER_REPLAY_SHARDS
+# of them, each L2E_SHARD_ENDPOINT with {i} the shard index (default
+# replay-{i}.replay:50061: the StatefulSet's pods behind its headless
+# Service), or exits 2 (called in this shell, never in a subshell).
+replay_list() {
+    local n="${L2E_CLUSTER_REPLAY_SHARDS:-}" pattern="${L2E_SHARD_ENDPOINT:-}" i
+    [ -n "$pattern" ] || pattern='replay-{i}.replay:50061'
+    case "$n" in
+        '' | *[!0-9]* | 0 | 0*)
+            echo "l2e-entrypoint: --replay auto needs L2E_CLUSTER_REPLAY_SHARDS, the shard count (a positive integer), got '$n'" >&2
+            exit 2
+            ;;
+    esac
+    if [ "${#n}" -gt 4 ] || [ "$n" -gt 1024 ]; then
+        echo "l2e-entrypoint: L2E_CLUSTER_REPLAY_SHARDS=$n is above the limit of 1024 shards" >&2
+        exit 2
+    fi
+    case "$pattern" in
+        *'{i}'*) ;;
+        *)
+            echo "l2e-entrypoint: L2E_SHARD_ENDPOINT=$pattern has no {i} for the shard index" >&2
+            exit 2
+            ;;
+    esac
+    list=""
+    for ((i = 0; i < n; i++)); do
+        list+="${list:+,}${pattern//\{i\}/$i}"
+    done
+}
+# replay_auto ARGS...: fills replay_args with ARGS, `--replay auto` (or
+# `--replay=auto`) replaced by the list of every shard (replay_list), so the
+# shard count is one setting.
+replay_auto() {
+    local next_is_replay=0 a
+    replay_args=()
+    for a in "$@"; do
+        if [ "$next_is_replay" = 1 ]; then
+            next_is_replay=0
+            if [ "$a" = auto ]; then
+                replay_list
+                a="$list"
+            fi
+        elif [ "$a" = --replay ]; then
+            next_is_replay=1
+        elif [ "$a" = --replay=auto ]; then
+            replay_list
+            a="--replay=$list"
+        fi
+        replay_args+=("$a")
+    done
+}
 role="${1:-help}"
 [ $# -gt 0 ] && shift
 # `--flag=value` -> `--flag value` for the flags rewritten below.
@@ -187,18 +241,23 @@ case "$role" in
             echo "l2e-entrypoint: resuming from the checkpoint in $resume_dir" >&2
             args+=(--resume "$resume_dir")
         fi
+        replay_auto ${args[@]+"${args[@]}"}
+        args=(${replay_args[@]+"${replay_args[@]}"})
         security server ${args[@]+"${args[@]}"}
         exec "$bin"/l2e-learner ${args[@]+"${args[@]}"} ${server_security[@]+"${server_security[@]}"}
         ;;
     actor)
         mapfile -d '' args < <(with_id "$host" "$@")
-        shard_auto "${args[@]}"
+        replay_auto "${args[@]}"
+        shard_auto "${replay_args[@]}"
         args=(${shard_args[@]+"${shard_args[@]}"})
         security server "${args[@]}"
         exec "$bin"/l2e-actor "${args[@]}" ${server_security[@]+"${server_security[@]}"}
         ;;
     evaluator)
         mapfile -d '' args < <(with_id evaluator "$@")
+        replay_auto "${args[@]}"
+        args=("${replay_args[@]}")
         security server "${args[@]}"
         exec "$bin"/l2e-actor --evaluate "${args[@]}" ${server_security[@]+"${server_security[@]}"}
         ;;
@@ -212,7 +271,7 @@ case "$role" in
         exec "$bin"/l2e status "$@" ${client_security[@]+"${client_security[@]}"}
         ;;
     help | -h | --help)
-        sed -n '2,15p' "$0"
+        sed -n '2,19p' "$0"
         ;;
     l2e | "$bin"/l2e)
         # `l2e status ...` as a command: the same client flags as `status`

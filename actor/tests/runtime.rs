@@ -503,3 +503,83 @@ fn actor_bench_report() {
         println!("{}", serde_json::to_string(&b).unwrap());
     }
 }
+
+/// How many calls the planner at `addr` has answered (its Status).
+async fn planner_requests(addr: &str) -> Result<u64> {
+    let channel = tonic::transport::Endpoint::from_shared(format!("http://{addr}"))?
+        .connect()
+        .await?;
+    let status = l2e_proto::v1::planner_client::PlannerClient::new(channel)
+        .status(l2e_proto::v1::StatusRequest::default())
+        .await?
+        .into_inner();
+    match status.detail {
+        Some(l2e_proto::v1::status::Detail::Planner(p)) => Ok(p.requests),
+        other => anyhow::bail!("not a planner status: {other:?}"),
+    }
+}
+
+/// Planner replicas behind one name (a headless Service) share an actor's
+/// calls instead of one long-lived connection pinning it to one pod, and a
+/// replica that goes away is dropped while the others keep answering.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn planner_calls_spread_over_every_replica_the_name_resolves_to() -> Result<()> {
+    use l2e_actor::env::EpisodeStart;
+    use l2e_actor::runtime::planner::{PlannerClient, problem};
+    use l2e_actor::runtime::stop::Stop;
+    use std::net::SocketAddr;
+    use std::sync::{Arc, Mutex};
+
+    let dir = tempfile::tempdir()?;
+    let (_, run) = write_config(dir.path(), &config_text(&unique_name("balance"), 1, ""))?;
+    let (a, stop_a) = start_planner(&run).await?;
+    let (b, _stop_b) = start_planner(&run).await?;
+    let replicas: Arc<Mutex<Vec<SocketAddr>>> = Arc::new(Mutex::new(vec![a.parse()?, b.parse()?]));
+    let resolver: l2e_proto::balance::Resolver = {
+        let replicas = replicas.clone();
+        Arc::new(move |_name| {
+            let addrs = replicas.lock().unwrap().clone();
+            Box::pin(async move { Ok(addrs) })
+        })
+    };
+    let mut client =
+        PlannerClient::with_resolver("planner.test:50051", Duration::from_secs(5), resolver);
+    let stop = Stop::default();
+    let start = EpisodeStart::Maze {
+        start: [0.1, 0.1],
+        goal: [0.9, 0.9],
+        obstacles: Vec::new(),
+    };
+    let ask = |i: u64| vec![problem(l2e_core::Scenario::Maze, &start, 20, 0, i)];
+    for i in 0..40 {
+        let plans = client.plan_batch(ask(i), &stop).await?;
+        assert!(plans[0].is_ok(), "call {i}: {:?}", plans[0]);
+    }
+    let (na, nb) = (planner_requests(&a).await?, planner_requests(&b).await?);
+    assert_eq!(na + nb, 40, "every call answered once: {na} + {nb}");
+    assert!(na > 0 && nb > 0, "one replica got every call: {na} / {nb}");
+
+    // Replica a goes away (and out of the name): every call still gets a plan, from b.
+    replicas.lock().unwrap().retain(|r| r.to_string() != a);
+    drop(stop_a);
+    wait_for(Duration::from_secs(10), "replica a to stop", || async {
+        planner_requests(&a).await.is_err().then_some(())
+    })
+    .await?;
+    for i in 40..50 {
+        let plans = client.plan_batch(ask(i), &stop).await?;
+        assert!(
+            plans[0].is_ok(),
+            "call {i} after a replica left: {:?}",
+            plans[0]
+        );
+    }
+    let after = planner_requests(&b).await?;
+    assert_eq!(
+        after,
+        nb + 10,
+        "b answered {} of the 10 calls after a left",
+        after - nb
+    );
+    Ok(())
+}

@@ -52,6 +52,14 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+    /// A balanced endpoint whose name cannot be used or resolved.
+    #[error("{endpoint}: {reason}")]
+    Resolve {
+        /// The endpoint given, for example `planner:50051`.
+        endpoint: String,
+        /// What is wrong with it, or why it resolved to no address.
+        reason: String,
+    },
     /// The metrics endpoint could not be set up.
     #[error("--metrics-listen {addr}: {reason}")]
     Metrics {

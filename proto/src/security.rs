@@ -431,6 +431,30 @@ impl ClientSecurity {
         Ok(e)
     }
 
+    /// [`ClientSecurity::endpoint`] for one address `addr` of `endpoint`
+    /// (whose host is `host`): the connection goes to `addr`, while TLS checks
+    /// the certificate against the name (`--tls-domain` when given, else
+    /// `host`) and requests carry the name as their authority.
+    pub fn endpoint_at(
+        &self,
+        endpoint: &str,
+        host: &str,
+        addr: SocketAddr,
+    ) -> Result<Endpoint, tonic::transport::Error> {
+        let named = Endpoint::from_shared(self.url(endpoint))?;
+        let origin = named.uri().clone();
+        let scheme = origin.scheme_str().unwrap_or("http");
+        let mut e = Endpoint::from_shared(format!("{scheme}://{addr}"))?.origin(origin.clone());
+        if let Some(ca) = &self.ca {
+            let domain = self.domain.clone().unwrap_or_else(|| host.to_owned());
+            let tls = ClientTlsConfig::new()
+                .ca_certificate(Certificate::from_pem(&*ca.pem))
+                .domain_name(domain);
+            e = e.tls_config(tls)?;
+        }
+        Ok(e)
+    }
+
     /// The interceptor that adds the token to every call (nothing without one).
     pub fn interceptor(&self) -> TokenInterceptor {
         TokenInterceptor {

@@ -331,3 +331,77 @@ async fn metrics_follow_the_status_of_a_tls_and_token_server() {
     assert_eq!(http_get_with(metrics, "/metricsx", auth).await.0, 404);
     assert_eq!(http_get(metrics, "/").await.0, 401);
 }
+
+/// A balanced channel spreads calls over what the name resolves to, follows
+/// replicas that come and go, and checks TLS against the name (the
+/// certificate names only `replicas.test`, the connections go to 127.0.0.1).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_balanced_channel_follows_the_name_and_checks_tls_against_it() {
+    use l2e_proto::balance::{self, Resolver};
+    let dir = tempfile::tempdir().unwrap();
+    let (cert, key) = self_signed(dir.path(), &["replicas.test"]);
+    let server = ServerSecurity::load(Some(&cert), Some(&key), None, None, None).unwrap();
+    // each replica's env_steps is its identity
+    let a = serve(&server, Arc::new(AtomicU64::new(1))).await;
+    let b = serve(&server, Arc::new(AtomicU64::new(2))).await;
+    let replicas = Arc::new(Mutex::new(vec![a]));
+    let resolver: Resolver = {
+        let replicas = replicas.clone();
+        Arc::new(move |name| {
+            assert_eq!(name, "replicas.test:50051");
+            let addrs = replicas.lock().unwrap().clone();
+            Box::pin(async move { Ok(addrs) })
+        })
+    };
+    let client = ClientSecurity::load_with_env(None, Some(&cert), None, None).unwrap();
+    let channel = balance::balanced_channel(
+        "replicas.test:50051",
+        &client,
+        resolver,
+        Duration::from_millis(50),
+        |e| e.timeout(Duration::from_secs(5)),
+    )
+    .await
+    .expect("a balanced channel");
+    let mut agent = AgentClient::new(channel);
+    let mut who = async || match agent
+        .status(pb::StatusRequest::default())
+        .await
+        .expect("a call over TLS, checked against the name")
+        .into_inner()
+        .detail
+    {
+        Some(pb::status::Detail::Actor(a)) => a.env_steps,
+        other => panic!("{other:?}"),
+    };
+    for _ in 0..5 {
+        assert_eq!(who().await, 1, "only replica a is resolved");
+    }
+    // b appears: within a few refreshes it takes calls
+    replicas.lock().unwrap().push(b);
+    let t0 = std::time::Instant::now();
+    while who().await != 2 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "replica b never answered"
+        );
+    }
+    // a goes away from the name: after a refresh only b answers
+    replicas.lock().unwrap().retain(|r| *r != a);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    for _ in 0..10 {
+        assert_eq!(
+            who().await,
+            2,
+            "replica a still answers after it left the name"
+        );
+    }
+
+    // a name that resolves to nothing is an error naming it
+    let nothing: Resolver = Arc::new(|_| Box::pin(async { Ok(Vec::new()) }));
+    let e = balance::balanced_channel("gone.test:1", &client, nothing, balance::REFRESH, |e| e)
+        .await
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gone.test:1") && e.contains("no address"), "{e}");
+}

@@ -116,7 +116,7 @@ const K8S_VERSIONS: [&str; 2] = ["1.30.0", "1.37.0"];
 
 /// The names deploy/README.md tells users to give `l2e certs` for Kubernetes:
 /// every Service and shard name a client in the manifests dials.
-const K8S_TLS_HOSTS: &str = "planner,replay-0.replay,replay-1.replay,learner,evaluator";
+const K8S_TLS_HOSTS: &str = "planner,*.replay.l2e,learner,evaluator";
 
 /// The `l2e` binary of this test run's profile (`cargo build -p l2e` when the
 /// run did not build it, as `cargo test -p l2e-tests` does not).
@@ -252,6 +252,36 @@ impl Rendered {
                         .is_some_and(|n| n.starts_with(&format!("{prefix}-")))
             })
             .with_context(|| format!("{}: no {kind} {prefix}-*", self.name))
+    }
+
+    /// The shard list the entrypoint makes of `--replay=auto` with this
+    /// rendering's ConfigMaps (the entrypoint itself, run with stub binaries).
+    fn shard_list(&self) -> Result<Vec<String>> {
+        let overrides = self.config_map("l2e-overrides")?;
+        let run_cm = self.config_map("l2e-run")?;
+        let dir = std::env::temp_dir().join(format!(
+            "l2e-deploy-shards-{}-{}",
+            std::process::id(),
+            self.name.replace('/', "-")
+        ));
+        let bin = stub_bins(&dir)?;
+        let mut cmd = entrypoint_cmd("learner-x", &["learner", "--replay=auto"], &bin, &[]);
+        for (cm, key) in [
+            (overrides, "L2E_CLUSTER_REPLAY_SHARDS"),
+            (run_cm, "L2E_SHARD_ENDPOINT"),
+        ] {
+            cmd.env(
+                key,
+                cm["data"][key].as_str().with_context(|| format!("{key}"))?,
+            );
+        }
+        let out = stdout(&mut cmd)?;
+        std::fs::remove_dir_all(&dir).ok();
+        let list = out
+            .trim()
+            .strip_prefix("l2e-learner --replay=")
+            .with_context(|| format!("entrypoint printed {out:?}"))?;
+        Ok(list.split(',').map(str::to_owned).collect())
     }
 
     fn workloads(&self) -> impl Iterator<Item = &Value> {
@@ -443,22 +473,48 @@ fn check_k8s(r: &Rendered, gpu: bool, actors: u64, config_file: &str) -> Result<
         "{name}: replay Service is not headless"
     );
 
-    // The shard list every client uses names every shard, in order.
-    let expected_replay: Vec<String> = (0..shards)
-        .map(|i| format!("replay-{i}.replay:50061"))
-        .collect();
+    // Every client takes the shard list from the one count (`--replay=auto`,
+    // expanded by the entrypoint from its ConfigMaps), and the list names
+    // every shard's pod behind the headless Service, in order.
     for (kind, w) in [
         ("Deployment", "learner"),
         ("StatefulSet", "actor"),
         ("Deployment", "evaluator"),
     ] {
         let obj = r.find(kind, w)?;
-        let list = flag(obj, "--replay").with_context(|| format!("{w} --replay"))?;
         ensure!(
-            list.split(',').map(str::to_owned).collect::<Vec<_>>() == expected_replay,
-            "{name}: {w} --replay={list}, expected {expected_replay:?}"
+            flag(obj, "--replay").as_deref() == Some("auto"),
+            "{name}: {w} --replay is not auto"
+        );
+        let from: BTreeSet<String> = container(obj)["envFrom"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e["configMapRef"]["name"].as_str())
+            .map(|n| n.rsplit_once('-').map_or(n, |(p, _)| p).to_owned())
+            .collect();
+        ensure!(
+            from.contains("l2e-run") && from.contains("l2e-overrides"),
+            "{name}: {w} does not read l2e-run and l2e-overrides: {from:?}"
         );
     }
+    let namespace = replay["metadata"]["namespace"]
+        .as_str()
+        .context("namespace")?;
+    let expected_replay: Vec<String> = (0..shards)
+        .map(|i| format!("replay-{i}.replay.{namespace}:50061"))
+        .collect();
+    ensure!(
+        r.shard_list()? == expected_replay,
+        "{name}: --replay=auto gives {:?}, expected {expected_replay:?}",
+        r.shard_list()?
+    );
+    // The planner's Service is headless: its name resolves to every replica,
+    // over which actors balance their calls.
+    ensure!(
+        r.find("Service", "planner")?["spec"]["clusterIP"] == "None",
+        "{name}: the planner Service is not headless"
+    );
 
     // Learner: GPU limit (or none), checkpoints on a PVC, gRPC-only weights.
     let learner = r.find("Deployment", "learner")?;
@@ -690,7 +746,10 @@ fn check_k8s_security(r: &Rendered, w: &Value) -> Result<()> {
     let hosts: BTreeSet<&str> = K8S_TLS_HOSTS.split(',').collect();
     let mut dialled = Vec::new();
     for f in ["--planner", "--replay", "--weights"] {
-        if let Some(v) = flag(w, f) {
+        if let Some(mut v) = flag(w, f) {
+            if f == "--replay" && v == "auto" {
+                v = r.shard_list()?.join(",");
+            }
             dialled.extend(v.split(',').map(|e| {
                 let e = e.strip_prefix("grpc://").unwrap_or(e);
                 e.rsplit_once(':').map_or(e, |(h, _)| h).to_owned()
@@ -698,8 +757,10 @@ fn check_k8s_security(r: &Rendered, w: &Value) -> Result<()> {
         }
     }
     for h in dialled {
+        // a wildcard matches exactly one leading label (RFC 6125, as rustls does)
+        let wildcard = h.split_once('.').map(|(_, rest)| format!("*.{rest}"));
         ensure!(
-            hosts.contains(h.as_str()),
+            hosts.contains(h.as_str()) || wildcard.is_some_and(|w| hosts.contains(w.as_str())),
             "{name}: {wname} dials {h}, which the certificate (--hosts {K8S_TLS_HOSTS}) does not name"
         );
     }
@@ -710,7 +771,7 @@ fn check_k8s_security(r: &Rendered, w: &Value) -> Result<()> {
 fn k8s_secrets_are_required_documented_and_kept_out_of_git() -> Result<()> {
     // The README's commands make exactly the files the kustomization reads.
     let readme = std::fs::read_to_string(deploy().join("README.md"))?;
-    let certs = format!("l2e certs --out deploy/k8s/base/tls --hosts {K8S_TLS_HOSTS}");
+    let certs = format!("l2e certs --out deploy/k8s/base/tls --hosts '{K8S_TLS_HOSTS}'");
     ensure!(
         readme.contains(&certs),
         "deploy/README.md does not say `{certs}`"
@@ -772,6 +833,30 @@ fn k8s_base_and_overlays_render_validate_and_hold_the_topology() -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The shard count is one setting: an overlay that changes only
+/// L2E_CLUSTER_REPLAY_SHARDS (as deploy/README.md shows) gets that many shard
+/// pods and every client's list names each of them.
+#[test]
+fn k8s_shard_count_is_one_setting() -> Result<()> {
+    let overlay = k8s_tree()?.join("deploy/k8s/overlays/three-shards");
+    std::fs::create_dir_all(&overlay)?;
+    std::fs::write(
+        overlay.join("kustomization.yaml"),
+        "resources: [../cpu]\n\
+         configMapGenerator:\n  - name: l2e-overrides\n    behavior: merge\n    \
+         literals: [L2E_CLUSTER_REPLAY_SHARDS=3]\n\
+         components: [../../components/shard-count]\n",
+    )?;
+    let r = Rendered::load("k8s/overlays/three-shards")?;
+    ensure!(
+        r.find("StatefulSet", "replay")?["spec"]["replicas"] == 3,
+        "three-shards: replay replicas {}",
+        r.find("StatefulSet", "replay")?["spec"]["replicas"]
+    );
+    ensure!(r.shard_list()?.len() == 3);
+    check_k8s(&r, false, 2, "maze-smoke.toml")
 }
 
 // ---------------------------------------------------------------- compose
@@ -1339,6 +1424,74 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
         e("e", &["evaluator", "--curve", "c"])?,
         "l2e-actor --evaluate --curve c --id evaluator"
     );
+    // `--replay auto`: every shard's endpoint from the one count.
+    let shards = |host: &str, args: &[&str], env: &[(&str, &str)]| {
+        let mut c = entrypoint_cmd(host, args, &bin, &[]);
+        c.env_remove("L2E_CLUSTER_REPLAY_SHARDS")
+            .env_remove("L2E_SHARD_ENDPOINT");
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output()
+    };
+    let three = [("L2E_CLUSTER_REPLAY_SHARDS", "3")];
+    for (host, args, expect) in [
+        (
+            "actor-4",
+            &["actor", "--replay=auto", "--shard=auto"][..],
+            "l2e-actor --replay=replay-0.replay:50061,replay-1.replay:50061,replay-2.replay:50061 --shard 1 --id actor-4",
+        ),
+        (
+            "l",
+            &["learner", "--replay", "auto"],
+            "l2e-learner --replay replay-0.replay:50061,replay-1.replay:50061,replay-2.replay:50061",
+        ),
+        (
+            "e",
+            &["evaluator", "--replay=auto"],
+            "l2e-actor --evaluate --replay=replay-0.replay:50061,replay-1.replay:50061,replay-2.replay:50061 --id evaluator",
+        ),
+    ] {
+        let out = shards(host, args, &three)?;
+        assert_eq!(
+            String::from_utf8_lossy(&out.stdout).trim(),
+            expect,
+            "{args:?}"
+        );
+    }
+    let out = shards(
+        "l",
+        &["learner", "--replay=auto"],
+        &[
+            ("L2E_CLUSTER_REPLAY_SHARDS", "2"),
+            ("L2E_SHARD_ENDPOINT", "s{i}.x:7"),
+        ],
+    )?;
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "l2e-learner --replay=s0.x:7,s1.x:7"
+    );
+    for (env, says) in [
+        (&[][..], "L2E_CLUSTER_REPLAY_SHARDS"),
+        (&[("L2E_CLUSTER_REPLAY_SHARDS", "0")], "positive integer"),
+        (&[("L2E_CLUSTER_REPLAY_SHARDS", "two")], "positive integer"),
+        (&[("L2E_CLUSTER_REPLAY_SHARDS", "5000")], "limit of 1024"),
+        (
+            &[
+                ("L2E_CLUSTER_REPLAY_SHARDS", "2"),
+                ("L2E_SHARD_ENDPOINT", "replay:1"),
+            ],
+            "no {i}",
+        ),
+    ] {
+        let out = shards("l", &["learner", "--replay=auto"], env)?;
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{env:?}");
+        assert!(
+            out.stdout.is_empty() && err.contains(says),
+            "{env:?}: {err}"
+        );
+    }
     assert_eq!(
         e(
             "l",

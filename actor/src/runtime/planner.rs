@@ -2,16 +2,21 @@
 
 use crate::env::EpisodeStart;
 use crate::error::{Error, Result};
-use crate::runtime::spool::{MAX_BACKOFF, MAX_MESSAGE_BYTES, MIN_BACKOFF, connect_channel};
+use crate::runtime::spool::{MAX_BACKOFF, MAX_MESSAGE_BYTES, MIN_BACKOFF, balanced_channel};
 use crate::runtime::stop::Stop;
 use l2e_core::Plan;
 use l2e_core::Scenario;
 use l2e_core::encoder::PlanEncoder;
+use l2e_proto::balance::{self, Resolver};
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::planner_client::PlannerClient as Client;
 use std::time::Duration;
-use tonic::Code;
+use tonic::{Code, Status};
 use tracing::warn;
+
+/// How much longer than the call's deadline the client waits before giving
+/// the call up itself (no replica ready, or a server that ignores deadlines).
+const CLIENT_SLACK: Duration = Duration::from_secs(1);
 
 /// A planned episode: the plan as the episode carries it (with its encoding) and as the reward reads it.
 #[derive(Debug, Clone)]
@@ -113,20 +118,43 @@ pub fn decode(
     Ok(PlannedEpisode { message, plan })
 }
 
-/// A `PlanBatch` client that reconnects with backoff.
-#[derive(Debug)]
+/// A `PlanBatch` client that reconnects with backoff and spreads its calls
+/// over every planner replica the endpoint's name resolves to.
 pub struct PlannerClient {
     endpoint: String,
     timeout: Duration,
+    resolver: Resolver,
     client: Option<Client<crate::runtime::spool::Chan>>,
 }
 
+impl std::fmt::Debug for PlannerClient {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlannerClient")
+            .field("endpoint", &self.endpoint)
+            .field("timeout", &self.timeout)
+            .field("connected", &self.client.is_some())
+            .finish()
+    }
+}
+
 impl PlannerClient {
-    /// A client of the planner at `endpoint`; it connects on first use.
+    /// A client of the planner at `endpoint`, balanced over the addresses
+    /// DNS gives for its name (one for a plain Service, every pod for a
+    /// headless one); it connects on first use.
     pub fn new(endpoint: impl Into<String>, timeout: Duration) -> Self {
+        Self::with_resolver(endpoint, timeout, balance::dns())
+    }
+
+    /// [`PlannerClient::new`] with the name resolved by `resolver`.
+    pub fn with_resolver(
+        endpoint: impl Into<String>,
+        timeout: Duration,
+        resolver: Resolver,
+    ) -> Self {
         PlannerClient {
             endpoint: endpoint.into(),
             timeout,
+            resolver,
             client: None,
         }
     }
@@ -150,7 +178,9 @@ impl PlannerClient {
             }
             let client = match &mut self.client {
                 Some(c) => c,
-                None => match connect_channel(&self.endpoint, self.timeout).await {
+                None => match balanced_channel(&self.endpoint, self.timeout, self.resolver.clone())
+                    .await
+                {
                     Ok(ch) => self.client.insert(
                         Client::new(ch)
                             .max_decoding_message_size(MAX_MESSAGE_BYTES)
@@ -169,7 +199,15 @@ impl PlannerClient {
             };
             let mut req = tonic::Request::new(request.clone());
             req.set_timeout(self.timeout);
-            match client.plan_batch(req).await {
+            // The deadline also bounds the wait for a replica that answers.
+            let answer = tokio::time::timeout(self.timeout + CLIENT_SLACK, client.plan_batch(req))
+                .await
+                .unwrap_or_else(|_| {
+                    Err(Status::deadline_exceeded(
+                        "no planner replica answered in time",
+                    ))
+                });
+            match answer {
                 Ok(r) => {
                     let results = r.into_inner().results;
                     if results.len() != n {

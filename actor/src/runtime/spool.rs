@@ -25,7 +25,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{Notify, mpsc};
 use tokio_stream::wrappers::ReceiverStream;
-use tonic::transport::Channel;
+use tonic::transport::{Channel, Endpoint};
 use tracing::{debug, error, info, warn};
 
 /// Episodes sent on a stream ahead of their acknowledgements (HTTP/2 flow control bounds it too).
@@ -305,25 +305,57 @@ pub fn set_client_security(security: l2e_proto::security::ClientSecurity) {
     let _ = CLIENT_SECURITY.set(security);
 }
 
-/// A channel to `endpoint` with a connect deadline, TCP_NODELAY, HTTP/2
-/// keepalive, and the process's TLS and token ([`set_client_security`]).
+/// The connection settings of every channel the actor opens: a connect
+/// deadline, TCP_NODELAY and HTTP/2 keepalive.
+fn settings(endpoint: Endpoint, timeout: Duration) -> Endpoint {
+    endpoint
+        .connect_timeout(timeout.min(Duration::from_secs(5)))
+        .tcp_nodelay(true)
+        .http2_keep_alive_interval(Duration::from_secs(5))
+        .keep_alive_timeout(Duration::from_secs(10))
+        .keep_alive_while_idle(true)
+}
+
+/// A channel to `endpoint` with [`settings`] and the process's TLS and
+/// token ([`set_client_security`]).
 pub async fn connect_channel(endpoint: &str, timeout: Duration) -> Result<Chan> {
     let security = CLIENT_SECURITY.get_or_init(Default::default);
     let transport = |e: &dyn std::fmt::Display| Error::Transport {
         endpoint: endpoint.to_owned(),
         message: e.to_string(),
     };
-    let channel: Channel = security
-        .endpoint(endpoint)
-        .map_err(|e| transport(&e))?
-        .connect_timeout(timeout.min(Duration::from_secs(5)))
-        .tcp_nodelay(true)
-        .http2_keep_alive_interval(Duration::from_secs(5))
-        .keep_alive_timeout(Duration::from_secs(10))
-        .keep_alive_while_idle(true)
-        .connect()
-        .await
-        .map_err(|e| transport(&e))?;
+    let channel: Channel = settings(
+        security.endpoint(endpoint).map_err(|e| transport(&e))?,
+        timeout,
+    )
+    .connect()
+    .await
+    .map_err(|e| transport(&e))?;
+    Ok(security.wrap(channel))
+}
+
+/// A channel balanced over every address `endpoint` resolves to (replicas
+/// behind a headless Service; see [`l2e_proto::balance`]), each with
+/// [`settings`] and the process's TLS and token. Fails only when the name
+/// resolves to nothing; connections are made on first use.
+pub async fn balanced_channel(
+    endpoint: &str,
+    timeout: Duration,
+    resolver: l2e_proto::balance::Resolver,
+) -> Result<Chan> {
+    let security = CLIENT_SECURITY.get_or_init(Default::default);
+    let channel = l2e_proto::balance::balanced_channel(
+        endpoint,
+        security,
+        resolver,
+        l2e_proto::balance::REFRESH,
+        move |e| settings(e, timeout),
+    )
+    .await
+    .map_err(|e| Error::Transport {
+        endpoint: endpoint.to_owned(),
+        message: e.to_string(),
+    })?;
     Ok(security.wrap(channel))
 }
 

@@ -87,6 +87,18 @@ pub fn names(hosts: &[String]) -> Result<Vec<String>> {
                 ),
             ));
         }
+        if let Some(rest) = h.strip_prefix("*.")
+            && !rest.contains('.')
+        {
+            return Err(input(
+                "--hosts",
+                format!(
+                    "{h:?}: a wildcard needs at least two labels after '*.' (TLS clients, \
+                     rustls and NSS among them, never match {h:?}; write *.{rest}.NAMESPACE or \
+                     name each host)"
+                ),
+            ));
+        }
         let h = h.to_ascii_lowercase();
         if !names.contains(&h) {
             names.push(h);
@@ -290,7 +302,7 @@ mod tests {
             n,
             ["10.0.0.7", "*.replay.l2e.svc", "localhost", "127.0.0.1"]
         );
-        for bad in ["", "a b", "-x", "x..y", "under_score", "ümlaut"] {
+        for bad in ["", "a b", "-x", "x..y", "under_score", "ümlaut", "*.replay"] {
             let e = names(&[bad.to_owned()]).unwrap_err();
             assert!(e.to_string().starts_with("--hosts: "), "{bad:?}: {e}");
         }

@@ -49,7 +49,7 @@ spec:
             - --id=auto
             - --shard=auto
             - --planner=planner:50051
-            - --replay=replay-0.replay:50061,replay-1.replay:50061
+            - --replay=auto
             - --weights=grpc://learner:50071
             - --listen=0.0.0.0:50081
             - --metrics-listen=0.0.0.0:9464

@@ -47,7 +47,7 @@ spec:
             - evaluator
             - --id=evaluator
             - --planner=planner:50051
-            - --replay=replay-0.replay:50061,replay-1.replay:50061
+            - --replay=auto
             - --weights=grpc://learner:50071
             - --curve=/var/lib/l2e/curves/curve.csv
             - --listen=0.0.0.0:50081

@@ -9,7 +9,7 @@
 # files the generators below read (kept out of git, see deploy/README.md):
 #
 #   l2e certs --out deploy/k8s/base/tls \
-#       --hosts planner,replay-0.replay,replay-1.replay,learner,evaluator
+#       --hosts 'planner,*.replay.l2e,learner,evaluator'
 #   tr -dc A-Za-z0-9 </dev/urandom | head -c 40 >deploy/k8s/base/token
 #
 # The image is l2e:0.1.0, the workspace version (deploy/build-image.sh tags it
@@ -34,11 +34,19 @@ resources:
   - disruption.yaml
 configMapGenerator:
   # Which file of deploy/configs every service runs with (CONFIG_FILE).
+  # How the entrypoint names shard {i} for `--replay=auto`: its pod behind the
+  # replay headless Service, namespace-qualified so that one wildcard
+  # certificate name (*.replay.l2e) covers any number of shards.
   - name: l2e-run
     literals:
       - CONFIG_FILE=maze-smoke.toml
-  # Config overrides, the same in every service (L2E_<SECTION>_<KEY>); the shard
-  # count must match the replay StatefulSet's replicas and the --replay lists.
+      - L2E_SHARD_ENDPOINT=replay-{i}.replay.l2e:50061
+  # Config overrides, the same in every service (L2E_<SECTION>_<KEY>).
+  # L2E_CLUSTER_REPLAY_SHARDS is the one shard-count setting: the shard-count
+  # component below copies it into the replay StatefulSet's replicas, and the
+  # entrypoint expands `--replay=auto` into replay-0.replay.l2e:50061 ... for it.
+  # Change it in an overlay (configMapGenerator, behavior: merge) that lists
+  # the component too, as overlays/cpu and overlays/paper-maze do.
   - name: l2e-overrides
     literals:
       - L2E_CLUSTER_REPLAY_SHARDS=2
@@ -57,6 +65,8 @@ secretGenerator:
   - name: l2e-token
     files:
       - token
+components:
+  - ../components/shard-count
 images:
   - name: l2e
     newName: l2e

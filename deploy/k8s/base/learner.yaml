@@ -52,7 +52,7 @@ spec:
             - learner
             - --listen=0.0.0.0:50071
             - --metrics-listen=0.0.0.0:9464
-            - --replay=replay-0.replay:50061,replay-1.replay:50061
+            - --replay=auto
             - --checkpoint-dir=/var/lib/l2e/checkpoints
             - --resume-if-present=/var/lib/l2e/checkpoints
             - --no-shm

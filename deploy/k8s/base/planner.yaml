@@ -1,4 +1,8 @@
 # The planner: stateless, scale with replicas (plans are batched per call).
+# Its Service is headless, so the name `planner` resolves to every ready pod:
+# actors and the evaluator balance their calls over all of them and re-resolve
+# every 10 s (a ClusterIP Service would pin each long-lived HTTP/2 connection,
+# and with it every call of an actor, to one pod).
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -114,6 +118,7 @@ kind: Service
 metadata:
   name: planner
 spec:
+  clusterIP: None
   selector:
     app.kubernetes.io/name: l2e-planner
   ports:

@@ -135,7 +135,7 @@ spec:
           requests:
             storage: 20Gi
 ---
-# Headless: a stable DNS name per shard (replay-0.replay, replay-1.replay).
+# Headless: a stable DNS name per shard (replay-0.replay.l2e, replay-1.replay.l2e, ...).
 apiVersion: v1
 kind: Service
 metadata:

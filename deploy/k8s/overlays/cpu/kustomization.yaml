@@ -7,6 +7,9 @@ apiVersion: kustomize.config.k8s.io/v1beta1
 kind: Kustomization
 resources:
   - ../../base
+# After this overlay's configMapGenerator, so its L2E_CLUSTER_REPLAY_SHARDS counts.
+components:
+  - ../../components/shard-count
 configMapGenerator:
   - name: l2e-overrides
     behavior: merge
