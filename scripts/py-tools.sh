@@ -2,8 +2,9 @@
 # Python tools of the deploy tests, in a venv under the cache (made once, then
 # reused): kubernetes-validate (schema checks of the rendered Kubernetes
 # manifests, offline: the package ships the schemas), PyYAML (YAML to JSON),
-# and the stock Python gRPC tools the protocol tests use (grpcio-tools'
-# protoc, grpcio-reflection's v1alpha client).
+# the stock Python gRPC tools the protocol tests use (grpcio-tools'
+# protoc, grpcio-reflection's v1alpha client), and TensorBoard (its event
+# reader checks the run directories' event files).
 # Prints the venv's bin directory on its last stdout line.
 #
 #   bin="$(bash scripts/py-tools.sh | tail -n 1)"
@@ -16,7 +17,8 @@ set -euo pipefail
 KUBERNETES_VALIDATE_VERSION=1.37.0
 PYYAML_VERSION=6.0.2
 GRPC_VERSION=1.85.5
-pins="kubernetes-validate==$KUBERNETES_VALIDATE_VERSION pyyaml==$PYYAML_VERSION grpcio-tools==$GRPC_VERSION grpcio-reflection==$GRPC_VERSION"
+TENSORBOARD_VERSION=2.20.0
+pins="kubernetes-validate==$KUBERNETES_VALIDATE_VERSION pyyaml==$PYYAML_VERSION grpcio-tools==$GRPC_VERSION grpcio-reflection==$GRPC_VERSION tensorboard==$TENSORBOARD_VERSION"
 
 L2E_CACHE="${L2E_CACHE:-/var/cache/l2e}"
 if ! mkdir -p "$L2E_CACHE" 2>/dev/null || [ ! -w "$L2E_CACHE" ]; then

@@ -70,6 +70,8 @@ struct Args {
     metrics_listen: Option<String>,
     #[command(flatten)]
     security: l2e_proto::security::SecurityArgs,
+    #[command(flatten)]
+    tensorboard: l2e_proto::tensorboard::TensorboardArgs,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
@@ -135,6 +137,7 @@ async fn main() -> Result<()> {
     if let Some(m) = &args.metrics_listen {
         l2e_proto::metrics::serve(m, role, addr, &security).await?;
     }
+    args.tensorboard.start(role, addr, &security)?;
     actor.run(listener, l2e_core::shutdown::signal()).await?;
     Ok(())
 }

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{bin_dir, l2e, repo};
+use common::{bin_dir, l2e, py_tools, repo};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -25,6 +25,92 @@ fn serving(run_dir: &Path) -> Vec<serde_json::Value> {
                 .collect()
         })
         .unwrap_or_default()
+}
+
+/// TensorBoard's own event reader (the `tensorboard` package's
+/// EventAccumulator) on every service's directory: instance -> tag -> [(step, value)].
+fn tensorboard_scalars(
+    dir: &Path,
+) -> std::collections::BTreeMap<String, std::collections::BTreeMap<String, Vec<(i64, f64)>>> {
+    const READ: &str = r#"
+import json, os, sys
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+root, out = sys.argv[1], {}
+for d in sorted(os.listdir(root)):
+    ea = EventAccumulator(os.path.join(root, d), size_guidance={"scalars": 0})
+    ea.Reload()
+    out[d] = {t: [(e.step, e.value) for e in ea.Scalars(t)] for t in ea.Tags()["scalars"]}
+print(json.dumps(out))
+"#;
+    let out = std::process::Command::new(py_tools().join("python"))
+        .args(["-c", READ])
+        .arg(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "TensorBoard's reader failed on {}: {}",
+        dir.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// Every role's numbers are in the run's TensorBoard directory, read by
+/// TensorBoard itself: the learner's losses, entropy coefficient, Q values,
+/// updates/s and policy lag; the actors' return, success and steps/s; the
+/// evaluator's success rate and return; the shards' size and relabelling time.
+fn check_tensorboard(dir: &Path) {
+    let runs = tensorboard_scalars(dir);
+    let find = |prefix: &str| {
+        runs.iter()
+            .filter(|(k, _)| k.starts_with(prefix))
+            .map(|(_, v)| v)
+            .collect::<Vec<_>>()
+    };
+    for (prefix, count, tags) in [
+        (
+            "learner",
+            1,
+            &[
+                "learner/critic_loss",
+                "learner/actor_loss",
+                "learner/entropy_coefficient",
+                "learner/entropy",
+                "learner/q_mean",
+                "learner/updates_per_second",
+                "learner/policy_lag_steps",
+                "learner/shard_lag_seconds/shard=0",
+            ][..],
+        ),
+        (
+            "actor",
+            2,
+            &["actor/recent_return", "actor/recent_success_rate", "actor/env_steps_per_second", "actor/env_steps"],
+        ),
+        (
+            "evaluator",
+            1,
+            &["evaluator/last_evaluation_success_rate", "evaluator/last_evaluation_return"],
+        ),
+        ("replay", 2, &["replay/episodes", "replay/real_transitions", "replay/relabel_p50_ms", "replay/relabel_p99_ms"]),
+        ("planner", 1, &["planner/plans_served", "planner/plan_p50_ms"]),
+    ] {
+        let found = find(prefix);
+        assert_eq!(found.len(), count, "{prefix}: event directories {:?}", runs.keys());
+        for scalars in found {
+            for tag in tags {
+                let points = scalars
+                    .get(*tag)
+                    .unwrap_or_else(|| panic!("no {tag}: {:?}", scalars.keys()));
+                assert!(!points.is_empty() && points.iter().all(|(_, v)| v.is_finite()), "{tag}: {points:?}");
+            }
+        }
+    }
+    // the learner's x is its gradient steps, written as they grow
+    let learner = &find("learner")[0]["learner/critic_loss"];
+    assert!(learner.len() >= 2, "learner points {learner:?}");
+    assert!(learner.windows(2).all(|w| w[1].0 > w[0].0), "steps do not grow: {learner:?}");
 }
 
 #[test]
@@ -136,6 +222,7 @@ fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
     assert!(run_dir.join("config.toml").exists());
     assert!(run_dir.join("checkpoints/sac.safetensors").exists());
     assert!(run_dir.join("logs/learner-0.log").exists());
+    check_tensorboard(&run_dir.join("tensorboard"));
 
     // resume: the learner continues from its checkpoint, the shards from their logs
     let out = l2e()

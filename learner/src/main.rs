@@ -68,6 +68,8 @@ struct Args {
     metrics_listen: Option<String>,
     #[command(flatten)]
     security: l2e_proto::security::SecurityArgs,
+    #[command(flatten)]
+    tensorboard: l2e_proto::tensorboard::TensorboardArgs,
 }
 
 fn load_config(args: &Args) -> Result<RunConfig> {
@@ -119,6 +121,7 @@ async fn serve(args: Args) -> Result<()> {
     if let Some(m) = &args.metrics_listen {
         l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Learner, addr, &config.security).await?;
     }
+    args.tensorboard.start(l2e_proto::v1::Role::Learner, addr, &config.security)?;
     tracing::info!(%addr, digest = %config.run.digest(), "listening");
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "listening on {addr}")?;

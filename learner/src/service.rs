@@ -74,6 +74,8 @@ impl LearnerService {
             ("checkpoint_step", s.checkpoint_step as f64),
             ("entropy", losses.entropy),
             ("q_mean", losses.q_mean),
+            // updates the newest published policy is behind the learner's
+            ("policy_lag_steps", s.steps.saturating_sub(s.weight_version) as f64),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))

@@ -44,6 +44,8 @@ struct Args {
     metrics_listen: Option<String>,
     #[command(flatten)]
     security: l2e_proto::security::SecurityArgs,
+    #[command(flatten)]
+    tensorboard: l2e_proto::tensorboard::TensorboardArgs,
 }
 
 #[tokio::main]
@@ -77,6 +79,7 @@ async fn main() -> Result<()> {
     if let Some(m) = &args.metrics_listen {
         l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Planner, addr, &config.security).await?;
     }
+    args.tensorboard.start(l2e_proto::v1::Role::Planner, addr, &config.security)?;
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "listening on {addr}")?;
     stdout.flush()?;

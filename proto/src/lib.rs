@@ -13,6 +13,7 @@ pub mod metrics;
 pub mod security;
 pub mod serve;
 pub mod shape;
+pub mod tensorboard;
 
 pub use error::{Error, Result};
 

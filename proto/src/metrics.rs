@@ -403,6 +403,46 @@ impl Exposition {
 
 /// The Status in the text exposition format 0.0.4 (see the module docs).
 pub fn render(status: &pb::Status) -> String {
+    exposition(status).finish()
+}
+
+/// One number of a Status as [`render`] exposes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// The metric's name, for example `l2e_learner_critic_loss`.
+    pub name: String,
+    /// Its labels beyond `role`, `instance` and `shard` (for example
+    /// `shard` of `l2e_learner_shard_lag_seconds`), in order.
+    pub labels: Vec<(String, String)>,
+    /// The value.
+    pub value: f64,
+}
+
+/// Every number [`render`] exposes for `status`, by metric name, without
+/// `l2e_info` (whose value is always 1): what other sinks (TensorBoard) log.
+pub fn samples(status: &pb::Status) -> Vec<Sample> {
+    let x = exposition(status);
+    let mut out = Vec::new();
+    for (name, f) in x.families {
+        if name == "l2e_info" {
+            continue;
+        }
+        for (labels, value) in f.samples {
+            let labels = labels
+                .into_iter()
+                .filter(|(k, _)| !x.base.iter().any(|(b, _)| b == k))
+                .collect();
+            out.push(Sample {
+                name: name.clone(),
+                labels,
+                value,
+            });
+        }
+    }
+    out
+}
+
+fn exposition(status: &pb::Status) -> Exposition {
     let role = status.role().name().unwrap_or("unknown");
     let mut base = vec![
         ("role".to_owned(), role.to_owned()),
@@ -452,7 +492,7 @@ pub fn render(status: &pb::Status) -> String {
             x.gauge(&metric, &format!("Status counter {name}."), *v);
         }
     }
-    x.finish()
+    x
 }
 
 fn replay(x: &mut Exposition, r: &pb::ReplayStatus) {

@@ -482,10 +482,11 @@ impl<E: Env> Rollout<E> {
             let env_steps = self.ctx.counters.env_steps.load(Relaxed);
             let total = records.len();
             for (k, (rec, plan)) in records.into_iter().zip(plans).enumerate() {
+                let ret = f64::from(rec.ret);
                 let ep = self.episode(rec, plan, env_steps);
                 let c = &self.ctx.counters;
                 c.episodes.fetch_add(1, Relaxed);
-                c.record_success(ep.success);
+                c.record_episode(ep.success, ret);
                 match spool.push(ep, &self.ctx.stop) {
                     Some(waited) => c.spool_wait_s.add(waited.as_secs_f64()),
                     None => {
@@ -545,7 +546,7 @@ impl<E: Env> Rollout<E> {
             successes += records.iter().filter(|r| r.success).count();
             returns += records.iter().map(|r| f64::from(r.ret)).sum::<f64>();
             for r in &records {
-                self.ctx.counters.record_success(r.success);
+                self.ctx.counters.record_episode(r.success, f64::from(r.ret));
             }
             done += active;
             wave += 1;
@@ -589,6 +590,7 @@ impl<E: Env> Rollout<E> {
                     let c = &self.ctx.counters;
                     c.evaluations.fetch_add(1, Relaxed);
                     c.last_eval_success.set(success_rate);
+                    c.last_eval_return.set(mean_return);
                     c.last_eval_env_steps.store(s, Relaxed);
                     info!(
                         env_steps = s,

@@ -10,7 +10,7 @@ use std::time::Instant;
 use tonic::{Request, Response, Status};
 use tracing::instrument;
 
-/// Episodes over which `recent_success_rate` is taken.
+/// Episodes over which `recent_success_rate` and `recent_return` are taken.
 pub const SUCCESS_WINDOW: usize = 100;
 
 /// An f64 stored in an [`AtomicU64`] (bit pattern).
@@ -81,28 +81,40 @@ pub struct Counters {
     pub evaluations: AtomicU64,
     /// Success rate of the last evaluation (evaluator).
     pub last_eval_success: AtomicF64,
+    /// Mean return of the last evaluation's episodes (evaluator).
+    pub last_eval_return: AtomicF64,
     /// Shards' environment steps at the last evaluation (evaluator).
     pub last_eval_env_steps: AtomicU64,
-    recent: Mutex<VecDeque<bool>>,
+    recent: Mutex<VecDeque<(bool, f64)>>,
 }
 
 impl Counters {
-    /// Records the outcome of a finished episode for the recent success rate.
-    pub fn record_success(&self, success: bool) {
+    /// Records the outcome and return of a finished episode for the recent
+    /// success rate and return.
+    pub fn record_episode(&self, success: bool, ret: f64) {
         let mut r = self.recent.lock().expect("counters lock");
         if r.len() == SUCCESS_WINDOW {
             r.pop_front();
         }
-        r.push_back(success);
+        r.push_back((success, ret));
     }
 
     /// Success rate of the last [`SUCCESS_WINDOW`] episodes (0 before any).
     pub fn recent_success_rate(&self) -> f64 {
+        self.recent_mean(|&(s, _)| if s { 1.0 } else { 0.0 })
+    }
+
+    /// Mean return of the last [`SUCCESS_WINDOW`] episodes (0 before any).
+    pub fn recent_return(&self) -> f64 {
+        self.recent_mean(|&(_, r)| r)
+    }
+
+    fn recent_mean(&self, f: impl Fn(&(bool, f64)) -> f64) -> f64 {
         let r = self.recent.lock().expect("counters lock");
         if r.is_empty() {
             0.0
         } else {
-            r.iter().filter(|&&s| s).count() as f64 / r.len() as f64
+            r.iter().map(f).sum::<f64>() / r.len() as f64
         }
     }
 
@@ -137,6 +149,37 @@ pub struct AgentService {
     counters: Arc<Counters>,
     identity: Arc<Identity>,
     started: Instant,
+    rate: Arc<Mutex<StepRate>>,
+}
+
+/// Environment steps per second over the Status calls of the last
+/// [`StepRate::WINDOW_S`] seconds (since start before there are two).
+#[derive(Debug, Default)]
+struct StepRate {
+    seen: VecDeque<(Instant, u64)>,
+}
+
+impl StepRate {
+    const WINDOW_S: f64 = 30.0;
+
+    fn record(&mut self, now: Instant, steps: u64, started: Instant) -> f64 {
+        self.seen.push_back((now, steps));
+        while self.seen.len() > 2
+            && now.duration_since(self.seen[1].0).as_secs_f64() >= Self::WINDOW_S
+        {
+            self.seen.pop_front();
+        }
+        let (t0, s0) = match self.seen.front() {
+            Some(&(t, s)) if now.duration_since(t).as_secs_f64() >= 1.0 => (t, s),
+            _ => (started, 0),
+        };
+        let dt = now.duration_since(t0).as_secs_f64();
+        if dt > 0.0 {
+            steps.saturating_sub(s0) as f64 / dt
+        } else {
+            0.0
+        }
+    }
 }
 
 impl AgentService {
@@ -146,6 +189,7 @@ impl AgentService {
             counters,
             identity: Arc::new(identity),
             started: Instant::now(),
+            rate: Arc::default(),
         }
     }
 
@@ -190,6 +234,16 @@ impl AgentService {
             ("step_s", c.step_s.get()),
             ("ack_latency_s_sum", c.ack_latency_s.get()),
             ("evaluations", u(&c.evaluations)),
+            ("recent_return", c.recent_return()),
+            (
+                "env_steps_per_second",
+                self.rate.lock().expect("rate lock").record(
+                    Instant::now(),
+                    c.env_steps.load(Relaxed),
+                    self.started,
+                ),
+            ),
+            ("last_evaluation_return", c.last_eval_return.get()),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))
@@ -223,5 +277,38 @@ impl Agent for AgentService {
         _request: Request<pb::StatusRequest>,
     ) -> Result<Response<pb::Status>, Status> {
         Ok(Response::new(self.status()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn recent_return_and_success_are_means_over_the_window() {
+        let c = Counters::default();
+        assert_eq!((c.recent_return(), c.recent_success_rate()), (0.0, 0.0));
+        c.record_episode(true, 3.0);
+        c.record_episode(false, 1.0);
+        assert_eq!((c.recent_return(), c.recent_success_rate()), (2.0, 0.5));
+        for _ in 0..SUCCESS_WINDOW {
+            c.record_episode(false, 10.0);
+        }
+        assert_eq!((c.recent_return(), c.recent_success_rate()), (10.0, 0.0));
+    }
+
+    #[test]
+    fn step_rate_is_taken_over_the_recent_window() {
+        let t0 = Instant::now();
+        let at = |s: u64| t0 + Duration::from_secs(s);
+        let mut r = StepRate::default();
+        // the first call: the mean since start
+        assert_eq!(r.record(at(10), 1000, t0), 100.0);
+        assert_eq!(r.record(at(20), 2000, t0), 100.0);
+        // faster now: the rate is over the last 30 s of calls, older ones drop out
+        assert_eq!(r.record(at(40), 8000, t0), 7000.0 / 30.0);
+        assert_eq!(r.record(at(70), 14_000, t0), 200.0);
+        assert_eq!(r.record(at(100), 26_000, t0), 400.0);
     }
 }

@@ -25,3 +25,17 @@ pub fn repo() -> PathBuf {
         .unwrap()
         .to_path_buf()
 }
+
+/// The bin directory of the cached Python tools' venv (`scripts/py-tools.sh`:
+/// made once, then reused).
+#[allow(dead_code)]
+pub fn py_tools() -> PathBuf {
+    let out = Command::new("bash")
+        .arg(repo().join("scripts/py-tools.sh"))
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .expect("running scripts/py-tools.sh");
+    assert!(out.status.success(), "scripts/py-tools.sh failed");
+    let text = String::from_utf8(out.stdout).expect("utf-8");
+    PathBuf::from(text.lines().last().expect("a bin directory").trim())
+}

@@ -157,9 +157,15 @@ fn start_cluster(
     vae: Option<&Path>,
 ) -> Result<Cluster> {
     let cfg = dir.config().display().to_string();
+    let tensorboard = dir.tensorboard().display().to_string();
     let c = run.cluster();
     let common = |mut v: Vec<String>| {
-        v.extend(["--config".to_owned(), cfg.clone()]);
+        v.extend([
+            "--config".to_owned(),
+            cfg.clone(),
+            "--tensorboard".to_owned(),
+            tensorboard.clone(),
+        ]);
         v
     };
     let planner = procs::start(

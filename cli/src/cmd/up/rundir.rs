@@ -1,4 +1,4 @@
-//! The run directory of `l2e up`: resolved config, logs, replay data, checkpoints, learning curve, and `services.json` (what `l2e status --run-dir` reads).
+//! The run directory of `l2e up`: resolved config, logs, replay data, checkpoints, learning curve, TensorBoard events, and `services.json` (what `l2e status --run-dir` reads).
 
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -72,6 +72,10 @@ impl RunDir {
     /// `checkpoints`.
     pub fn checkpoints(&self) -> PathBuf {
         self.root.join("checkpoints")
+    }
+    /// `tensorboard`: every service's event files (`tensorboard --logdir`).
+    pub fn tensorboard(&self) -> PathBuf {
+        self.root.join("tensorboard")
     }
     /// `curve.csv`.
     pub fn curve(&self) -> PathBuf {
