@@ -255,6 +255,18 @@ async fn live_of(dir: &Path) -> Live {
     live
 }
 
+/// `live` with the most a run was seen at: a shard that did not answer this
+/// time (busy, restarting) keeps the steps last seen instead of showing 0
+/// (a run's steps never go back).
+fn steady(known: &mut std::collections::HashMap<usize, Live>, index: usize, live: Live) -> Live {
+    let k = known.entry(index).or_default();
+    k.env_steps = k.env_steps.max(live.env_steps);
+    if live.success.is_some() {
+        k.success = live.success;
+    }
+    k.clone()
+}
+
 fn fmt_hms(secs: f64) -> String {
     if !secs.is_finite() || secs < 0.0 {
         return "-".into();
@@ -475,6 +487,7 @@ fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
     let started = Instant::now();
     let start_steps = steps_done(exp, &[]);
     let mut last_line = Instant::now() - Duration::from_secs(3600);
+    let mut known = std::collections::HashMap::new();
     let every = if tty { 2.0 } else { opts.progress_every_s };
     let interrupted = loop {
         if signal.try_recv().is_ok() {
@@ -492,7 +505,10 @@ fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
             let lives: Vec<(usize, Live)> = jobs
                 .running
                 .iter()
-                .map(|j| (j.index, rt.block_on(live_of(&exp.dir(j.index)))))
+                .map(|j| {
+                    let live = rt.block_on(live_of(&exp.dir(j.index)));
+                    (j.index, steady(&mut known, j.index, live))
+                })
                 .collect();
             let line = progress_line(exp, &lives, jobs.failed, started, start_steps);
             if tty {
@@ -594,4 +610,23 @@ fn progress_line(
         fmt_hms(elapsed),
         if rate > 0.0 { fmt_hms(eta) } else { "-".into() }
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shard_that_does_not_answer_keeps_the_steps_last_seen() {
+        let mut known = std::collections::HashMap::new();
+        let live = |env_steps, success| Live { env_steps, success };
+        assert_eq!(steady(&mut known, 3, live(500, None)).env_steps, 500);
+        // no answer this time: still 500, and the curve's last point is kept
+        let l = steady(&mut known, 3, live(0, Some((250, 0.5))));
+        assert_eq!((l.env_steps, l.success), (500, Some((250, 0.5))));
+        let l = steady(&mut known, 3, live(900, None));
+        assert_eq!((l.env_steps, l.success), (900, Some((250, 0.5))));
+        // another run is its own
+        assert_eq!(steady(&mut known, 4, live(0, None)).env_steps, 0);
+    }
 }
