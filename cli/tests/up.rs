@@ -86,31 +86,63 @@ fn check_tensorboard(dir: &Path) {
         (
             "actor",
             2,
-            &["actor/recent_return", "actor/recent_success_rate", "actor/env_steps_per_second", "actor/env_steps"],
+            &[
+                "actor/recent_return",
+                "actor/recent_success_rate",
+                "actor/env_steps_per_second",
+                "actor/env_steps",
+            ],
         ),
         (
             "evaluator",
             1,
-            &["evaluator/last_evaluation_success_rate", "evaluator/last_evaluation_return"],
+            &[
+                "evaluator/last_evaluation_success_rate",
+                "evaluator/last_evaluation_return",
+            ],
         ),
-        ("replay", 2, &["replay/episodes", "replay/real_transitions", "replay/relabel_p50_ms", "replay/relabel_p99_ms"]),
-        ("planner", 1, &["planner/plans_served", "planner/plan_p50_ms"]),
+        (
+            "replay",
+            2,
+            &[
+                "replay/episodes",
+                "replay/real_transitions",
+                "replay/relabel_p50_ms",
+                "replay/relabel_p99_ms",
+            ],
+        ),
+        (
+            "planner",
+            1,
+            &["planner/plans_served", "planner/plan_p50_ms"],
+        ),
     ] {
         let found = find(prefix);
-        assert_eq!(found.len(), count, "{prefix}: event directories {:?}", runs.keys());
+        assert_eq!(
+            found.len(),
+            count,
+            "{prefix}: event directories {:?}",
+            runs.keys()
+        );
         for scalars in found {
             for tag in tags {
                 let points = scalars
                     .get(*tag)
                     .unwrap_or_else(|| panic!("no {tag}: {:?}", scalars.keys()));
-                assert!(!points.is_empty() && points.iter().all(|(_, v)| v.is_finite()), "{tag}: {points:?}");
+                assert!(
+                    !points.is_empty() && points.iter().all(|(_, v)| v.is_finite()),
+                    "{tag}: {points:?}"
+                );
             }
         }
     }
     // the learner's x is its gradient steps, written as they grow
     let learner = &find("learner")[0]["learner/critic_loss"];
     assert!(learner.len() >= 2, "learner points {learner:?}");
-    assert!(learner.windows(2).all(|w| w[1].0 > w[0].0), "steps do not grow: {learner:?}");
+    assert!(
+        learner.windows(2).all(|w| w[1].0 > w[0].0),
+        "steps do not grow: {learner:?}"
+    );
 }
 
 #[test]

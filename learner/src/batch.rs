@@ -157,6 +157,20 @@ impl Batch {
         self.obs.size()[0] as usize
     }
 
+    /// The batches of an agent group (one per agent, all of one size) stacked
+    /// along a new first dimension: `[G, B, ..]`.
+    pub fn stack(batches: &[Batch]) -> Batch {
+        let stack =
+            |f: fn(&Batch) -> &Tensor| Tensor::stack(&batches.iter().map(f).collect::<Vec<_>>(), 0);
+        Batch {
+            obs: stack(|b| &b.obs),
+            action: stack(|b| &b.action),
+            reward: stack(|b| &b.reward),
+            next_obs: stack(|b| &b.next_obs),
+            done: stack(|b| &b.done),
+        }
+    }
+
     /// Whether the batch has no rows.
     pub fn is_empty(&self) -> bool {
         self.len() == 0

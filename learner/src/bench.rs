@@ -77,6 +77,48 @@ pub fn sac_updates_per_s_with(
     steps as f64 / start.elapsed().as_secs_f64()
 }
 
+/// Agent-updates per second of `agents` agents with `net_arch` (actor and each
+/// critic), batch `batch` per agent, on `device` with `threads` libtorch
+/// threads: for `agents` = 1 a single learner's gradient steps per second,
+/// for a group G times its group steps per second (each updates every
+/// agent), over `steps` timed steps after 3 warm-up steps.
+pub fn agent_updates_per_s(
+    net_arch: &[usize],
+    agents: usize,
+    batch: usize,
+    steps: usize,
+    threads: i32,
+    device: Device,
+) -> crate::Result<f64> {
+    let settings = bench_settings_on(net_arch, 1, device);
+    if agents <= 1 {
+        return Ok(sac_updates_per_s_with(settings, batch, steps, threads));
+    }
+    tch::set_num_threads(threads);
+    let mut sac = Sac::new_group(settings, agents)?;
+    let pools: Vec<Vec<Batch>> = (0..4)
+        .map(|k| {
+            (0..agents)
+                .map(|g| {
+                    let seed = (k * agents + g) as u64;
+                    Batch::random(batch, BENCH_INPUT_DIM, BENCH_ACTION_DIM, seed, device)
+                })
+                .collect()
+        })
+        .collect();
+    for p in pools.iter().take(3) {
+        sac.update_group(p)?;
+    }
+    let start = Instant::now();
+    for i in 0..steps {
+        sac.update_group(&pools[i % pools.len()])?;
+    }
+    if let Device::Cuda(_) = device {
+        tch::Cuda::synchronize(0);
+    }
+    Ok((agents * steps) as f64 / start.elapsed().as_secs_f64())
+}
+
 /// Bytes of the paper's pushing policy (`[1024, 512, 256, 128, 64, 32]`, gSDE)
 /// as published: the payload of the weight-latency benchmarks.
 pub fn paper_policy_bytes() -> Vec<u8> {

@@ -71,6 +71,15 @@ impl Sac {
 
     /// The full learner state as safetensors bytes.
     pub fn checkpoint_bytes(&self) -> Result<Vec<u8>> {
+        if self.agents > 1 {
+            return Err(Error::Invalid {
+                name: "run.agents",
+                reason: format!(
+                    "checkpoints of a group of {} agents are not written yet",
+                    self.agents
+                ),
+            });
+        }
         let mut named = prefixed("actor", self.actor.params());
         named.extend(prefixed("critic", self.critic.params()));
         named.extend(prefixed("critic_target", self.critic_target.params()));

@@ -60,6 +60,11 @@ struct Args {
     /// Device of the --bench SAC timing: cpu (2 threads) or cuda.
     #[arg(long, default_value = "cpu")]
     bench_device: String,
+    /// With --bench: time agent groups of these sizes instead (agent-updates
+    /// per second with [64, 64], [256, 256] and the paper's networks, batch
+    /// 256 per agent), printed as one JSON object.
+    #[arg(long, value_delimiter = ',', value_name = "G,...")]
+    bench_agents: Vec<usize>,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
@@ -84,7 +89,7 @@ fn main() -> Result<()> {
     let args = Args::parse();
     l2e_core::telemetry::init(args.log_format);
     if args.bench {
-        return bench(args.bench_steps, &args.bench_device);
+        return bench(args.bench_steps, &args.bench_device, &args.bench_agents);
     }
     tokio::runtime::Runtime::new()?.block_on(serve(args))
 }
@@ -121,7 +126,8 @@ async fn serve(args: Args) -> Result<()> {
     if let Some(m) = &args.metrics_listen {
         l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Learner, addr, &config.security).await?;
     }
-    args.tensorboard.start(l2e_proto::v1::Role::Learner, addr, &config.security)?;
+    args.tensorboard
+        .start(l2e_proto::v1::Role::Learner, addr, &config.security)?;
     tracing::info!(%addr, digest = %config.run.digest(), "listening");
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "listening on {addr}")?;
@@ -131,7 +137,35 @@ async fn serve(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn bench(steps: usize, device: &str) -> Result<()> {
+/// `--bench --bench-agents G,...`: agent-updates per second per network and group size.
+fn bench_agents(agents: &[usize], steps: usize, device: tch::Device) -> Result<()> {
+    use l2e_learner::bench::{PAPER_NET_ARCH, agent_updates_per_s};
+    let mut table = serde_json::Map::new();
+    for arch in [&[64, 64][..], &[256, 256], &PAPER_NET_ARCH] {
+        let mut row = serde_json::Map::new();
+        for &g in agents {
+            if g == 0 {
+                anyhow::bail!("invalid --bench-agents: a group has at least 1 agent");
+            }
+            let rate = agent_updates_per_s(arch, g, 256, steps.max(1), 2, device)?;
+            eprintln!("net_arch {arch:?}, G = {g}: {rate:.1} agent-updates/s");
+            row.insert(g.to_string(), serde_json::json!(rate));
+        }
+        let name: Vec<String> = arch.iter().map(usize::to_string).collect();
+        table.insert(name.join(","), serde_json::Value::Object(row));
+    }
+    let out = serde_json::json!({
+        "agent_updates_per_s": table,
+        "device": format!("{device:?}"),
+        "batch_per_agent": 256,
+        "threads": 2,
+        "steps": steps,
+    });
+    println!("{out}");
+    Ok(())
+}
+
+fn bench(steps: usize, device: &str, agents: &[usize]) -> Result<()> {
     use l2e_learner::bench::{
         PAPER_NET_ARCH, bench_settings_on, grpc_weights_latency_ms, paper_policy_bytes,
         sac_updates_per_s_with,
@@ -142,6 +176,9 @@ fn bench(steps: usize, device: &str) -> Result<()> {
         "cuda" => anyhow::bail!("invalid --bench-device: cuda is not available"),
         other => anyhow::bail!("invalid --bench-device: {other:?} (expected cpu or cuda)"),
     };
+    if !agents.is_empty() {
+        return bench_agents(agents, steps, device);
+    }
     let updates = sac_updates_per_s_with(
         bench_settings_on(&PAPER_NET_ARCH, 1, device),
         256,

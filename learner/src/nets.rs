@@ -47,10 +47,35 @@ impl Linear {
         }
     }
 
-    /// Applies the layer.
+    /// Applies the layer: `[B, in] -> [B, out]`, or for the stacked layer of
+    /// an agent group (`W: [G, out, in]`, `b: [G, out]`) `[G, B, in] -> [G, B, out]`.
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        x.linear(&self.weight, Some(&self.bias))
+        affine(x, &self.weight, &self.bias)
     }
+
+    /// The layers of `agents` stacked along a new first dimension (an agent group's layer).
+    fn stack(agents: &[&Linear]) -> Linear {
+        Linear {
+            weight: stack_leaf(agents.iter().map(|l| &l.weight)),
+            bias: stack_leaf(agents.iter().map(|l| &l.bias)),
+        }
+    }
+}
+
+/// `x W^T + b`; with a stacked `W` (`[G, out, in]`) one batched matrix product.
+fn affine(x: &Tensor, weight: &Tensor, bias: &Tensor) -> Tensor {
+    if weight.dim() == 3 {
+        bias.unsqueeze(1)
+            .baddbmm(x, &weight.transpose(1, 2), 1.0, 1.0)
+    } else {
+        x.linear(weight, Some(bias))
+    }
+}
+
+/// A new leaf tensor that requires grad: `tensors` stacked along a new first dimension.
+fn stack_leaf<'a>(tensors: impl Iterator<Item = &'a Tensor>) -> Tensor {
+    let parts: Vec<Tensor> = tensors.map(Tensor::detach).collect();
+    Tensor::stack(&parts, 0).set_requires_grad(true)
 }
 
 /// Linear layers with ReLU after each but (optionally) the last.
@@ -85,9 +110,10 @@ impl Mlp {
         for (i, layer) in self.layers.iter().enumerate() {
             let y = match self.precision {
                 Precision::F32 => layer.forward(&h),
-                Precision::Bf16 => h.linear(
+                Precision::Bf16 => affine(
+                    &h,
                     &layer.weight.to_kind(Kind::BFloat16),
-                    Some(layer.bias.to_kind(Kind::BFloat16)),
+                    &layer.bias.to_kind(Kind::BFloat16),
                 ),
             };
             h = if i + 1 < n || self.relu_last {
@@ -99,6 +125,16 @@ impl Mlp {
         match self.precision {
             Precision::F32 => h,
             Precision::Bf16 => h.to_kind(Kind::Float),
+        }
+    }
+
+    fn stack(agents: &[&Mlp]) -> Mlp {
+        Mlp {
+            layers: (0..agents[0].layers.len())
+                .map(|i| Linear::stack(&agents.iter().map(|m| &m.layers[i]).collect::<Vec<_>>()))
+                .collect(),
+            relu_last: agents[0].relu_last,
+            precision: agents[0].precision,
         }
     }
 
@@ -181,6 +217,31 @@ impl Actor {
         ActorOut { mean, latent }
     }
 
+    /// The actors of an agent group stacked along a new first dimension (all
+    /// of one shape).
+    pub fn stack(agents: &[&Actor]) -> Actor {
+        let log_std = match &agents[0].log_std {
+            LogStd::Sde(_) => LogStd::Sde(stack_leaf(agents.iter().map(|a| match &a.log_std {
+                LogStd::Sde(t) => t,
+                LogStd::Head(_) => unreachable!("agents of one group share their settings"),
+            }))),
+            LogStd::Head(_) => LogStd::Head(Linear::stack(
+                &agents
+                    .iter()
+                    .map(|a| match &a.log_std {
+                        LogStd::Head(l) => l,
+                        LogStd::Sde(_) => unreachable!("agents of one group share their settings"),
+                    })
+                    .collect::<Vec<_>>(),
+            )),
+        };
+        Actor {
+            latent: Mlp::stack(&agents.iter().map(|a| &a.latent).collect::<Vec<_>>()),
+            mu: Linear::stack(&agents.iter().map(|a| &a.mu).collect::<Vec<_>>()),
+            log_std,
+        }
+    }
+
     /// Named parameters in a fixed order (the names of the weight export).
     pub fn params(&self) -> Vec<(String, &Tensor)> {
         let mut out = Vec::new();
@@ -221,9 +282,15 @@ impl TwinCritic {
         TwinCritic { q: [mlp(), mlp()] }
     }
 
-    /// `(Q_1, Q_2)`, each `[B, 1]`.
+    /// The critics of an agent group stacked along a new first dimension.
+    pub fn stack(agents: &[&TwinCritic]) -> TwinCritic {
+        let q = |k: usize| Mlp::stack(&agents.iter().map(|c| &c.q[k]).collect::<Vec<_>>());
+        TwinCritic { q: [q(0), q(1)] }
+    }
+
+    /// `(Q_1, Q_2)`, each `[B, 1]` (`[G, B, 1]` for a group).
     pub fn forward(&self, obs: &Tensor, action: &Tensor) -> (Tensor, Tensor) {
-        let x = Tensor::cat(&[obs, action], 1);
+        let x = Tensor::cat(&[obs, action], -1);
         (self.q[0].forward(&x), self.q[1].forward(&x))
     }
 

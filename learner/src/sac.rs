@@ -126,6 +126,11 @@ pub struct Sac {
     pub(crate) alpha_opt: Adam,
     pub(crate) rng: NoiseRng,
     pub(crate) steps: u64,
+    /// Agents G: 1 for a single learner (2-D tensors, the classic arithmetic);
+    /// more for an agent group (every tensor stacked along a first dimension of G).
+    pub(crate) agents: usize,
+    /// The noise streams of agents 1..G of a group (agent 0 draws from `rng`).
+    pub(crate) group_rngs: Vec<NoiseRng>,
 }
 
 impl Sac {
@@ -169,7 +174,65 @@ impl Sac {
             alpha_opt,
             rng,
             steps: 0,
+            agents: 1,
+            group_rngs: Vec::new(),
         })
+    }
+
+    /// An agent group: `agents` (at least 2) independent learners, agent `g`
+    /// initialised and seeded exactly as `Sac::new` with seed `settings.seed + g`,
+    /// held as stacked tensors and updated together by [`Sac::update_group`].
+    /// Nothing of one agent reaches another: parameters, optimiser moments,
+    /// entropy coefficient, targets and noise stream are each agent's own.
+    pub fn new_group(settings: SacSettings, agents: usize) -> Result<Self> {
+        if agents < 2 {
+            return Err(Error::Invalid {
+                name: "run.agents",
+                reason: format!("a group has at least 2 agents, got {agents} (one is Sac::new)"),
+            });
+        }
+        let singles = (0..agents)
+            .map(|g| {
+                Sac::new(SacSettings {
+                    seed: settings.seed + g as u64,
+                    ..settings.clone()
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let actor = Actor::stack(&singles.iter().map(|s| &s.actor).collect::<Vec<_>>());
+        let critic = TwinCritic::stack(&singles.iter().map(|s| &s.critic).collect::<Vec<_>>());
+        let critic_target = critic.detached_copy();
+        let alphas: Vec<Tensor> = singles.iter().map(|s| s.log_alpha.detach()).collect();
+        let log_alpha = Tensor::stack(&alphas, 0).set_requires_grad(true);
+        let lr = settings.learning_rate;
+        let actor_opt = Adam::new(&tensors(&actor.params()), lr);
+        let critic_opt = Adam::new(&tensors(&critic.params()), lr);
+        let alpha_opt = Adam::new(&[&log_alpha], lr);
+        let mut rngs = singles.into_iter().map(|s| s.rng);
+        let rng = rngs.next().expect("at least 2 agents");
+        Ok(Sac {
+            settings,
+            actor,
+            critic,
+            critic_target,
+            log_alpha,
+            actor_opt,
+            critic_opt,
+            alpha_opt,
+            rng,
+            steps: 0,
+            agents,
+            group_rngs: rngs.collect(),
+        })
+    }
+
+    /// Agents trained: 1, or G for a group.
+    pub fn agents(&self) -> usize {
+        self.agents
+    }
+
+    fn is_group(&self) -> bool {
+        self.agents > 1
     }
 
     /// The settings.
@@ -182,9 +245,17 @@ impl Sac {
         self.steps
     }
 
-    /// The current entropy coefficient.
+    /// The current entropy coefficient (agent 0's in a group).
     pub fn ent_coef(&self) -> f64 {
-        self.log_alpha.double_value(&[0]).exp()
+        self.ent_coefs()[0]
+    }
+
+    /// Every agent's entropy coefficient.
+    pub fn ent_coefs(&self) -> Vec<f64> {
+        let flat = self.log_alpha.detach().reshape([-1]);
+        (0..self.agents as i64)
+            .map(|g| flat.double_value(&[g]).exp())
+            .collect()
     }
 
     /// The actor (for the weight export and parity tests).
@@ -202,12 +273,69 @@ impl Sac {
         &self.critic_target
     }
 
-    fn normals(&mut self, shape: &[i64]) -> Tensor {
-        let n = shape.iter().product::<i64>() as usize;
-        let v = self.rng.normals(n);
-        Tensor::from_slice(&v)
-            .view(shape)
-            .to_device(self.settings.device)
+    /// The noise of one step: `(eps_pi, eps_next)`. A group draws each agent's
+    /// pair from that agent's stream in the order a single learner draws it.
+    fn step_noise(&mut self, rows: i64) -> (Tensor, Tensor) {
+        let a = self.settings.action_dim as i64;
+        let sde_shape = match &self.actor.log_std {
+            LogStd::Sde(t) => Some(t.size()[t.dim() - 2..].to_vec()),
+            LogStd::Head(_) => None,
+        };
+        let device = self.settings.device;
+        let draw = |rng: &mut NoiseRng| {
+            let tensor = |rng: &mut NoiseRng, shape: &[i64]| {
+                let n = shape.iter().product::<i64>() as usize;
+                Tensor::from_slice(&rng.normals(n))
+                    .view(shape)
+                    .to_device(device)
+            };
+            match &sde_shape {
+                // one exploration matrix for the step (SB3 `reset_noise`)
+                Some(shape) => {
+                    let m = tensor(rng, shape);
+                    (m.shallow_clone(), m)
+                }
+                None => (tensor(rng, &[rows, a]), tensor(rng, &[rows, a])),
+            }
+        };
+        if !self.is_group() {
+            return draw(&mut self.rng);
+        }
+        let mut pairs = vec![draw(&mut self.rng)];
+        for rng in &mut self.group_rngs {
+            pairs.push(draw(rng));
+        }
+        let (pi, next): (Vec<Tensor>, Vec<Tensor>) = pairs.into_iter().unzip();
+        (Tensor::stack(&pi, 0), Tensor::stack(&next, 0))
+    }
+
+    /// The mean of `t` per agent: a scalar for a single learner, `[G]` for a group.
+    fn per_agent_mean(&self, t: &Tensor) -> Tensor {
+        if self.is_group() {
+            let dims: Vec<i64> = (1..t.dim() as i64).collect();
+            t.mean_dim(dims.as_slice(), false, Kind::Float)
+        } else {
+            t.mean(Kind::Float)
+        }
+    }
+
+    /// The loss to differentiate: the sum of the agents' own losses (each
+    /// agent's gradient is then that of its own loss alone).
+    fn total(&self, per_agent: &Tensor) -> Tensor {
+        if self.is_group() {
+            per_agent.sum(Kind::Float)
+        } else {
+            per_agent.shallow_clone()
+        }
+    }
+
+    /// `ent_coef` shaped to multiply per-row values `[.., B, 1]`.
+    fn per_row(&self, ent_coef: &Tensor) -> Tensor {
+        if self.is_group() {
+            ent_coef.unsqueeze(-1)
+        } else {
+            ent_coef.shallow_clone()
+        }
     }
 
     fn sample(&self, obs: &Tensor, eps: &Tensor) -> Sample {
@@ -225,6 +353,46 @@ impl Sac {
 
     /// One gradient step on `batch`.
     pub fn update(&mut self, batch: &Batch) -> Result<Losses> {
+        if self.is_group() {
+            return Err(Error::Invalid {
+                name: "run.agents",
+                reason: format!(
+                    "a group of {} agents updates from one batch per agent (update_group)",
+                    self.agents
+                ),
+            });
+        }
+        self.check_shape(batch)?;
+        let (eps_pi, eps_next) = self.step_noise(batch.len() as i64);
+        let losses = self.step(batch, &eps_pi, &eps_next);
+        Ok(losses[0])
+    }
+
+    /// One gradient step of every agent of a group, agent `g` on `batches[g]`
+    /// (all of one size): the same step each would take alone.
+    pub fn update_group(&mut self, batches: &[Batch]) -> Result<Vec<Losses>> {
+        if !self.is_group() || batches.len() != self.agents {
+            return Err(Error::Invalid {
+                name: "batches",
+                reason: format!("{} batches for {} agents", batches.len(), self.agents),
+            });
+        }
+        for b in batches {
+            self.check_shape(b)?;
+        }
+        let rows = batches[0].len();
+        if batches.iter().any(|b| b.len() != rows) {
+            return Err(Error::Invalid {
+                name: "batches",
+                reason: "the agents' batches differ in size".into(),
+            });
+        }
+        let stacked = Batch::stack(batches);
+        let (eps_pi, eps_next) = self.step_noise(rows as i64);
+        Ok(self.step(&stacked, &eps_pi, &eps_next))
+    }
+
+    fn check_shape(&self, batch: &Batch) -> Result<()> {
         let (obs_dim, action_dim) = (
             batch.obs.size()[1] as usize,
             batch.action.size()[1] as usize,
@@ -237,65 +405,81 @@ impl Sac {
                 want_action: self.settings.action_dim,
             });
         }
-        let b = batch.len() as i64;
-        let a = self.settings.action_dim as i64;
-        // Noise: one exploration matrix for the step (SB3 `reset_noise`), or per row.
-        let (eps_pi, eps_next) = match &self.actor.log_std {
-            LogStd::Sde(t) => {
-                let m = self.normals(&t.size());
-                (m.shallow_clone(), m)
-            }
-            LogStd::Head(_) => (self.normals(&[b, a]), self.normals(&[b, a])),
-        };
+        Ok(())
+    }
 
-        let pi = self.sample(&batch.obs, &eps_pi);
+    /// The gradient step (see the module docs) with the step's noise given;
+    /// one [`Losses`] per agent.
+    fn step(&mut self, batch: &Batch, eps_pi: &Tensor, eps_next: &Tensor) -> Vec<Losses> {
+        let pi = self.sample(&batch.obs, eps_pi);
 
         // Entropy coefficient.
         let ent_coef = self.log_alpha.detach().exp();
-        let mut ent_coef_loss = 0.0;
+        let mut ent_coef_loss = None;
         if let EntCoef::Auto { .. } = self.settings.ent_coef {
             let target = pi.log_prob.detach() + self.settings.target_entropy;
-            let loss = (&self.log_alpha * target).mean(Kind::Float).neg();
-            ent_coef_loss = loss.double_value(&[]);
-            let grads = Tensor::run_backward(&[&loss], &[&self.log_alpha], false, false);
+            let loss = self.per_agent_mean(&(&self.log_alpha * target)).neg();
+            let grads =
+                Tensor::run_backward(&[&self.total(&loss)], &[&self.log_alpha], false, false);
             self.alpha_opt.step(&[&self.log_alpha], &grads);
+            ent_coef_loss = Some(loss);
         }
+        let alpha_rows = self.per_row(&ent_coef);
 
         // Critic target.
         let target_q = tch::no_grad(|| {
-            let next = self.sample(&batch.next_obs, &eps_next);
+            let next = self.sample(&batch.next_obs, eps_next);
             let q_next = self.critic_target.min_q(&batch.next_obs, &next.action);
-            let soft = q_next - &ent_coef * next.log_prob.unsqueeze(1);
+            let soft = q_next - &alpha_rows * next.log_prob.unsqueeze(-1);
             &batch.reward + (batch.done.neg() + 1.0) * soft * self.settings.gamma
         });
 
         // Critics.
         let (q1, q2) = self.critic.forward(&batch.obs, &batch.action);
-        let critic_loss = (q1.mse_loss(&target_q, tch::Reduction::Mean)
-            + q2.mse_loss(&target_q, tch::Reduction::Mean))
-            * 0.5;
+        let critic_loss = if self.is_group() {
+            (self.per_agent_mean(&(&q1 - &target_q).square())
+                + self.per_agent_mean(&(&q2 - &target_q).square()))
+                * 0.5
+        } else {
+            (q1.mse_loss(&target_q, tch::Reduction::Mean)
+                + q2.mse_loss(&target_q, tch::Reduction::Mean))
+                * 0.5
+        };
         let critic_params = tensors(&self.critic.params());
-        let grads = Tensor::run_backward(&[&critic_loss], &critic_params, false, false);
+        let grads =
+            Tensor::run_backward(&[&self.total(&critic_loss)], &critic_params, false, false);
         self.critic_opt.step(&critic_params, &grads);
 
         // Actor, against the updated critics.
         let q_pi = self.critic.min_q(&batch.obs, &pi.action);
-        let actor_loss = (&ent_coef * pi.log_prob.unsqueeze(1) - q_pi).mean(Kind::Float);
+        let actor_loss = self.per_agent_mean(&(&alpha_rows * pi.log_prob.unsqueeze(-1) - q_pi));
         let actor_params = tensors(&self.actor.params());
-        let grads = Tensor::run_backward(&[&actor_loss], &actor_params, false, false);
+        let grads = Tensor::run_backward(&[&self.total(&actor_loss)], &actor_params, false, false);
         self.actor_opt.step(&actor_params, &grads);
 
         self.polyak();
         self.steps += 1;
 
-        Ok(Losses {
-            critic: critic_loss.double_value(&[]),
-            actor: actor_loss.double_value(&[]),
-            ent_coef: ent_coef.double_value(&[0]),
-            ent_coef_loss,
-            entropy: -pi.log_prob.detach().mean(Kind::Float).double_value(&[]),
-            q_mean: q1.detach().mean(Kind::Float).double_value(&[]),
-        })
+        let entropy = self.per_agent_mean(&pi.log_prob.detach()).neg();
+        let q_mean = self.per_agent_mean(&q1.detach());
+        let ent_coef = ent_coef.reshape([-1]);
+        let at = |t: &Tensor, g: i64| {
+            if t.dim() == 0 {
+                t.double_value(&[])
+            } else {
+                t.double_value(&[g])
+            }
+        };
+        (0..self.agents as i64)
+            .map(|g| Losses {
+                critic: at(&critic_loss, g),
+                actor: at(&actor_loss, g),
+                ent_coef: ent_coef.double_value(&[g]),
+                ent_coef_loss: ent_coef_loss.as_ref().map_or(0.0, |l| at(l, g)),
+                entropy: at(&entropy, g),
+                q_mean: at(&q_mean, g),
+            })
+            .collect()
     }
 
     /// `theta' <- (1 - tau) theta' + tau theta` for every critic parameter.

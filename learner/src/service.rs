@@ -75,7 +75,10 @@ impl LearnerService {
             ("entropy", losses.entropy),
             ("q_mean", losses.q_mean),
             // updates the newest published policy is behind the learner's
-            ("policy_lag_steps", s.steps.saturating_sub(s.weight_version) as f64),
+            (
+                "policy_lag_steps",
+                s.steps.saturating_sub(s.weight_version) as f64,
+            ),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))

@@ -94,9 +94,44 @@ impl Sac {
     /// The policy's parameters as safetensors bytes (names and metadata in the module docs),
     /// tagged with the current step count as `version`.
     pub fn policy_safetensors(&self) -> Result<Vec<u8>> {
+        if self.agents > 1 {
+            return Err(Error::Invalid {
+                name: "run.agents",
+                reason: format!(
+                    "a group of {} agents exports one agent at a time (agent_policy_safetensors)",
+                    self.agents
+                ),
+            });
+        }
+        encode(&self.actor.params(), self.policy_metadata())
+    }
+
+    /// Agent `agent`'s policy of a group (or of a single learner, agent 0) as
+    /// the same safetensors file a single learner writes.
+    pub fn agent_policy_safetensors(&self, agent: usize) -> Result<Vec<u8>> {
+        if agent >= self.agents {
+            return Err(Error::Invalid {
+                name: "agent",
+                reason: format!("agent {agent} of a group of {}", self.agents),
+            });
+        }
+        if self.agents == 1 {
+            return self.policy_safetensors();
+        }
+        let own: Vec<(String, Tensor)> = self
+            .actor
+            .params()
+            .into_iter()
+            .map(|(n, t)| (n, t.get(agent as i64)))
+            .collect();
+        let named: Vec<(String, &Tensor)> = own.iter().map(|(n, t)| (n.clone(), t)).collect();
+        encode(&named, self.policy_metadata())
+    }
+
+    fn policy_metadata(&self) -> HashMap<String, String> {
         let s = &self.settings;
         let arch: Vec<String> = s.net_arch.iter().map(|n| n.to_string()).collect();
-        let metadata = HashMap::from([
+        HashMap::from([
             ("format".to_string(), POLICY_FORMAT.to_string()),
             ("version".to_string(), self.steps.to_string()),
             ("input_dim".to_string(), s.input_dim.to_string()),
@@ -105,8 +140,7 @@ impl Sac {
             ("use_sde".to_string(), s.use_sde.to_string()),
             ("clip_mean".to_string(), CLIP_MEAN.to_string()),
             ("activation".to_string(), "relu".to_string()),
-        ]);
-        encode(&self.actor.params(), metadata)
+        ])
     }
 
     /// Loads policy weights exported by [`Sac::policy_safetensors`] into the actor.

@@ -76,7 +76,9 @@ pub struct SummaryValue {
 
 /// TFRecord's masked CRC-32C.
 fn masked_crc(bytes: &[u8]) -> u32 {
-    crc32c::crc32c(bytes).rotate_right(15).wrapping_add(0xa282_ead8)
+    crc32c::crc32c(bytes)
+        .rotate_right(15)
+        .wrapping_add(0xa282_ead8)
 }
 
 /// Appends one TFRecord holding `data`.
@@ -389,15 +391,20 @@ mod tests {
     fn records_round_trip_and_damage_is_found() {
         let dir = tempfile::tempdir().unwrap();
         let mut w = EventWriter::create(dir.path()).unwrap();
-        w.scalars(7, &[("learner/critic_loss".into(), 0.5), ("x/y".into(), -2.0)])
-            .unwrap();
+        w.scalars(
+            7,
+            &[("learner/critic_loss".into(), 0.5), ("x/y".into(), -2.0)],
+        )
+        .unwrap();
         w.flush().unwrap();
         let path = w.path().to_owned();
         let events = read_events(&path).unwrap();
         assert_eq!(events.len(), 2);
         assert_eq!(events[0].what, Some(What::FileVersion(FILE_VERSION.into())));
         assert_eq!(events[1].step, 7);
-        let Some(What::Summary(s)) = &events[1].what else { panic!("{events:?}") };
+        let Some(What::Summary(s)) = &events[1].what else {
+            panic!("{events:?}")
+        };
         assert_eq!(s.value[0].tag, "learner/critic_loss");
         assert_eq!(s.value[1].simple_value, Some(-2.0));
         // a flipped byte is a CRC mismatch; a torn tail is not an error
@@ -415,23 +422,41 @@ mod tests {
     fn the_known_crc_of_tfrecord() {
         // CRC-32C("123456789") is 0xe3069283 (RFC 3720); masked as TFRecord does
         assert_eq!(crc32c::crc32c(b"123456789"), 0xe306_9283);
-        assert_eq!(masked_crc(b"123456789"), 0xe306_9283u32.rotate_right(15).wrapping_add(0xa282_ead8));
+        assert_eq!(
+            masked_crc(b"123456789"),
+            0xe306_9283u32.rotate_right(15).wrapping_add(0xa282_ead8)
+        );
     }
 
     #[test]
     fn tags_name_the_role_and_labels() {
         let s = |name: &str, labels: &[(&str, &str)]| Sample {
             name: name.into(),
-            labels: labels.iter().map(|(k, v)| ((*k).into(), (*v).into())).collect(),
+            labels: labels
+                .iter()
+                .map(|(k, v)| ((*k).into(), (*v).into()))
+                .collect(),
             value: 1.0,
         };
-        assert_eq!(tag("learner", &s("l2e_learner_critic_loss", &[])), "learner/critic_loss");
         assert_eq!(
-            tag("learner", &s("l2e_learner_shard_lag_seconds", &[("shard", "0")])),
+            tag("learner", &s("l2e_learner_critic_loss", &[])),
+            "learner/critic_loss"
+        );
+        assert_eq!(
+            tag(
+                "learner",
+                &s("l2e_learner_shard_lag_seconds", &[("shard", "0")])
+            ),
             "learner/shard_lag_seconds/shard=0"
         );
-        assert_eq!(tag("evaluator", &s("l2e_actor_env_steps_total", &[])), "evaluator/env_steps");
-        assert_eq!(tag("actor", &s("l2e_recent_return", &[])), "actor/recent_return");
+        assert_eq!(
+            tag("evaluator", &s("l2e_actor_env_steps_total", &[])),
+            "evaluator/env_steps"
+        );
+        assert_eq!(
+            tag("actor", &s("l2e_recent_return", &[])),
+            "actor/recent_return"
+        );
         assert_eq!(path_part("actor 1/x"), "actor_1_x");
         assert_eq!(path_part(".."), "_..");
     }

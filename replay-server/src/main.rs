@@ -125,7 +125,8 @@ async fn main() -> Result<()> {
     if let Some(m) = &args.metrics_listen {
         l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Replay, addr, &config.security).await?;
     }
-    args.tensorboard.start(l2e_proto::v1::Role::Replay, addr, &config.security)?;
+    args.tensorboard
+        .start(l2e_proto::v1::Role::Replay, addr, &config.security)?;
     tracing::info!(%addr, shard = args.shard, digest = %config.run.digest(), "listening");
     let mut stdout = std::io::stdout().lock();
     writeln!(stdout, "listening on {addr}")?;

@@ -546,7 +546,9 @@ impl<E: Env> Rollout<E> {
             successes += records.iter().filter(|r| r.success).count();
             returns += records.iter().map(|r| f64::from(r.ret)).sum::<f64>();
             for r in &records {
-                self.ctx.counters.record_episode(r.success, f64::from(r.ret));
+                self.ctx
+                    .counters
+                    .record_episode(r.success, f64::from(r.ret));
             }
             done += active;
             wave += 1;
