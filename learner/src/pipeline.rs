@@ -137,7 +137,11 @@ async fn feed_shard(
     tx: mpsc::Sender<pb::SampleBatch>,
     feeds: Feeds,
 ) {
-    let mut backoff = Duration::from_millis(100);
+    let mut backoff = l2e_proto::backoff::Backoff::new(
+        Duration::from_millis(100),
+        Duration::from_secs(5),
+        l2e_proto::backoff::seed_of(settings.seed, &format!("learner-shard-{shard}")),
+    );
     let mut attempt = 0u64;
     loop {
         let result = async {
@@ -188,18 +192,17 @@ async fn feed_shard(
             }
             Ok(false) => {
                 warn!(shard, %endpoint, "sample stream ended; reopening");
-                backoff = Duration::from_millis(100);
+                backoff.reset();
             }
             Err(e) => {
-                warn!(shard, %endpoint, error = %e, backoff_ms = backoff.as_millis() as u64, "sample stream failed; retrying");
+                warn!(shard, %endpoint, error = %e, "sample stream failed; retrying");
             }
         }
         if tx.is_closed() {
             return;
         }
         attempt += 1;
-        tokio::time::sleep(backoff).await;
-        backoff = (backoff * 2).min(Duration::from_secs(5));
+        backoff.wait().await;
     }
 }
 

@@ -5,6 +5,7 @@
 //! [`v1::learner_server::Learner`] and [`v1::agent_server::Agent`] (actors and
 //! evaluators); every one of them answers `Status` with a [`v1::Status`].
 
+pub mod backoff;
 pub mod balance;
 pub mod conv;
 pub mod error;

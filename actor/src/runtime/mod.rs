@@ -151,6 +151,8 @@ impl Actor {
             "actor status serving"
         );
 
+        // Retries of this actor's clients wait apart from other actors'.
+        let jitter_seed = l2e_proto::backoff::seed_of(config.run.run().seed, &config.instance());
         // Episode streaming (training actors only).
         let spool = (!config.is_evaluator())
             .then(|| Arc::new(Spool::new(config.spool_episodes, counters.clone())));
@@ -160,6 +162,7 @@ impl Actor {
                 config.replay[shard].clone(),
                 shard,
                 config.rpc_timeout,
+                jitter_seed,
             ))
         });
 
@@ -171,6 +174,7 @@ impl Actor {
                 slot.clone(),
                 config.rpc_timeout,
                 stop.clone(),
+                jitter_seed,
             ))),
             _ => None,
         };

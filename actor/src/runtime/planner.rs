@@ -2,11 +2,12 @@
 
 use crate::env::EpisodeStart;
 use crate::error::{Error, Result};
-use crate::runtime::spool::{MAX_BACKOFF, MAX_MESSAGE_BYTES, MIN_BACKOFF, balanced_channel};
+use crate::runtime::spool::{MAX_MESSAGE_BYTES, balanced_channel};
 use crate::runtime::stop::Stop;
 use l2e_core::Plan;
 use l2e_core::Scenario;
 use l2e_core::encoder::PlanEncoder;
+use l2e_proto::backoff::Backoff;
 use l2e_proto::balance::{self, Resolver};
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::planner_client::PlannerClient as Client;
@@ -124,6 +125,7 @@ pub struct PlannerClient {
     endpoint: String,
     timeout: Duration,
     resolver: Resolver,
+    jitter_seed: u64,
     client: Option<Client<crate::runtime::spool::Chan>>,
 }
 
@@ -155,8 +157,16 @@ impl PlannerClient {
             endpoint: endpoint.into(),
             timeout,
             resolver,
+            jitter_seed: 0,
             client: None,
         }
+    }
+
+    /// The seed of the retry jitter ([`l2e_proto::backoff::seed_of`] of the
+    /// actor's identity), so that actors retry apart.
+    pub fn with_jitter_seed(mut self, seed: u64) -> Self {
+        self.jitter_seed = seed;
+        self
     }
 
     /// Plans `problems` in one call, one result per problem in order (an
@@ -170,7 +180,7 @@ impl PlannerClient {
     ) -> Result<Vec<Result<pb::Plan, String>>> {
         let n = problems.len();
         let request = pb::PlanBatchRequest { problems };
-        let mut backoff = MIN_BACKOFF;
+        let mut backoff = Backoff::actor(self.jitter_seed);
         let mut failures = 0u32;
         loop {
             if stop.is_raised() {
@@ -191,8 +201,7 @@ impl PlannerClient {
                         if failures == 1 || failures.is_multiple_of(20) {
                             warn!(endpoint = %self.endpoint, error = %e, failures, "planner unreachable; retrying");
                         }
-                        tokio::time::sleep(backoff).await;
-                        backoff = (backoff * 2).min(MAX_BACKOFF);
+                        backoff.wait().await;
                         continue;
                     }
                 },
@@ -240,8 +249,7 @@ impl PlannerClient {
                         warn!(endpoint = %self.endpoint, error = %status, failures, "planner call failed; retrying");
                     }
                     self.client = None;
-                    tokio::time::sleep(backoff).await;
-                    backoff = (backoff * 2).min(MAX_BACKOFF);
+                    backoff.wait().await;
                 }
                 Err(status) => return Err(Error::rpc("planner", &status)),
             }

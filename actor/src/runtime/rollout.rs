@@ -129,7 +129,11 @@ impl<E: Env> Rollout<E> {
         let m = batch.len();
         let ad = scenario.action_dim();
         Ok(Rollout {
-            planner: PlannerClient::new(config.planner.clone(), config.rpc_timeout),
+            planner: PlannerClient::new(config.planner.clone(), config.rpc_timeout)
+                .with_jitter_seed(l2e_proto::backoff::seed_of(
+                    config.run.run().seed,
+                    &config.instance(),
+                )),
             feed,
             policy: None,
             version: 0,

@@ -97,7 +97,11 @@ pub async fn next_sequence(
     stop: &crate::runtime::stop::Stop,
 ) -> crate::error::Result<u64> {
     let mut client = None;
-    let mut wait = Duration::from_millis(100);
+    let mut wait = l2e_proto::backoff::Backoff::new(
+        Duration::from_millis(100),
+        Duration::from_secs(2),
+        l2e_proto::backoff::seed_of(0, actor_id),
+    );
     for attempt in 1u64.. {
         match ask(&mut client, endpoint, timeout, actor_id).await {
             Ok(pb::Status {
@@ -117,10 +121,9 @@ pub async fn next_sequence(
             }
         }
         tokio::select! {
-            () = tokio::time::sleep(wait) => {}
+            () = wait.wait() => {}
             () = stop.raised() => return Err(crate::error::Error::Stopped),
         }
-        wait = (wait * 2).min(Duration::from_secs(2));
     }
     unreachable!("the loop returns")
 }

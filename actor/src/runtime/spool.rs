@@ -17,6 +17,7 @@
 use crate::error::{Error, Result};
 use crate::runtime::status::Counters;
 use crate::runtime::stop::Stop;
+use l2e_proto::backoff::Backoff;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
 use std::collections::VecDeque;
@@ -30,10 +31,6 @@ use tracing::{debug, error, info, warn};
 
 /// Episodes sent on a stream ahead of their acknowledgements (HTTP/2 flow control bounds it too).
 const IN_FLIGHT: usize = 64;
-/// First reconnect delay; it doubles up to [`MAX_BACKOFF`].
-pub const MIN_BACKOFF: Duration = Duration::from_millis(50);
-/// Longest reconnect delay.
-pub const MAX_BACKOFF: Duration = Duration::from_secs(2);
 /// Largest message sent or received (the replay server's limit).
 pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
 
@@ -361,8 +358,14 @@ pub async fn balanced_channel(
 
 /// Streams the spool to the shard at `endpoint` until it is closed and empty
 /// (or the task is dropped). Connection failures are retried forever with backoff.
-pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeout: Duration) {
-    let mut backoff = MIN_BACKOFF;
+pub async fn run_sender(
+    spool: Arc<Spool>,
+    endpoint: String,
+    shard: usize,
+    timeout: Duration,
+    jitter_seed: u64,
+) {
+    let mut backoff = Backoff::actor(jitter_seed);
     let mut failures = 0u64;
     loop {
         if spool.finished() {
@@ -375,8 +378,7 @@ pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeo
                 if failures == 1 || failures.is_multiple_of(20) {
                     warn!(shard, endpoint = %endpoint, error = %e, failures, "shard unreachable; episodes wait in the spool");
                 }
-                tokio::time::sleep(backoff).await;
-                backoff = (backoff * 2).min(MAX_BACKOFF);
+                backoff.wait().await;
                 continue;
             }
         };
@@ -390,8 +392,7 @@ pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeo
             Ok(Ok(r)) => r.into_inner(),
             Ok(Err(status)) => {
                 warn!(shard, error = %status, "opening the insert stream failed");
-                tokio::time::sleep(backoff).await;
-                backoff = (backoff * 2).min(MAX_BACKOFF);
+                backoff.wait().await;
                 continue;
             }
             Err(_) => {
@@ -438,10 +439,9 @@ pub async fn run_sender(spool: Arc<Spool>, endpoint: String, shard: usize, timeo
                 failures += 1;
                 warn!(shard, endpoint = %endpoint, error = %reason, depth = spool.depth(), "insert stream broken; reconnecting");
                 if got_ack {
-                    backoff = MIN_BACKOFF;
+                    backoff.reset();
                 }
-                tokio::time::sleep(backoff).await;
-                backoff = (backoff * 2).min(MAX_BACKOFF);
+                backoff.wait().await;
             }
         }
     }

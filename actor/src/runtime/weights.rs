@@ -3,9 +3,10 @@
 use crate::error::{Error, Result};
 use crate::policy::Policy;
 use crate::runtime::config::WeightsSource;
-use crate::runtime::spool::{MAX_BACKOFF, MAX_MESSAGE_BYTES, MIN_BACKOFF, connect_channel};
+use crate::runtime::spool::{MAX_MESSAGE_BYTES, connect_channel};
 use crate::runtime::stop::Stop;
 use l2e_core::weights_bus::{WeightsSubscriber, service_name};
+use l2e_proto::backoff::Backoff;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::learner_client::LearnerClient;
 use std::sync::{Arc, Mutex};
@@ -93,8 +94,14 @@ impl Feed {
 /// Keeps a `Learner.SubscribeWeights` stream to `endpoint` open until `stop`,
 /// putting every version received into `slot` (older unread ones are replaced).
 /// Reconnects with backoff; each new stream asks for the latest version at once.
-pub async fn run_grpc_subscription(endpoint: String, slot: Slot, timeout: Duration, stop: Stop) {
-    let mut backoff = MIN_BACKOFF;
+pub async fn run_grpc_subscription(
+    endpoint: String,
+    slot: Slot,
+    timeout: Duration,
+    stop: Stop,
+    jitter_seed: u64,
+) {
+    let mut backoff = Backoff::actor(jitter_seed);
     let mut failures = 0u64;
     let mut last = 0u64;
     while !stop.is_raised() {
@@ -136,7 +143,7 @@ pub async fn run_grpc_subscription(endpoint: String, slot: Slot, timeout: Durati
         match outcome {
             Ok(reason) => {
                 warn!(endpoint = %endpoint, error = %reason, "weights stream ended; reconnecting");
-                backoff = MIN_BACKOFF;
+                backoff.reset();
             }
             Err(e) if failures == 1 || failures.is_multiple_of(20) => {
                 warn!(endpoint = %endpoint, error = %e, failures, "learner unreachable; retrying");
@@ -144,9 +151,8 @@ pub async fn run_grpc_subscription(endpoint: String, slot: Slot, timeout: Durati
             Err(_) => {}
         }
         tokio::select! {
-            () = tokio::time::sleep(backoff) => {}
+            () = backoff.wait() => {}
             () = stop.raised() => return,
         }
-        backoff = (backoff * 2).min(MAX_BACKOFF);
     }
 }
