@@ -597,6 +597,15 @@ reason = "fits"
             }
         }
         assert_eq!(n, 8, "one manifest per figure of reference section 8");
+        // ablations (experiments/ablations/) resolve too
+        for entry in std::fs::read_dir(dir.join("ablations")).unwrap() {
+            let path = entry.unwrap().path();
+            let m = Manifest::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            for scale in ["paper", "cpu"] {
+                m.runs(scale, None, Path::new(REPO), "t")
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            }
+        }
     }
 
     #[test]
