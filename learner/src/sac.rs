@@ -147,7 +147,6 @@ impl Sac {
         let p = settings.precision;
         let actor = Actor::new(i, arch, a, settings.use_sde, settings.log_std_init, p, d);
         let critic = TwinCritic::new(i, arch, a, p, d);
-        let critic_target = critic.detached_copy();
         let init = match settings.ent_coef {
             EntCoef::Auto { init } | EntCoef::Fixed(init) => init,
         };
@@ -158,12 +157,34 @@ impl Sac {
             });
         }
         let log_alpha = Tensor::full([1], init.ln(), (Kind::Float, d)).set_requires_grad(true);
+        let rng = NoiseRng::new(settings.seed);
+        Ok(Self::assemble(
+            settings,
+            actor,
+            critic,
+            log_alpha,
+            vec![rng],
+        ))
+    }
+
+    /// A learner of `rngs.len()` agents from its networks and entropy
+    /// coefficient: the target critics a copy of the critics, fresh optimisers.
+    fn assemble(
+        settings: SacSettings,
+        actor: Actor,
+        critic: TwinCritic,
+        log_alpha: Tensor,
+        rngs: Vec<NoiseRng>,
+    ) -> Sac {
+        let critic_target = critic.detached_copy();
         let lr = settings.learning_rate;
         let actor_opt = Adam::new(&tensors(&actor.params()), lr);
         let critic_opt = Adam::new(&tensors(&critic.params()), lr);
         let alpha_opt = Adam::new(&[&log_alpha], lr);
-        let rng = NoiseRng::new(settings.seed);
-        Ok(Sac {
+        let agents = rngs.len();
+        let mut rngs = rngs.into_iter();
+        let rng = rngs.next().expect("at least one agent");
+        Sac {
             settings,
             actor,
             critic,
@@ -174,9 +195,9 @@ impl Sac {
             alpha_opt,
             rng,
             steps: 0,
-            agents: 1,
-            group_rngs: Vec::new(),
-        })
+            agents,
+            group_rngs: rngs.collect(),
+        }
     }
 
     /// An agent group: `agents` (at least 2) independent learners, agent `g`
@@ -201,29 +222,10 @@ impl Sac {
             .collect::<Result<Vec<_>>>()?;
         let actor = Actor::stack(&singles.iter().map(|s| &s.actor).collect::<Vec<_>>());
         let critic = TwinCritic::stack(&singles.iter().map(|s| &s.critic).collect::<Vec<_>>());
-        let critic_target = critic.detached_copy();
         let alphas: Vec<Tensor> = singles.iter().map(|s| s.log_alpha.detach()).collect();
         let log_alpha = Tensor::stack(&alphas, 0).set_requires_grad(true);
-        let lr = settings.learning_rate;
-        let actor_opt = Adam::new(&tensors(&actor.params()), lr);
-        let critic_opt = Adam::new(&tensors(&critic.params()), lr);
-        let alpha_opt = Adam::new(&[&log_alpha], lr);
-        let mut rngs = singles.into_iter().map(|s| s.rng);
-        let rng = rngs.next().expect("at least 2 agents");
-        Ok(Sac {
-            settings,
-            actor,
-            critic,
-            critic_target,
-            log_alpha,
-            actor_opt,
-            critic_opt,
-            alpha_opt,
-            rng,
-            steps: 0,
-            agents,
-            group_rngs: rngs.collect(),
-        })
+        let rngs = singles.into_iter().map(|s| s.rng).collect();
+        Ok(Self::assemble(settings, actor, critic, log_alpha, rngs))
     }
 
     /// Agents trained: 1, or G for a group.

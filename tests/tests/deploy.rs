@@ -270,10 +270,7 @@ impl Rendered {
             (overrides, "L2E_CLUSTER_REPLAY_SHARDS"),
             (run_cm, "L2E_SHARD_ENDPOINT"),
         ] {
-            cmd.env(
-                key,
-                cm["data"][key].as_str().with_context(|| format!("{key}"))?,
-            );
+            cmd.env(key, cm["data"][key].as_str().context(key)?);
         }
         let out = stdout(&mut cmd)?;
         std::fs::remove_dir_all(&dir).ok();
