@@ -121,7 +121,6 @@ impl Actor {
             shard,
         };
         let agent = AgentService::new(counters.clone(), identity);
-        crate::runtime::spool::set_client_security(config.security.client());
         let (reporter, health, reflection, reflection_v1alpha) =
             l2e_proto::serve::health_and_reflection(SERVICE_NAME)
                 .await
@@ -163,6 +162,7 @@ impl Actor {
                 shard,
                 config.rpc_timeout,
                 jitter_seed,
+                config.security.client(),
             ))
         });
 
@@ -175,6 +175,7 @@ impl Actor {
                 config.rpc_timeout,
                 stop.clone(),
                 jitter_seed,
+                config.security.client(),
             ))),
             _ => None,
         };

@@ -9,6 +9,7 @@ use l2e_core::Scenario;
 use l2e_core::encoder::PlanEncoder;
 use l2e_proto::backoff::Backoff;
 use l2e_proto::balance::{self, Resolver};
+use l2e_proto::security::ClientSecurity;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::planner_client::PlannerClient as Client;
 use std::time::Duration;
@@ -126,6 +127,7 @@ pub struct PlannerClient {
     timeout: Duration,
     resolver: Resolver,
     jitter_seed: u64,
+    security: ClientSecurity,
     client: Option<Client<crate::runtime::spool::Chan>>,
 }
 
@@ -158,8 +160,15 @@ impl PlannerClient {
             timeout,
             resolver,
             jitter_seed: 0,
+            security: ClientSecurity::plain(),
             client: None,
         }
+    }
+
+    /// The TLS and token of the calls (default: plain).
+    pub fn with_security(mut self, security: ClientSecurity) -> Self {
+        self.security = security;
+        self
     }
 
     /// The seed of the retry jitter ([`l2e_proto::backoff::seed_of`] of the
@@ -188,8 +197,13 @@ impl PlannerClient {
             }
             let client = match &mut self.client {
                 Some(c) => c,
-                None => match balanced_channel(&self.endpoint, self.timeout, self.resolver.clone())
-                    .await
+                None => match balanced_channel(
+                    &self.endpoint,
+                    self.timeout,
+                    self.resolver.clone(),
+                    &self.security,
+                )
+                .await
                 {
                     Ok(ch) => self.client.insert(
                         Client::new(ch)

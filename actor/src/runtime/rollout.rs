@@ -133,7 +133,8 @@ impl<E: Env> Rollout<E> {
                 .with_jitter_seed(l2e_proto::backoff::seed_of(
                     config.run.run().seed,
                     &config.instance(),
-                )),
+                ))
+                .with_security(config.security.client()),
             feed,
             policy: None,
             version: 0,
@@ -461,6 +462,7 @@ impl<E: Env> Rollout<E> {
                 &config.actor_id,
                 config.rpc_timeout,
                 &stop,
+                &config.security.client(),
             ))?;
         let next = if seen > 0 {
             seen.saturating_add(config.spool_episodes as u64)
@@ -564,7 +566,11 @@ impl<E: Env> Rollout<E> {
     fn evaluate_loop(&mut self, curve: &std::path::Path) -> Result<()> {
         let config = self.ctx.config.clone();
         let interval = config.run.run().eval_interval;
-        let mut shards = ShardCounter::new(config.replay.clone(), config.rpc_timeout);
+        let mut shards = ShardCounter::new(
+            config.replay.clone(),
+            config.rpc_timeout,
+            config.security.client(),
+        );
         let started = Instant::now();
         let mut next = interval;
         let mut index = 0u64;

@@ -1,6 +1,7 @@
 //! The evaluator's view of training progress: environment steps as the replay shards count them, from their Status.
 
 use crate::runtime::spool::connect_channel;
+use l2e_proto::security::ClientSecurity;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
 use std::time::Duration;
@@ -13,16 +14,18 @@ pub struct ShardCounter {
     clients: Vec<Option<ReplayClient<crate::runtime::spool::Chan>>>,
     timeout: Duration,
     failures: u64,
+    security: ClientSecurity,
 }
 
 impl ShardCounter {
-    /// A counter over the shards at `endpoints`.
-    pub fn new(endpoints: Vec<String>, timeout: Duration) -> Self {
+    /// A counter over the shards at `endpoints`, called with `security`.
+    pub fn new(endpoints: Vec<String>, timeout: Duration, security: ClientSecurity) -> Self {
         ShardCounter {
             clients: vec![None; endpoints.len()],
             endpoints,
             timeout,
             failures: 0,
+            security,
         }
     }
 
@@ -34,7 +37,15 @@ impl ShardCounter {
     pub async fn env_steps(&mut self, episode_len: u64) -> Option<u64> {
         let mut total = 0u64;
         for (i, endpoint) in self.endpoints.iter().enumerate() {
-            let status = match ask(&mut self.clients[i], endpoint, self.timeout, "").await {
+            let status = match ask(
+                &mut self.clients[i],
+                endpoint,
+                self.timeout,
+                "",
+                &self.security,
+            )
+            .await
+            {
                 Ok(s) => s,
                 Err(e) => {
                     self.clients[i] = None;
@@ -67,11 +78,12 @@ async fn ask(
     endpoint: &str,
     timeout: Duration,
     actor_id: &str,
+    security: &ClientSecurity,
 ) -> Result<pb::Status, String> {
     let c = match client {
         Some(c) => c,
         None => client.insert(ReplayClient::new(
-            connect_channel(endpoint, timeout)
+            connect_channel(endpoint, timeout, security)
                 .await
                 .map_err(|e| e.to_string())?,
         )),
@@ -95,6 +107,7 @@ pub async fn next_sequence(
     actor_id: &str,
     timeout: Duration,
     stop: &crate::runtime::stop::Stop,
+    security: &ClientSecurity,
 ) -> crate::error::Result<u64> {
     let mut client = None;
     let mut wait = l2e_proto::backoff::Backoff::new(
@@ -103,7 +116,7 @@ pub async fn next_sequence(
         l2e_proto::backoff::seed_of(0, actor_id),
     );
     for attempt in 1u64.. {
-        match ask(&mut client, endpoint, timeout, actor_id).await {
+        match ask(&mut client, endpoint, timeout, actor_id, security).await {
             Ok(pb::Status {
                 detail: Some(pb::status::Detail::Replay(r)),
                 ..

@@ -18,6 +18,7 @@ use crate::error::{Error, Result};
 use crate::runtime::status::Counters;
 use crate::runtime::stop::Stop;
 use l2e_proto::backoff::Backoff;
+use l2e_proto::security::ClientSecurity;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
 use std::collections::VecDeque;
@@ -293,15 +294,6 @@ impl Spool {
 /// configured) is added to each call.
 pub type Chan = l2e_proto::security::AuthChannel;
 
-static CLIENT_SECURITY: std::sync::OnceLock<l2e_proto::security::ClientSecurity> =
-    std::sync::OnceLock::new();
-
-/// Sets the TLS and token of the actor's outgoing calls (once per process,
-/// before the first connection; later calls are ignored). Default: plain.
-pub fn set_client_security(security: l2e_proto::security::ClientSecurity) {
-    let _ = CLIENT_SECURITY.set(security);
-}
-
 /// The connection settings of every channel the actor opens: a connect
 /// deadline, TCP_NODELAY and HTTP/2 keepalive.
 fn settings(endpoint: Endpoint, timeout: Duration) -> Endpoint {
@@ -313,10 +305,12 @@ fn settings(endpoint: Endpoint, timeout: Duration) -> Endpoint {
         .keep_alive_while_idle(true)
 }
 
-/// A channel to `endpoint` with [`settings`] and the process's TLS and
-/// token ([`set_client_security`]).
-pub async fn connect_channel(endpoint: &str, timeout: Duration) -> Result<Chan> {
-    let security = CLIENT_SECURITY.get_or_init(Default::default);
+/// A channel to `endpoint` with [`settings`] and the TLS and token of `security`.
+pub async fn connect_channel(
+    endpoint: &str,
+    timeout: Duration,
+    security: &ClientSecurity,
+) -> Result<Chan> {
     let transport = |e: &dyn std::fmt::Display| Error::Transport {
         endpoint: endpoint.to_owned(),
         message: e.to_string(),
@@ -333,14 +327,14 @@ pub async fn connect_channel(endpoint: &str, timeout: Duration) -> Result<Chan> 
 
 /// A channel balanced over every address `endpoint` resolves to (replicas
 /// behind a headless Service; see [`l2e_proto::balance`]), each with
-/// [`settings`] and the process's TLS and token. Fails only when the name
-/// resolves to nothing; connections are made on first use.
+/// [`settings`] and the TLS and token of `security`. Fails only when the
+/// name resolves to nothing; connections are made on first use.
 pub async fn balanced_channel(
     endpoint: &str,
     timeout: Duration,
     resolver: l2e_proto::balance::Resolver,
+    security: &ClientSecurity,
 ) -> Result<Chan> {
-    let security = CLIENT_SECURITY.get_or_init(Default::default);
     let channel = l2e_proto::balance::balanced_channel(
         endpoint,
         security,
@@ -364,6 +358,7 @@ pub async fn run_sender(
     shard: usize,
     timeout: Duration,
     jitter_seed: u64,
+    security: ClientSecurity,
 ) {
     let mut backoff = Backoff::actor(jitter_seed);
     let mut failures = 0u64;
@@ -371,7 +366,7 @@ pub async fn run_sender(
         if spool.finished() {
             return;
         }
-        let channel = match connect_channel(&endpoint, timeout).await {
+        let channel = match connect_channel(&endpoint, timeout, &security).await {
             Ok(c) => c,
             Err(e) => {
                 failures += 1;

@@ -100,13 +100,14 @@ pub async fn run_grpc_subscription(
     timeout: Duration,
     stop: Stop,
     jitter_seed: u64,
+    security: l2e_proto::security::ClientSecurity,
 ) {
     let mut backoff = Backoff::actor(jitter_seed);
     let mut failures = 0u64;
     let mut last = 0u64;
     while !stop.is_raised() {
         let attempt = async {
-            let channel = connect_channel(&endpoint, timeout).await?;
+            let channel = connect_channel(&endpoint, timeout, &security).await?;
             let mut client =
                 LearnerClient::new(channel).max_decoding_message_size(MAX_MESSAGE_BYTES);
             let mut stream = client
