@@ -161,9 +161,15 @@ struct StepRate {
 
 impl StepRate {
     const WINDOW_S: f64 = 30.0;
+    /// The most calls remembered, however often clients ask (a flood of
+    /// Status calls shortens the window instead of growing the memory).
+    const MAX_SEEN: usize = 256;
 
     fn record(&mut self, now: Instant, steps: u64, started: Instant) -> f64 {
         self.seen.push_back((now, steps));
+        while self.seen.len() > Self::MAX_SEEN {
+            self.seen.pop_front();
+        }
         while self.seen.len() > 2
             && now.duration_since(self.seen[1].0).as_secs_f64() >= Self::WINDOW_S
         {
@@ -310,5 +316,11 @@ mod tests {
         assert_eq!(r.record(at(40), 8000, t0), 7000.0 / 30.0);
         assert_eq!(r.record(at(70), 14_000, t0), 200.0);
         assert_eq!(r.record(at(100), 26_000, t0), 400.0);
+        // a flood of calls within the window is bounded
+        let t1 = at(100);
+        for i in 0..10_000u64 {
+            r.record(t1 + Duration::from_millis(i), 26_000 + i, t0);
+        }
+        assert!(r.seen.len() <= StepRate::MAX_SEEN, "{}", r.seen.len());
     }
 }
