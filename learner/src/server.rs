@@ -15,9 +15,7 @@ use crate::service::{Identity, LearnerService};
 use crate::train::{Shared, TrainSettings, train_loop};
 use crate::{Error, Result};
 
-/// Largest gRPC message sent or received (weights of the paper's networks
-/// are a few MB; batches of 256 well under one).
-pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+pub use l2e_proto::serve::MAX_MESSAGE_BYTES;
 
 /// The fully-qualified name of the learner service (`l2e.v1.Learner`).
 pub const SERVICE_NAME: &str = <LearnerServer<LearnerService> as NamedService>::NAME;

@@ -83,6 +83,13 @@ pub fn keepalive<L>(builder: Server<L>, idle: Duration) -> Server<L> {
         .http2_keepalive_timeout(Some(idle / 3))
 }
 
+/// Largest gRPC message any l2e service or client sends or receives (weights
+/// of the paper's networks are a few MB, batches of 256 well under one; a
+/// shard's episode limit is below it, so an oversized episode gets a
+/// REJECTED ack naming that limit instead of a transport error). The one
+/// definition: every server and client imports it.
+pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+
 /// `http://` in front of an endpoint given as `host:port`; a URL is kept as it is.
 pub fn endpoint_url(endpoint: &str) -> String {
     if endpoint.contains("://") {

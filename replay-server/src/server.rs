@@ -14,9 +14,7 @@ use tokio::net::TcpListener;
 use tonic::server::NamedService;
 use tracing::{info, warn};
 
-/// Largest message the server decodes; larger than the episode limit so that
-/// an oversized episode gets a REJECTED ack naming the limit, not a transport error.
-pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+pub use l2e_proto::serve::MAX_MESSAGE_BYTES;
 
 /// The fully-qualified name of the replay service (`l2e.v1.Replay`).
 pub const SERVICE_NAME: &str = <ReplayServer<ReplayService> as NamedService>::NAME;

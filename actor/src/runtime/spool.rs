@@ -32,8 +32,7 @@ use tracing::{debug, error, info, warn};
 
 /// Episodes sent on a stream ahead of their acknowledgements (HTTP/2 flow control bounds it too).
 const IN_FLIGHT: usize = 64;
-/// Largest message sent or received (the replay server's limit).
-pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+pub use l2e_proto::serve::MAX_MESSAGE_BYTES;
 
 struct Entry {
     sequence: u64,
