@@ -29,6 +29,10 @@ struct Args {
     /// entrypoint: `--shard auto`), so shards get actors evenly.
     #[arg(long)]
     shard: Option<usize>,
+    /// The agent of the run's group this actor runs, 0 to run.agents - 1
+    /// (its weights, its episodes' table, its seeds).
+    #[arg(long, default_value_t = 0)]
+    agent: u32,
     /// Weights source: `shm` (iceoryx2 on this host), `grpc://HOST:PORT`
     /// (the learner's stream), `file:PATH` (a policy export) or `none`.
     #[arg(long, default_value = "shm")]
@@ -115,6 +119,7 @@ async fn main() -> Result<()> {
     config.max_env_steps = args.max_env_steps;
     config.spool_episodes = args.spool_episodes;
     config.shard = args.shard;
+    config.agent = args.agent;
     config.parallel_envs = args.parallel_envs;
     config.drain_timeout = Duration::try_from_secs_f64(args.drain_timeout_s)
         .context("--drain-timeout-s must be a non-negative number of seconds")?;

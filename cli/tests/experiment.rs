@@ -89,19 +89,22 @@ fn curve(p: &Path) -> Vec<(f64, f64)> {
 
 /// (env_steps, `name`) rows of a curve.csv, sorted by env_steps.
 fn column(p: &Path, name: &str) -> Vec<(f64, f64)> {
+    agent_column(p, name, None)
+}
+
+/// (env_steps, `name`) rows of a curve.csv (of one agent's rows, when given), sorted by env_steps.
+fn agent_column(p: &Path, name: &str, agent: Option<u64>) -> Vec<(f64, f64)> {
     let text = std::fs::read_to_string(p).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let (xi, yi) = (
-        header.iter().position(|h| *h == "env_steps").unwrap(),
-        header.iter().position(|h| *h == name).unwrap(),
-    );
+    let at = |n: &str| header.iter().position(|h| *h == n);
+    let (xi, yi) = (at("env_steps").unwrap(), at(name).unwrap());
+    let ai = at("agent");
     let mut rows: Vec<(f64, f64)> = lines
         .filter(|l| !l.trim().is_empty())
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f[xi].parse().unwrap(), f[yi].parse().unwrap())
-        })
+        .map(|l| l.split(',').collect::<Vec<&str>>())
+        .filter(|f| agent.is_none_or(|g| ai.is_some_and(|i| f[i].parse::<u64>().unwrap() == g)))
+        .map(|f| (f[xi].parse().unwrap(), f[yi].parse().unwrap()))
         .collect();
     rows.sort_by(|a, b| a.0.total_cmp(&b.0));
     rows
@@ -333,4 +336,65 @@ fn bad_manifests_and_flags_exit_2_naming_the_field() {
         .unwrap();
     assert_ne!(o.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&o.stderr).contains("experiment.json"));
+}
+
+#[test]
+fn agents_of_a_group_run_are_the_reports_seeds() {
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = tmp.path().join("group.toml");
+    let text = MANIFEST
+        .replacen("seeds = 2\n", "seeds = 2\nagents_per_run = 2\n", 1)
+        .replacen("max_env_steps = 8000", "max_env_steps = 3000", 1)
+        .replacen("eval_interval = 2000", "eval_interval = 1000", 1)
+        .replacen("budgets = [4000, 6000, 8000]", "budgets = [2000, 3000]", 1);
+    std::fs::write(&manifest, text).unwrap();
+    let out = tmp.path().join("exp");
+    let status = run_cmd(&manifest, &out).status().unwrap();
+    assert!(status.success(), "the group experiment failed");
+    // one cluster trained seeds 0 and 1; plan execution ran each seed alone
+    let group = out.join("l2e").join("seed-0");
+    assert!(!out.join("l2e").join("seed-1").exists());
+    let cfg = std::fs::read_to_string(group.join("config.toml")).unwrap();
+    assert!(cfg.contains("agents = 2"), "{cfg}");
+    let rec = read_json(&group.join("run.json"));
+    assert_eq!(rec["status"], "finished");
+    let curve_file = group.join("curve.csv");
+    let finals: Vec<f64> = (0..2)
+        .map(|g| {
+            let c = agent_column(&curve_file, "success_rate", Some(g));
+            assert!(c.last().unwrap().0 >= 3000.0, "agent {g}: {c:?}");
+            c.last().unwrap().1
+        })
+        .collect();
+
+    let report = l2e()
+        .args(["experiment", "report"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let summary = read_json(&out.join("summary.json"));
+    let arm = &summary["arms"][0];
+    let seeds: Vec<u64> = arm["seeds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds, [0, 1], "each agent is one seed");
+    let got = arm["final_success"]["mean"].as_f64().unwrap();
+    assert!((got - mean(&finals)).abs() < 1e-9, "{got} vs {finals:?}");
+    assert_eq!(arm["final_success"]["n"], 2);
+    let sd = ((finals[0] - finals[1]).powi(2) / 2.0).sqrt();
+    let sem = arm["final_success"]["sem"].as_f64().unwrap();
+    assert!((sem - sd / 2f64.sqrt()).abs() < 1e-9);
+    // the run's wall time is shared out over its two seeds
+    let per_seed = arm["wall_s_per_seed"].as_f64().unwrap();
+    let wall = rec["wall_s"].as_f64().unwrap();
+    assert!((per_seed - wall / 2.0).abs() < 1e-9, "{per_seed} vs {wall}");
+    assert_eq!(summary["arms"][1]["seeds"].as_array().unwrap().len(), 2);
 }

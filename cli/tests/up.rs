@@ -293,3 +293,133 @@ fn up_names_bad_flags() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/run"));
 }
+
+#[test]
+fn up_trains_three_agents_each_with_its_own_actor_table_weights_and_curve() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("run");
+    let mut child = l2e()
+        .args(["up", "--config"])
+        .arg(repo().join("deploy/configs/maze-smoke.toml"))
+        .args(["--max-env-steps", "2000", "--run-dir"])
+        .arg(&run_dir)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .args(["--set", "run.agents=3"])
+        .args(["--set", "run.eval_interval=1000"])
+        .args(["--set", "run.eval_episodes=4"])
+        .args(["--set", "replay.rate_tolerance=300"])
+        .args(["--progress-every-s", "5"])
+        .stdin(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(600);
+    // per actor: its agent and the weight versions it has run
+    let mut actors: std::collections::BTreeMap<String, (u64, u64, u64)> = Default::default();
+    let mut learner_agents = 0;
+    let mut replay_agents = 0;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "l2e up did not stop by itself");
+        if run_dir.join("services.json").exists() {
+            for r in serving(&run_dir) {
+                match r["role"].as_str() {
+                    Some("actor") => {
+                        let id = r["actor_id"].as_str().unwrap_or("?").to_owned();
+                        let agent = r["agent"].as_u64().unwrap();
+                        assert!(
+                            id.starts_with(&format!("agent-{agent}-")),
+                            "{id} runs agent {agent}"
+                        );
+                        let v = r["weight_version"].as_u64().unwrap_or(0);
+                        let e = actors.entry(id).or_insert((agent, v, v));
+                        e.1 = e.1.min(v.max(1));
+                        e.2 = e.2.max(v);
+                    }
+                    Some("learner") => {
+                        learner_agents =
+                            learner_agents.max(r["agents"].as_array().map_or(0, Vec::len));
+                    }
+                    Some("replay") => {
+                        let each: u64 = (0..3)
+                            .filter_map(|g| r[format!("agent_{g}_env_steps")].as_u64())
+                            .filter(|&n| n > 0)
+                            .count() as u64;
+                        replay_agents = replay_agents.max(each);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    assert!(status.success(), "l2e up exited {status:?}");
+    assert_eq!(actors.len(), 3, "one actor per agent: {actors:?}");
+    let agents: std::collections::BTreeSet<u64> = actors.values().map(|a| a.0).collect();
+    assert_eq!(agents, [0, 1, 2].into());
+    assert!(
+        actors.values().all(|&(_, _, last)| last > 0),
+        "every agent's actor received its weights over shared memory: {actors:?}"
+    );
+    assert_eq!(learner_agents, 3, "the learner reports three agents");
+    assert_eq!(replay_agents, 3, "the shard counts steps in three tables");
+    // the curve: every agent evaluated, each up to its own step limit
+    let rows = curve_rows(&run_dir.join("curve.csv"));
+    for g in 0..3 {
+        let last = rows.iter().filter(|r| r.0 == g).map(|r| r.1).max();
+        assert!(
+            last.is_some_and(|s| s >= 2000),
+            "agent {g}'s last evaluation: {last:?}"
+        );
+    }
+    for g in 0..3 {
+        assert!(run_dir.join(format!("replay-0/agent-{g}")).is_dir());
+    }
+    assert!(run_dir.join("curve.png").exists());
+
+    // resume: the group's checkpoint restores every agent
+    let out = l2e()
+        .args(["up", "--resume"])
+        .arg(&run_dir)
+        .args(["--max-env-steps", "3000", "--bin-dir"])
+        .arg(bin_dir())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "resume failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
+    assert!(
+        log.contains("resumed from checkpoint"),
+        "learner log:\n{log}"
+    );
+    let rows = curve_rows(&run_dir.join("curve.csv"));
+    for g in 0..3 {
+        assert!(
+            rows.iter().any(|r| r.0 == g && r.1 >= 3000),
+            "agent {g} not evaluated after the resume"
+        );
+    }
+}
+
+/// (agent, env_steps) of every row of a curve file with an `agent` column.
+fn curve_rows(path: &Path) -> Vec<(u64, u64)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("env_steps,success_rate,mean_return,weight_version,wall_time_s,agent")
+    );
+    lines
+        .filter(|l| !l.is_empty())
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[5].parse().unwrap(), f[0].parse().unwrap())
+        })
+        .collect()
+}

@@ -83,6 +83,17 @@ pub fn service_name(run_name: &str) -> String {
     format!("l2e/{run}/weights")
 }
 
+/// The weights service of agent `agent` of a run's group, given the run's
+/// service ([`service_name`]): agent 0 publishes on the run's service itself
+/// (so a one-agent run is unchanged), agent `g > 0` on `<service>/agent-<g>`.
+pub fn agent_service(service: &str, agent: usize) -> String {
+    if agent == 0 {
+        service.to_owned()
+    } else {
+        format!("{service}/agent-{agent}")
+    }
+}
+
 /// One version of the policy weights, as received.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Published {
@@ -522,6 +533,28 @@ mod tests {
         for name in [service_name("a b/c\0d"), long] {
             ServiceName::new(&name).expect("iceoryx2 accepts the name");
         }
+    }
+
+    #[test]
+    fn each_agent_has_its_own_service() {
+        let base = unique_service("agents");
+        assert_eq!(agent_service(&base, 0), base);
+        let one = agent_service(&base, 1);
+        assert_ne!(one, base);
+        ServiceName::new(&agent_service(&service_name(&"x".repeat(1000)), 63))
+            .expect("iceoryx2 accepts the longest agent name");
+        let mut zero_sub = WeightsSubscriber::open(&base).expect("agent 0 subscriber");
+        let mut one_sub = WeightsSubscriber::open(&one).expect("agent 1 subscriber");
+        let mut one_pub = WeightsPublisher::open(&one, 1024).expect("agent 1 publisher");
+        one_pub.publish(7, &payload(7, 100)).expect("publish");
+        let got =
+            wait_latest(&mut one_sub, Duration::from_secs(2)).expect("agent 1 gets its weights");
+        assert_eq!(got.version, 7);
+        assert_eq!(
+            wait_latest(&mut zero_sub, Duration::from_millis(200)),
+            None,
+            "agent 1's weights reached agent 0"
+        );
     }
 
     #[test]

@@ -178,14 +178,17 @@ pub fn grpc_weights_latency_ms(data: &[u8], iters: usize) -> crate::Result<f64> 
         let mut client = pb::learner_client::LearnerClient::new(channel)
             .max_decoding_message_size(crate::server::MAX_MESSAGE_BYTES);
         let mut stream = client
-            .subscribe_weights(pb::SubscribeWeightsRequest { after_version: 0 })
+            .subscribe_weights(pb::SubscribeWeightsRequest {
+                after_version: 0,
+                agent: 0,
+            })
             .await
             .map_err(|e| grpc(e.to_string()))?
             .into_inner();
         let mut ms = Vec::new();
         for v in 1..=(iters + 2) as u64 {
             let t = Instant::now();
-            shared.publish_grpc(v, data.clone());
+            shared.publish_grpc(0, v, data.clone());
             loop {
                 let w = stream
                     .message()

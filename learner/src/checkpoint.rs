@@ -5,7 +5,9 @@
 //! Names: `actor.<policy name>`, `critic.<q name>`, `critic_target.<q name>`,
 //! `log_alpha`, and `adam.<group>.m.<name>` / `adam.<group>.v.<name>` for the groups
 //! `actor`, `critic`, `alpha`. Loading into a learner built from the same settings
-//! reproduces the next update of an uninterrupted run bit for bit.
+//! reproduces the next update of an uninterrupted run bit for bit. A group's
+//! checkpoint holds the same names over its stacked tensors, and agent `g`'s
+//! noise stream (`g > 0`) as `rng.<g>.seed` / `.stream` / `.word_pos`.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -21,6 +23,17 @@ use crate::{Error, Result};
 
 /// File name of the checkpoint inside its directory.
 pub const CHECKPOINT_FILE: &str = "sac.safetensors";
+
+/// File name of the exported policy beside the checkpoint: `policy.safetensors`
+/// for a single learner, `policy-agent-<g>.safetensors` for agent `g` of a group;
+/// either is the file the actor's `Policy::from_safetensors` loads.
+pub fn policy_file(agents: usize, agent: usize) -> String {
+    if agents == 1 {
+        "policy.safetensors".to_owned()
+    } else {
+        format!("policy-agent-{agent}.safetensors")
+    }
+}
 const FORMAT: &str = "l2e-sac-checkpoint-v1";
 
 fn hex(bytes: &[u8]) -> String {
@@ -63,23 +76,31 @@ impl Sac {
 
     fn fingerprint(&self) -> String {
         let s = &self.settings;
-        format!(
+        let one = format!(
             "in={} act={} arch={:?} sde={}",
             s.input_dim, s.action_dim, s.net_arch, s.use_sde
-        )
+        );
+        if self.agents > 1 {
+            format!("{one} agents={}", self.agents)
+        } else {
+            one
+        }
+    }
+
+    /// Every agent's noise stream with its metadata prefix (`rng` for agent 0).
+    fn rngs(&self) -> Vec<(String, &NoiseRng)> {
+        std::iter::once(("rng".to_owned(), &self.rng))
+            .chain(
+                self.group_rngs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, r)| (format!("rng.{}", i + 1), r)),
+            )
+            .collect()
     }
 
     /// The full learner state as safetensors bytes.
     pub fn checkpoint_bytes(&self) -> Result<Vec<u8>> {
-        if self.agents > 1 {
-            return Err(Error::Invalid {
-                name: "run.agents",
-                reason: format!(
-                    "checkpoints of a group of {} agents are not written yet",
-                    self.agents
-                ),
-            });
-        }
         let mut named = prefixed("actor", self.actor.params());
         named.extend(prefixed("critic", self.critic.params()));
         named.extend(prefixed("critic_target", self.critic_target.params()));
@@ -96,10 +117,12 @@ impl Sac {
             }
             meta.insert(format!("adam.{group}.step"), opt.step.to_string());
         }
-        let rng = self.rng.state();
-        meta.insert("rng.seed".to_string(), hex(&rng.seed));
-        meta.insert("rng.stream".to_string(), rng.stream.to_string());
-        meta.insert("rng.word_pos".to_string(), rng.word_pos.to_string());
+        for (prefix, rng) in self.rngs() {
+            let state = rng.state();
+            meta.insert(format!("{prefix}.seed"), hex(&state.seed));
+            meta.insert(format!("{prefix}.stream"), state.stream.to_string());
+            meta.insert(format!("{prefix}.word_pos"), state.word_pos.to_string());
+        }
         encode(&named, meta)
     }
 
@@ -155,33 +178,31 @@ impl Sac {
         self.critic_opt.step = steps[1];
         self.alpha_opt.step = steps[2];
         self.steps = num("steps")? as u64;
-        let seed = unhex(&get("rng.seed")?)
-            .ok_or_else(|| bad("metadata rng.seed: not 32 hex bytes".into()))?;
-        self.rng = NoiseRng::from_state(RngState {
-            seed,
-            stream: num("rng.stream")? as u64,
-            word_pos: num("rng.word_pos")?,
-        });
+        let mut rngs = Vec::with_capacity(self.agents);
+        for (prefix, _) in self.rngs() {
+            let seed = unhex(&get(&format!("{prefix}.seed"))?)
+                .ok_or_else(|| bad(format!("metadata {prefix}.seed: not 32 hex bytes")))?;
+            rngs.push(NoiseRng::from_state(RngState {
+                seed,
+                stream: num(&format!("{prefix}.stream"))? as u64,
+                word_pos: num(&format!("{prefix}.word_pos"))?,
+            }));
+        }
+        let mut rngs = rngs.into_iter();
+        self.rng = rngs.next().expect("agent 0's stream");
+        self.group_rngs = rngs.collect();
         Ok(())
     }
 
-    /// Writes `DIR/sac.safetensors` atomically; returns the file's path.
+    /// Writes `DIR/sac.safetensors` atomically, and every agent's policy beside it
+    /// ([`policy_file`]); returns the checkpoint's path.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<PathBuf> {
-        let io = |path: &Path| {
-            let p = path.display().to_string();
-            move |source| Error::Io { path: p, source }
-        };
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let path = dir.join(CHECKPOINT_FILE);
-        let tmp = dir.join(format!("{CHECKPOINT_FILE}.tmp"));
-        {
-            use std::io::Write;
-            let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-            f.write_all(&self.checkpoint_bytes()?).map_err(io(&tmp))?;
-            // durable before it replaces the previous checkpoint
-            f.sync_all().map_err(io(&tmp))?;
+        std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+        let path = write_atomically(dir, CHECKPOINT_FILE, &self.checkpoint_bytes()?)?;
+        for agent in 0..self.agents {
+            let bytes = self.agent_policy_safetensors(agent)?;
+            write_atomically(dir, &policy_file(self.agents, agent), &bytes)?;
         }
-        std::fs::rename(&tmp, &path).map_err(io(&path))?;
         if let Ok(d) = std::fs::File::open(dir) {
             let _ = d.sync_all();
         }
@@ -197,4 +218,23 @@ impl Sac {
         })?;
         self.restore_bytes(&bytes, &path.display().to_string())
     }
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> Error {
+    let path = path.display().to_string();
+    move |source| Error::Io { path, source }
+}
+
+/// Writes `DIR/NAME` through a synced temporary file and a rename, so that a
+/// crash leaves the previous file or the new one, never a torn one.
+fn write_atomically(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf> {
+    use std::io::Write;
+    let path = dir.join(name);
+    let tmp = dir.join(format!("{name}.tmp"));
+    let mut f = std::fs::File::create(&tmp).map_err(io_error(&tmp))?;
+    f.write_all(bytes).map_err(io_error(&tmp))?;
+    f.sync_all().map_err(io_error(&tmp))?;
+    drop(f);
+    std::fs::rename(&tmp, &path).map_err(io_error(&path))?;
+    Ok(path)
 }

@@ -1,4 +1,4 @@
-//! Input pipeline: one Sample stream per replay shard, all feeding one bounded prefetch queue that the compute thread drains, with per-shard lag.
+//! Input pipeline: one Sample stream per replay shard and agent, each agent's streams feeding its own bounded prefetch queue that the compute thread drains, with per-shard lag.
 //!
 //! Every shard has its own task that connects (with backoff), asks for an
 //! endless stream of batches and pushes each batch into a shared bounded
@@ -22,14 +22,18 @@ use tracing::{debug, info, warn};
 pub struct PipelineSettings {
     /// Replay shard endpoints, in shard order.
     pub shards: Vec<String>,
+    /// Agents G: every shard is asked for a stream of each agent's table, and
+    /// agent `g`'s batches go to the `g`-th queue.
+    pub agents: usize,
     /// Transitions per batch.
     pub batch_size: u32,
     /// A shard sends nothing until it stores this many real transitions.
     pub min_size: u64,
     /// Batches buffered between the streams and the compute thread.
     pub prefetch: usize,
-    /// Seed of the sampling streams (mixed with the shard, the learner step
-    /// at start and the reconnect count, so no stream repeats another).
+    /// Seed of the sampling streams of agent 0 (agent `g`'s is `seed + g`;
+    /// mixed with the shard, the learner step at start and the reconnect
+    /// count, so no stream repeats another).
     pub seed: u64,
     /// Learner step the pipeline starts at (a resumed run's step).
     pub start_step: u64,
@@ -53,7 +57,7 @@ pub struct ShardFeed {
 /// Shared per-shard feed state.
 pub type Feeds = Arc<Mutex<BTreeMap<u32, ShardFeed>>>;
 
-/// The running stream tasks; the queue's receiving end goes to the compute thread.
+/// The running stream tasks; the queues' receiving ends go to the compute thread.
 pub struct Pipeline {
     /// Per-shard counters.
     pub feeds: Feeds,
@@ -61,30 +65,34 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// Starts one stream task per shard on the current tokio runtime; the
-    /// receiver yields batches in arrival order from every shard.
-    pub fn start(settings: PipelineSettings) -> (Pipeline, mpsc::Receiver<pb::SampleBatch>) {
-        let (tx, rx) = mpsc::channel(settings.prefetch.max(1));
+    /// Starts one stream task per shard and agent on the current tokio
+    /// runtime; receiver `g` yields agent `g`'s batches in arrival order from
+    /// every shard.
+    pub fn start(settings: PipelineSettings) -> (Pipeline, Vec<mpsc::Receiver<pb::SampleBatch>>) {
         let feeds: Feeds = Arc::new(Mutex::new(
             (0..settings.shards.len() as u32)
                 .map(|i| (i, ShardFeed::default()))
                 .collect(),
         ));
-        let tasks = settings
-            .shards
-            .iter()
-            .enumerate()
-            .map(|(i, endpoint)| {
-                tokio::spawn(feed_shard(
-                    i as u32,
+        let mut tasks = Vec::new();
+        let mut receivers = Vec::new();
+        for agent in 0..settings.agents.max(1) as u32 {
+            let (tx, rx) = mpsc::channel(settings.prefetch.max(1));
+            receivers.push(rx);
+            for (i, endpoint) in settings.shards.iter().enumerate() {
+                tasks.push(tokio::spawn(feed_shard(
+                    Stream {
+                        shard: i as u32,
+                        agent,
+                    },
                     endpoint.clone(),
                     settings.clone(),
                     tx.clone(),
                     feeds.clone(),
-                ))
-            })
-            .collect();
-        (Pipeline { feeds, tasks }, rx)
+                )));
+            }
+        }
+        (Pipeline { feeds, tasks }, receivers)
     }
 
     /// Stops every stream; once the queue is drained the receiver sees the end.
@@ -130,8 +138,15 @@ fn stream_seed(seed: u64, shard: u32, start_step: u64, attempt: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-async fn feed_shard(
+/// Which stream a task feeds: a shard and the agent whose table it samples.
+#[derive(Debug, Clone, Copy)]
+struct Stream {
     shard: u32,
+    agent: u32,
+}
+
+async fn feed_shard(
+    Stream { shard, agent }: Stream,
     endpoint: String,
     settings: PipelineSettings,
     tx: mpsc::Sender<pb::SampleBatch>,
@@ -140,7 +155,7 @@ async fn feed_shard(
     let mut backoff = l2e_proto::backoff::Backoff::new(
         Duration::from_millis(100),
         Duration::from_secs(5),
-        l2e_proto::backoff::seed_of(settings.seed, &format!("learner-shard-{shard}")),
+        l2e_proto::backoff::seed_of(settings.seed, &format!("learner-shard-{shard}-{agent}")),
     );
     let mut attempt = 0u64;
     loop {
@@ -152,8 +167,14 @@ async fn feed_shard(
             let request = pb::SampleRequest {
                 batch_size: settings.batch_size,
                 num_batches: 0,
-                seed: stream_seed(settings.seed, shard, settings.start_step, attempt),
+                seed: stream_seed(
+                    settings.seed + u64::from(agent),
+                    shard,
+                    settings.start_step,
+                    attempt,
+                ),
                 min_size: settings.min_size,
+                agent,
             };
             let mut stream = client.sample(request).await?.into_inner();
             {
@@ -162,7 +183,7 @@ async fn feed_shard(
                 feed.connected = true;
                 feed.connects += 1;
             }
-            info!(shard, %endpoint, "sample stream open");
+            info!(shard, agent, %endpoint, "sample stream open");
             loop {
                 match stream.message().await {
                     Ok(Some(batch)) => {
@@ -187,15 +208,15 @@ async fn feed_shard(
         }
         match result {
             Ok(true) => {
-                debug!(shard, "learner stopped taking batches");
+                debug!(shard, agent, "learner stopped taking batches");
                 return;
             }
             Ok(false) => {
-                warn!(shard, %endpoint, "sample stream ended; reopening");
+                warn!(shard, agent, %endpoint, "sample stream ended; reopening");
                 backoff.reset();
             }
             Err(e) => {
-                warn!(shard, %endpoint, error = %e, "sample stream failed; retrying");
+                warn!(shard, agent, %endpoint, error = %e, "sample stream failed; retrying");
             }
         }
         if tx.is_closed() {

@@ -98,8 +98,13 @@ pub async fn run(
     config.validate()?;
     let settings = SacSettings::from_config(&config.run)?;
     let resume = config.resume.clone();
+    let agents = config.run.run().agents;
     let sac = tokio::task::spawn_blocking(move || -> Result<Sac> {
-        let mut sac = Sac::new(settings)?;
+        let mut sac = if agents > 1 {
+            Sac::new_group(settings, agents)?
+        } else {
+            Sac::new(settings)?
+        };
         if let Some(dir) = &resume {
             sac.load_checkpoint(dir)?;
             info!(dir = %dir.display(), step = sac.steps(), "resumed from checkpoint");
@@ -127,8 +132,19 @@ pub async fn serve(
     let start_step = sac.steps();
     let device = format!("{:?}", sac.settings().device).to_lowercase();
     let shards = config.replay.len() as u64;
+    let agents = sac.agents();
+    if agents != config.run.run().agents {
+        return Err(Error::Invalid {
+            name: "run.agents",
+            reason: format!(
+                "the learner trains {agents} agents, the configuration has {}",
+                config.run.run().agents
+            ),
+        });
+    }
     let (pipeline, rx) = Pipeline::start(PipelineSettings {
         shards: config.replay.clone(),
+        agents,
         batch_size: sac_cfg.batch_size as u32,
         min_size: sac_cfg.learning_starts.div_ceil(shards),
         prefetch: config.prefetch,
@@ -136,7 +152,7 @@ pub async fn serve(
         start_step,
         security: config.security.client(),
     });
-    let shared = Shared::new();
+    let shared = Shared::with_agents(agents);
     let service = LearnerService::new(
         shared.clone(),
         pipeline.feeds.clone(),

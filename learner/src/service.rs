@@ -1,4 +1,4 @@
-//! The `l2e.v1.Learner` gRPC service: weight subscription stream, latest weights and status.
+//! The `l2e.v1.Learner` gRPC service: weight subscription stream and latest weights (of the agent a request names), and status.
 
 use std::pin::Pin;
 use std::sync::Arc;
@@ -106,6 +106,19 @@ impl LearnerService {
             shard_batches: feeds.iter().map(|(&k, f)| (k, f.batches)).collect(),
             device: self.identity.device.clone(),
             batch_size: self.identity.batch_size,
+            agents: s
+                .agent_losses
+                .iter()
+                .enumerate()
+                .map(|(g, l)| pb::LearnerAgentStatus {
+                    agent: g as u32,
+                    actor_loss: l.actor,
+                    critic_loss: l.critic,
+                    entropy_coefficient: l.ent_coef,
+                    entropy: l.entropy,
+                    q_mean: l.q_mean,
+                })
+                .collect(),
         };
         pb::Status {
             role: pb::Role::Learner as i32,
@@ -122,17 +135,36 @@ impl LearnerService {
 
 type WeightStream = Pin<Box<dyn Stream<Item = Result<pb::Weights, Status>> + Send>>;
 
+impl LearnerService {
+    /// Agent `agent`'s weights channel, or INVALID_ARGUMENT naming `field`.
+    fn agent_weights(
+        &self,
+        agent: u32,
+        field: &str,
+    ) -> Result<&tokio::sync::watch::Sender<Option<pb::Weights>>, Status> {
+        self.shared.weights.get(agent as usize).ok_or_else(|| {
+            Status::invalid_argument(format!(
+                "{field}: agent {agent} does not exist: the learner trains {} (run.agents)",
+                self.shared.weights.len()
+            ))
+        })
+    }
+}
+
 #[tonic::async_trait]
 impl pb::learner_server::Learner for LearnerService {
     type SubscribeWeightsStream = WeightStream;
 
-    #[instrument(skip_all, fields(after_version = request.get_ref().after_version))]
+    #[instrument(skip_all, fields(after_version = request.get_ref().after_version, agent = request.get_ref().agent))]
     async fn subscribe_weights(
         &self,
         request: Request<pb::SubscribeWeightsRequest>,
     ) -> Result<Response<Self::SubscribeWeightsStream>, Status> {
-        let mut after = request.into_inner().after_version;
-        let mut weights = self.shared.weights.subscribe();
+        let request = request.into_inner();
+        let mut after = request.after_version;
+        let mut weights = self
+            .agent_weights(request.agent, "SubscribeWeightsRequest.agent")?
+            .subscribe();
         let mut stopping = self.shared.stopping.subscribe();
         let (tx, rx) = mpsc::channel(2);
         tokio::spawn(async move {
@@ -164,9 +196,14 @@ impl pb::learner_server::Learner for LearnerService {
     #[instrument(skip_all)]
     async fn get_latest_weights(
         &self,
-        _request: Request<pb::GetLatestWeightsRequest>,
+        request: Request<pb::GetLatestWeightsRequest>,
     ) -> Result<Response<pb::Weights>, Status> {
-        match self.shared.weights.borrow().as_ref() {
+        let agent = request.into_inner().agent;
+        match self
+            .agent_weights(agent, "GetLatestWeightsRequest.agent")?
+            .borrow()
+            .as_ref()
+        {
             Some(w) => Ok(Response::new(w.clone())),
             None => Err(Status::unavailable(
                 "no weights published yet: the learner publishes after its first sac.publish_every gradient steps",

@@ -1,4 +1,4 @@
-//! The compute thread: takes batches from the prefetch queue, makes one SAC gradient step per batch, publishes weights every N steps (shared memory and the gRPC hub) and checkpoints every M steps and at the end.
+//! The compute thread: takes batches from the prefetch queues (one per agent), makes one SAC gradient step per batch (of every agent at once in a group), publishes every agent's weights every N steps (shared memory and the gRPC hub) and checkpoints every M steps and at the end.
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -25,7 +25,8 @@ pub struct TrainSettings {
     pub checkpoint_dir: Option<PathBuf>,
     /// Stop after this many gradient steps in all (a resumed run's included).
     pub max_steps: Option<u64>,
-    /// The iceoryx2 weights service to publish on; none: gRPC only.
+    /// The iceoryx2 weights service to publish on (agent `g > 0` of a group
+    /// on [`l2e_core::weights_bus::agent_service`] of it); none: gRPC only.
     pub shm_service: Option<String>,
 }
 
@@ -67,10 +68,12 @@ impl RateMeter {
 pub struct TrainStats {
     /// Gradient steps (a resumed run's included).
     pub steps: u64,
-    /// Latest step's scalars.
+    /// Latest step's scalars (agent 0's in a group).
     pub losses: Option<Losses>,
-    /// Current entropy coefficient.
+    /// Current entropy coefficient (agent 0's in a group).
     pub ent_coef: f64,
+    /// In a group, every agent's latest scalars, agent 0 first (empty for one agent).
+    pub agent_losses: Vec<Losses>,
     /// Version of the latest publication.
     pub weight_version: u64,
     /// Publications since start.
@@ -92,8 +95,8 @@ pub struct TrainStats {
 pub struct Shared {
     /// Counters and scalars.
     pub stats: Mutex<TrainStats>,
-    /// The latest published weights, for SubscribeWeights and GetLatestWeights.
-    pub weights: watch::Sender<Option<pb::Weights>>,
+    /// Every agent's latest published weights, for SubscribeWeights and GetLatestWeights.
+    pub weights: Vec<watch::Sender<Option<pb::Weights>>>,
     /// Turns true when the learner drains (ends the weight streams).
     pub stopping: watch::Sender<bool>,
     /// Turns true once the compute thread is ready: its publishers are open
@@ -102,66 +105,96 @@ pub struct Shared {
 }
 
 impl Shared {
-    /// Empty shared state.
+    /// Empty shared state of a one-agent learner.
     pub fn new() -> Arc<Shared> {
+        Self::with_agents(1)
+    }
+
+    /// Empty shared state of a learner of `agents` agents.
+    pub fn with_agents(agents: usize) -> Arc<Shared> {
         Arc::new(Shared {
             stats: Mutex::new(TrainStats::default()),
-            weights: watch::channel(None).0,
+            weights: (0..agents.max(1)).map(|_| watch::channel(None).0).collect(),
             stopping: watch::channel(false).0,
             ready: watch::channel(false).0,
         })
     }
 
-    /// Publishes weights to gRPC subscribers.
-    pub fn publish_grpc(&self, version: u64, data: Bytes) {
-        self.weights.send_replace(Some(pb::Weights {
+    /// Publishes agent `agent`'s weights to gRPC subscribers.
+    pub fn publish_grpc(&self, agent: usize, version: u64, data: Bytes) {
+        self.weights[agent].send_replace(Some(pb::Weights {
             version,
             format: "safetensors".to_owned(),
             data,
+            agent: agent as u32,
         }));
     }
 }
 
+/// Every agent's shared-memory publisher (none without a service).
 struct Publisher {
-    shm: Option<(l2e_core::weights_bus::WeightsPublisher, String)>,
+    shm: Vec<(l2e_core::weights_bus::WeightsPublisher, String)>,
 }
 
 impl Publisher {
-    fn open(service: Option<&str>, bytes: usize) -> Result<Publisher> {
-        let shm = service
-            .map(|s| {
-                l2e_core::weights_bus::WeightsPublisher::open(s, bytes)
-                    .map(|p| (p, s.to_owned()))
+    fn open(service: Option<&str>, agents: usize, bytes: usize) -> Result<Publisher> {
+        let Some(base) = service else {
+            return Ok(Publisher { shm: Vec::new() });
+        };
+        let shm = (0..agents)
+            .map(|g| {
+                let s = l2e_core::weights_bus::agent_service(base, g);
+                l2e_core::weights_bus::WeightsPublisher::open(&s, bytes)
+                    .map(|p| (p, s.clone()))
                     .map_err(|e| Error::Publish {
                         transport: "shm",
                         reason: format!("service {s}: {e}"),
                     })
             })
-            .transpose()?;
+            .collect::<Result<_>>()?;
         Ok(Publisher { shm })
     }
 
-    fn publish(&mut self, shared: &Shared, version: u64, data: Vec<u8>) -> Result<()> {
-        if let Some((p, service)) = &mut self.shm {
+    fn publish(
+        &mut self,
+        shared: &Shared,
+        agent: usize,
+        version: u64,
+        data: Vec<u8>,
+    ) -> Result<()> {
+        if let Some((p, service)) = self.shm.get_mut(agent) {
             p.publish(version, &data).map_err(|e| Error::Publish {
                 transport: "shm",
                 reason: format!("service {service}: {e}"),
             })?;
         }
-        shared.publish_grpc(version, Bytes::from(data));
+        shared.publish_grpc(agent, version, Bytes::from(data));
         Ok(())
+    }
+}
+
+/// Agent `agent`'s policy file (the learner's own for one agent).
+fn policy_bytes(sac: &Sac, agent: usize) -> Result<Vec<u8>> {
+    if sac.agents() == 1 {
+        sac.policy_safetensors()
+    } else {
+        sac.agent_policy_safetensors(agent)
     }
 }
 
 fn publish(sac: &Sac, publisher: &mut Publisher, shared: &Shared) -> Result<()> {
     let t = Instant::now();
     let version = sac.steps();
-    let data = sac.policy_safetensors()?;
-    let bytes = data.len();
+    let files = (0..sac.agents())
+        .map(|g| policy_bytes(sac, g))
+        .collect::<Result<Vec<_>>>()?;
+    let bytes: usize = files.iter().map(Vec::len).sum();
     // Status shows the version before any subscriber can see it, so a client
     // that has received version v never reads an older weight_version.
     shared.stats.lock().expect("stats lock").weight_version = version;
-    publisher.publish(shared, version, data)?;
+    for (g, data) in files.into_iter().enumerate() {
+        publisher.publish(shared, g, version, data)?;
+    }
     let us = t.elapsed().as_secs_f64() * 1e6;
     let mut s = shared.stats.lock().expect("stats lock");
     s.publications += 1;
@@ -184,11 +217,77 @@ fn checkpoint(sac: &Sac, settings: &TrainSettings, shared: &Shared) -> Result<()
     Ok(())
 }
 
-/// Runs until the queue ends (the pipeline stopped) or `max_steps` is
+/// The batch of a wire batch, or `None` (counted and logged) when its
+/// columns do not fit the networks.
+fn to_batch(sac: &Sac, b: &pb::SampleBatch, shared: &Shared) -> Result<Option<Batch>> {
+    let (want_obs, want_action) = (sac.settings().input_dim, sac.settings().action_dim);
+    let columns = BatchColumns {
+        batch_size: b.batch_size as usize,
+        obs_dim: b.obs_dim as usize,
+        action_dim: b.action_dim as usize,
+        obs: &b.obs,
+        action: &b.action,
+        reward: &b.reward,
+        next_obs: &b.next_obs,
+        done: &b.done,
+    };
+    let fits = columns.obs_dim == want_obs && columns.action_dim == want_action;
+    let batch = if fits {
+        Batch::from_columns(&columns, sac.settings().device)
+    } else {
+        Err(Error::BatchShape {
+            obs_dim: columns.obs_dim,
+            action_dim: columns.action_dim,
+            want_obs,
+            want_action,
+        })
+    };
+    match batch {
+        Ok(batch) => Ok(Some(batch)),
+        Err(e) => {
+            warn!(shard = b.shard_id, agent = b.agent, batch = b.batch_index, error = %e, "batch dropped");
+            shared.stats.lock().expect("stats lock").bad_batches += 1;
+            Ok(None)
+        }
+    }
+}
+
+/// The next usable batch of every agent, agent 0 first (`None` once a queue has ended).
+fn next_batches(
+    sac: &Sac,
+    rx: &mut [mpsc::Receiver<pb::SampleBatch>],
+    shared: &Shared,
+) -> Result<Option<Vec<Batch>>> {
+    let mut batches = Vec::with_capacity(rx.len());
+    for queue in rx.iter_mut() {
+        loop {
+            let Some(b) = queue.blocking_recv() else {
+                return Ok(None);
+            };
+            if let Some(batch) = to_batch(sac, &b, shared)? {
+                batches.push(batch);
+                break;
+            }
+        }
+    }
+    Ok(Some(batches))
+}
+
+/// One gradient step of every agent on its batch; every agent's scalars, agent 0 first.
+fn step(sac: &mut Sac, batches: &[Batch]) -> Result<Vec<Losses>> {
+    if sac.agents() == 1 {
+        Ok(vec![sac.update(&batches[0])?])
+    } else {
+        sac.update_group(batches)
+    }
+}
+
+/// Runs until a queue ends (the pipeline stopped) or `max_steps` is
 /// reached; then publishes and checkpoints a last time. Returns the learner.
+/// `rx` holds one queue per agent of `sac`.
 pub fn train_loop(
     mut sac: Sac,
-    mut rx: mpsc::Receiver<pb::SampleBatch>,
+    mut rx: Vec<mpsc::Receiver<pb::SampleBatch>>,
     settings: TrainSettings,
     shared: Arc<Shared>,
 ) -> Result<Sac> {
@@ -198,10 +297,19 @@ pub fn train_loop(
             reason: "must be at least 1".into(),
         });
     }
-    let size_hint = sac.policy_safetensors()?.len();
-    let mut publisher = Publisher::open(settings.shm_service.as_deref(), size_hint)?;
-    let device = sac.settings().device;
-    let (want_obs, want_action) = (sac.settings().input_dim, sac.settings().action_dim);
+    if rx.len() != sac.agents() || shared.weights.len() != sac.agents() {
+        return Err(Error::Invalid {
+            name: "run.agents",
+            reason: format!(
+                "{} agents, {} batch queues and {} weight channels",
+                sac.agents(),
+                rx.len(),
+                shared.weights.len()
+            ),
+        });
+    }
+    let size_hint = policy_bytes(&sac, 0)?.len();
+    let mut publisher = Publisher::open(settings.shm_service.as_deref(), sac.agents(), size_hint)?;
     {
         let mut s = shared.stats.lock().expect("stats lock");
         s.steps = sac.steps();
@@ -216,43 +324,24 @@ pub fn train_loop(
     let mut checkpointed_at = sac.steps();
     let reached = |steps: u64| settings.max_steps.is_some_and(|m| steps >= m);
     while !reached(sac.steps()) {
-        let Some(b) = rx.blocking_recv() else { break };
-        let columns = BatchColumns {
-            batch_size: b.batch_size as usize,
-            obs_dim: b.obs_dim as usize,
-            action_dim: b.action_dim as usize,
-            obs: &b.obs,
-            action: &b.action,
-            reward: &b.reward,
-            next_obs: &b.next_obs,
-            done: &b.done,
+        let Some(batches) = next_batches(&sac, &mut rx, &shared)? else {
+            break;
         };
-        let fits = columns.obs_dim == want_obs && columns.action_dim == want_action;
-        let batch = if fits {
-            Batch::from_columns(&columns, device)
-        } else {
-            Err(Error::BatchShape {
-                obs_dim: columns.obs_dim,
-                action_dim: columns.action_dim,
-                want_obs,
-                want_action,
-            })
-        };
-        let batch = match batch {
-            Ok(batch) => batch,
-            Err(e) => {
-                warn!(shard = b.shard_id, batch = b.batch_index, error = %e, "batch dropped");
-                shared.stats.lock().expect("stats lock").bad_batches += 1;
-                continue;
-            }
-        };
-        let losses = sac.update(&batch)?;
+        let losses = step(&mut sac, &batches)?;
         let steps = sac.steps();
         {
             let mut s = shared.stats.lock().expect("stats lock");
             s.steps = steps;
-            s.losses = Some(losses);
+            s.losses = Some(losses[0]);
             s.ent_coef = sac.ent_coef();
+            if losses.len() > 1 {
+                // the coefficients after the step, as for one agent
+                s.agent_losses = losses
+                    .iter()
+                    .zip(sac.ent_coefs())
+                    .map(|(l, ent_coef)| Losses { ent_coef, ..*l })
+                    .collect();
+            }
             s.rate.record(steps);
         }
         if steps - published_at >= settings.publish_every {
@@ -266,9 +355,10 @@ pub fn train_loop(
         if steps.is_multiple_of(1000) {
             info!(
                 step = steps,
-                critic_loss = losses.critic,
-                actor_loss = losses.actor,
-                ent_coef = losses.ent_coef,
+                critic_loss = losses[0].critic,
+                actor_loss = losses[0].actor,
+                ent_coef = losses[0].ent_coef,
+                agents = losses.len(),
                 "training"
             );
         }

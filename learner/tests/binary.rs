@@ -124,6 +124,7 @@ async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints
     let mut stream = client
         .subscribe_weights(pb::SubscribeWeightsRequest {
             after_version: shm.version,
+            agent: 0,
         })
         .await
         .unwrap()
@@ -188,6 +189,12 @@ async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints
     let (_, meta) = safetensors::SafeTensors::read_metadata(&ckpt).unwrap();
     let saved: u64 = meta.metadata().as_ref().unwrap()["steps"].parse().unwrap();
     assert!(saved >= steps, "{saved} < {steps}");
+    // the policy of that checkpoint beside it, in the published weights' format
+    let policy =
+        std::fs::read(dir.path().join(l2e_learner::checkpoint::policy_file(1, 0))).unwrap();
+    let (_, meta) = safetensors::SafeTensors::read_metadata(&policy).unwrap();
+    let meta = meta.metadata().as_ref().unwrap();
+    assert_eq!(meta["version"].parse::<u64>().unwrap(), saved);
 }
 
 #[test]

@@ -102,7 +102,10 @@ async fn trains_from_every_shard_serves_weights_and_resumes() {
     let mut client = learner_client(&addr).await;
     // a stream from version 0 gets the first publication, then newer ones only
     let mut stream = client
-        .subscribe_weights(pb::SubscribeWeightsRequest { after_version: 0 })
+        .subscribe_weights(pb::SubscribeWeightsRequest {
+            after_version: 0,
+            agent: 0,
+        })
         .await
         .unwrap()
         .into_inner();
@@ -126,7 +129,7 @@ async fn trains_from_every_shard_serves_weights_and_resumes() {
         .unwrap();
     assert!(second.version > first.version);
     let latest = client
-        .get_latest_weights(pb::GetLatestWeightsRequest {})
+        .get_latest_weights(pb::GetLatestWeightsRequest { agent: 0 })
         .await
         .unwrap()
         .into_inner();
@@ -190,7 +193,7 @@ async fn trains_from_every_shard_serves_weights_and_resumes() {
     }));
     let mut client = learner_client(&addr).await;
     let w = client
-        .get_latest_weights(pb::GetLatestWeightsRequest {})
+        .get_latest_weights(pb::GetLatestWeightsRequest { agent: 0 })
         .await
         .expect("a resumed learner serves its weights at once")
         .into_inner();

@@ -16,6 +16,12 @@ pub mod serve;
 pub mod shape;
 pub mod tensorboard;
 
+/// The `Status.counters` key under which a replay shard of a run of several
+/// agents reports agent `agent`'s environment steps (its table's `env_steps`).
+pub fn agent_env_steps_counter(agent: u32) -> String {
+    format!("agent_{agent}_env_steps")
+}
+
 pub use error::{Error, Result};
 
 /// Generated code of the `l2e.v1` package (messages, enums, clients, servers).

@@ -679,6 +679,39 @@ fn learner(x: &mut Exposition, l: &pb::LearnerStatus) {
             *n as f64,
         );
     }
+    // a group's agents, each under its label
+    for a in &l.agents {
+        let agent = [("agent", a.agent.to_string())];
+        for (name, help, v) in [
+            (
+                "l2e_learner_agent_actor_loss",
+                "Latest actor loss of the agent.",
+                a.actor_loss,
+            ),
+            (
+                "l2e_learner_agent_critic_loss",
+                "Latest critic loss of the agent.",
+                a.critic_loss,
+            ),
+            (
+                "l2e_learner_agent_entropy_coefficient",
+                "Current entropy coefficient (alpha) of the agent.",
+                a.entropy_coefficient,
+            ),
+            (
+                "l2e_learner_agent_entropy",
+                "Latest entropy estimate of the agent.",
+                a.entropy,
+            ),
+            (
+                "l2e_learner_agent_q_mean",
+                "Latest mean Q value of the agent.",
+                a.q_mean,
+            ),
+        ] {
+            x.add(name, Kind::Gauge, help, &agent, v);
+        }
+    }
 }
 
 fn planner(x: &mut Exposition, p: &pb::PlannerStatus) {

@@ -46,6 +46,7 @@ fn episode_round_trips() {
         success: true,
         env_steps: 250_000,
         terminated: false,
+        agent: 2,
     };
     episode.validate().unwrap();
     let bytes = episode.encode_to_vec();
@@ -79,6 +80,7 @@ fn sample_batch_round_trips() {
         shard_id: 2,
         batch_index: 9,
         relabelled: 3,
+        agent: 1,
     };
     batch.validate().unwrap();
     let back = SampleBatch::decode(batch.encode_to_vec().as_slice()).unwrap();

@@ -168,6 +168,7 @@ pub async fn grpc_sample_transitions_per_s(
         num_batches: batches,
         seed,
         min_size: 0,
+        agent: 0,
     };
     let started = Instant::now();
     let mut stream = client.sample(req).await?.into_inner();

@@ -15,6 +15,8 @@ pub struct ShardConfig {
     pub run: RunConfig,
     /// Index of this shard, 0 to `cluster.replay_shards - 1`.
     pub shard_id: u32,
+    /// The agent whose table this is (0 to `run.agents - 1`; see [`ShardConfig::table`]).
+    pub agent: u32,
     /// Where the write-ahead log lives; `None` keeps everything in memory only.
     pub data_dir: Option<PathBuf>,
     /// Relabelling worker threads.
@@ -31,6 +33,7 @@ impl ShardConfig {
         ShardConfig {
             run,
             shard_id,
+            agent: 0,
             data_dir: None,
             workers: DEFAULT_WORKERS,
             limits: Limits::default(),
@@ -44,7 +47,31 @@ impl ShardConfig {
         self
     }
 
-    /// This shard's share of `replay.capacity` (the capacity is over all shards).
+    /// The configuration of agent `agent`'s table of this shard: in a run of
+    /// several agents each table keeps its log in `DATA_DIR/agent-<g>` (a
+    /// one-agent run's log stays in `DATA_DIR` itself).
+    pub fn table(&self, agent: u32) -> ShardConfig {
+        let grouped = self.run.run().agents > 1;
+        ShardConfig {
+            agent,
+            data_dir: self.data_dir.as_ref().map(|d| {
+                if grouped {
+                    d.join(format!("agent-{agent}"))
+                } else {
+                    d.clone()
+                }
+            }),
+            ..self.clone()
+        }
+    }
+
+    /// Seed of this table's relabelling draws: its agent's seed (`run.seed + agent`).
+    pub fn seed(&self) -> u64 {
+        self.run.run().agent_seed(self.agent as usize)
+    }
+
+    /// This shard's share of `replay.capacity` (the capacity is over all shards,
+    /// and every agent's table has the whole of it).
     pub fn shard_capacity(&self) -> usize {
         let shards = self.run.cluster().replay_shards.max(1);
         (self.run.replay().capacity / shards).max(1)
@@ -58,6 +85,15 @@ impl ShardConfig {
                 reason: format!(
                     "shard {} does not exist: cluster.replay_shards is {shards}",
                     self.shard_id
+                ),
+            });
+        }
+        if self.agent as usize >= self.run.run().agents {
+            return Err(Error::Config {
+                reason: format!(
+                    "table of agent {} does not exist: run.agents is {}",
+                    self.agent,
+                    self.run.run().agents
                 ),
             });
         }

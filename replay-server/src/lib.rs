@@ -24,6 +24,7 @@ pub mod shard;
 pub mod snapshot;
 pub mod stats;
 pub mod store;
+pub mod tables;
 #[cfg(test)]
 mod tests;
 pub mod validate;
@@ -32,6 +33,7 @@ mod workers;
 
 pub use config::ShardConfig;
 pub use error::{Error, Result};
-pub use server::{MAX_MESSAGE_BYTES, SERVICE_NAME, run, serve};
+pub use server::{MAX_MESSAGE_BYTES, SERVICE_NAME, run, serve, serve_tables};
 pub use service::ReplayService;
 pub use shard::{InsertResult, Outcome, Shard};
+pub use tables::Tables;

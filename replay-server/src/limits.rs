@@ -44,7 +44,7 @@ pub struct Limits {
     pub max_id_bytes: usize,
     /// Most distinct actor ids with idempotency keys; an episode from one more is refused.
     pub max_actor_ids: usize,
-    /// Most sample streams open at once.
+    /// Most sample streams open at once on one agent's table.
     pub max_sample_streams: usize,
     /// Largest `SampleRequest.batch_size`.
     pub max_sample_batch: u32,

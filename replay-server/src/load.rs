@@ -118,6 +118,7 @@ pub fn synthetic_episode(
         success: false,
         env_steps: (sequence + 1) * t as u64,
         terminated: false,
+        agent: 0,
     })
 }
 

@@ -58,7 +58,7 @@ struct LimitArgs {
     /// Most distinct actor ids the shard keeps idempotency keys for.
     #[arg(long, default_value_t = limits::DEFAULT_MAX_ACTOR_IDS)]
     max_actor_ids: usize,
-    /// Most sample streams open at once.
+    /// Most sample streams open at once on each agent's table (the only one of a one-agent run).
     #[arg(long, default_value_t = limits::DEFAULT_MAX_SAMPLE_STREAMS)]
     max_sample_streams: usize,
     /// Largest batch one Sample request may ask for, in rows.

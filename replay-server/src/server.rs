@@ -1,9 +1,10 @@
-//! `run`: opens (restores) the shard and serves Replay, gRPC health and reflection on a bound listener until shutdown.
+//! `run`: opens (restores) the shard's tables (one per agent) and serves Replay, gRPC health and reflection on a bound listener until shutdown.
 
 use crate::config::ShardConfig;
 use crate::error::{Error, Result};
 use crate::service::ReplayService;
 use crate::shard::Shard;
+use crate::tables::Tables;
 use crate::workers::Workers;
 use l2e_core::config::Fsync;
 use l2e_proto::v1::replay_server::ReplayServer;
@@ -30,56 +31,74 @@ pub async fn run(
     listener: TcpListener,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<()> {
-    let shard = tokio::task::spawn_blocking(move || Shard::open(config))
+    let tables = tokio::task::spawn_blocking(move || Tables::open(config))
         .await
         .map_err(|e| Error::internal(e.to_string()))??;
-    serve(Arc::new(shard), listener, shutdown).await
+    serve_tables(tables, listener, shutdown).await
 }
 
-/// Serves an already opened shard as [`run`] does (benchmarks and tests
-/// that prepare the shard in process first).
+/// Serves an already opened shard (a one-agent run's only table) as [`run`]
+/// does (benchmarks and tests that prepare the shard in process first).
 pub async fn serve(
     shard: Arc<Shard>,
     listener: TcpListener,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<()> {
+    serve_tables(Tables::from_shards(vec![shard]), listener, shutdown).await
+}
+
+/// Runs `f` on every table, off the runtime; the first failure is returned.
+async fn each_table(tables: &Tables, f: fn(&Shard) -> Result<()>) -> Result<()> {
+    for t in tables.iter() {
+        let t = t.clone();
+        tokio::task::spawn_blocking(move || f(&t))
+            .await
+            .map_err(|e| Error::internal(e.to_string()))??;
+    }
+    Ok(())
+}
+
+/// Every `period`, runs `f` on every table (the log's fsync, the snapshot), logging failures as `what`.
+fn every(
+    tables: &Tables,
+    period: Duration,
+    what: &'static str,
+    f: fn(&Shard) -> Result<()>,
+) -> tokio::task::JoinHandle<()> {
+    let tables = tables.clone();
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(period);
+        tick.tick().await;
+        loop {
+            tick.tick().await;
+            if let Err(e) = each_table(&tables, f).await {
+                warn!(error = %e, "{what} failed");
+            }
+        }
+    })
+}
+
+/// Serves every agent's table of a shard as [`run`] does.
+pub async fn serve_tables(
+    tables: Tables,
+    listener: TcpListener,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<()> {
     let addr = listener.local_addr()?;
+    let shard = tables.first().clone();
     let workers = Arc::new(Workers::new(shard.config().workers)?);
     let fsync = shard.config().run.replay().fsync;
     let interval = Duration::from_millis(shard.config().run.replay().fsync_interval_ms.max(1));
-    let service = ReplayService::new(shard.clone(), workers);
+    let service = ReplayService::with_tables(tables.clone(), workers);
     let (reporter, health, reflection, reflection_v1alpha) =
         l2e_proto::serve::health_and_reflection(SERVICE_NAME).await?;
-    let syncer = (shard.is_durable() && fsync == Fsync::Interval).then(|| {
-        let shard = shard.clone();
-        tokio::spawn(async move {
-            let mut tick = tokio::time::interval(interval);
-            loop {
-                tick.tick().await;
-                let s = shard.clone();
-                match tokio::task::spawn_blocking(move || s.sync()).await {
-                    Ok(Ok(())) => {}
-                    Ok(Err(e)) => warn!(error = %e, "fsync of the log failed"),
-                    Err(_) => break,
-                }
-            }
-        })
-    });
+    let durable = shard.is_durable();
+    let syncer = (durable && fsync == Fsync::Interval)
+        .then(|| every(&tables, interval, "fsync of the log", Shard::sync));
     let snap_every = shard.config().run.replay().snapshot_interval_s;
-    let snapshotter = (shard.is_durable() && snap_every > 0).then(|| {
-        let shard = shard.clone();
-        tokio::spawn(async move {
-            let mut tick = tokio::time::interval(Duration::from_secs(snap_every));
-            tick.tick().await;
-            loop {
-                tick.tick().await;
-                let s = shard.clone();
-                match tokio::task::spawn_blocking(move || s.snapshot()).await {
-                    Ok(Ok(_)) => {}
-                    Ok(Err(e)) => warn!(error = %e, "snapshot failed"),
-                    Err(_) => break,
-                }
-            }
+    let snapshotter = (durable && snap_every > 0).then(|| {
+        every(&tables, Duration::from_secs(snap_every), "snapshot", |s| {
+            s.snapshot().map(|_| ())
         })
     });
     let shutdown = async move {
@@ -92,8 +111,9 @@ pub async fn serve(
     info!(
         %addr,
         shard = shard_id,
+        agents = tables.len(),
         %strategy,
-        durable = shard.is_durable(),
+        durable,
         tls = security.tls.is_some(),
         token = security.token.is_some(),
         "replay shard serving"
@@ -115,15 +135,13 @@ pub async fn serve(
         task.abort();
     }
     // a final snapshot makes the next start fast; the log is complete without it
-    let s = shard.clone();
-    tokio::task::spawn_blocking(move || {
+    each_table(&tables, |s| {
         s.snapshot().map(|_| ()).or_else(|e| {
             warn!(error = %e, "final snapshot failed; the log is flushed instead");
             s.sync()
         })
     })
-    .await
-    .map_err(|e| Error::internal(e.to_string()))??;
+    .await?;
     served?;
     info!(shard = shard_id, "replay shard stopped");
     Ok(())

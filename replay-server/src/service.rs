@@ -1,8 +1,10 @@
-//! The `l2e.v1.Replay` gRPC service: ordered acked insert streams, paced sample streams and Status.
+//! The `l2e.v1.Replay` gRPC service: ordered acked insert streams, paced sample streams and Status, each on the table of the agent it names.
 
+use crate::config::ShardConfig;
 use crate::error::Error;
 use crate::shard::{Outcome, Shard};
 use crate::store::Batch;
+use crate::tables::Tables;
 use crate::workers::Workers;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_server::Replay;
@@ -20,14 +22,14 @@ use tracing::{debug, instrument, warn};
 /// Episodes of one insert stream in flight at once (relabelling or committing).
 pub const INSERT_IN_FLIGHT: usize = 8;
 
-/// The Replay service of one shard.
+/// The Replay service of one shard (every agent's table of it).
 #[derive(Debug, Clone)]
 pub struct ReplayService {
-    shard: Arc<Shard>,
+    tables: Tables,
     workers: Arc<Workers>,
     started: Instant,
-    /// Sample streams open now (bounded by `--max-sample-streams`).
-    sample_streams: Arc<AtomicUsize>,
+    /// Sample streams open now on each agent's table (each bounded by `--max-sample-streams`).
+    sample_streams: Arc<[Arc<AtomicUsize>]>,
 }
 
 /// One open sample stream's place under `--max-sample-streams`, given back when the stream ends.
@@ -57,19 +59,31 @@ impl Drop for StreamSlot {
 type AckResult = Result<pb::InsertAck, Status>;
 
 impl ReplayService {
-    /// Serves `shard`, relabelling on `workers`.
+    /// Serves `shard` (a one-agent run's only table), relabelling on `workers`.
     pub fn new(shard: Arc<Shard>, workers: Arc<Workers>) -> Self {
+        Self::with_tables(Tables::from_shards(vec![shard]), workers)
+    }
+
+    /// Serves every agent's table of a shard, relabelling on `workers`.
+    pub fn with_tables(tables: Tables, workers: Arc<Workers>) -> Self {
         ReplayService {
-            shard,
+            tables: tables.clone(),
             workers,
             started: Instant::now(),
-            sample_streams: Arc::new(AtomicUsize::new(0)),
+            sample_streams: (0..tables.len())
+                .map(|_| Arc::new(AtomicUsize::new(0)))
+                .collect(),
         }
     }
 
-    /// The shard.
+    /// Agent 0's table (the only one of a one-agent run).
     pub fn shard(&self) -> &Arc<Shard> {
-        &self.shard
+        self.tables.first()
+    }
+
+    /// Every agent's table.
+    pub fn tables(&self) -> &Tables {
+        &self.tables
     }
 
     fn ack(
@@ -98,7 +112,13 @@ impl ReplayService {
     /// Submits one episode after the rate limiter lets it go; the receiver yields its ack.
     /// An episode refused on arrival is answered at once and leaves nothing behind.
     async fn submit(&self, ep: pb::Episode) -> oneshot::Receiver<AckResult> {
-        let shard = self.shard.clone();
+        let shard = match self.tables.get(ep.agent, "Episode.agent") {
+            Ok(s) => s.clone(),
+            Err(e) => {
+                self.shard().stats.reject(&e);
+                return ready(self.rejected(ep.actor_id, ep.sequence, e));
+            }
+        };
         let steps = u64::from(ep.steps);
         let arrival = match shard.arrive(&ep) {
             Ok(a) => a,
@@ -127,15 +147,16 @@ impl ReplayService {
     /// (already counted). A refused actor id is not echoed back (it may be
     /// the oversized part).
     fn rejected(&self, actor_id: String, sequence: u64, e: Error) -> AckResult {
-        let id_ok = actor_id.len() <= self.shard.config().limits.max_id_bytes;
+        let shard = self.shard();
+        let id_ok = actor_id.len() <= shard.config().limits.max_id_bytes;
         Self::ack(
-            &self.shard,
+            shard,
             if id_ok { actor_id } else { String::new() },
             sequence,
             Ok(crate::InsertResult {
                 outcome: Outcome::Rejected(e),
-                stored_episodes: self.shard.stats.stored_episodes(),
-                stored_transitions: self.shard.stats.stored_real(),
+                stored_episodes: shard.stats.stored_episodes(),
+                stored_transitions: shard.stats.stored_real(),
             }),
         )
     }
@@ -147,7 +168,7 @@ impl ReplayService {
         &self,
         input: &mut Streaming<pb::InsertEpisodesRequest>,
     ) -> Result<Option<pb::InsertEpisodesRequest>, Status> {
-        let idle = self.shard.config().limits.idle_timeout;
+        let idle = self.shard().config().limits.idle_timeout;
         match tokio::time::timeout(idle, input.message()).await {
             Err(_) => Err(Error::exhausted(
                 "InsertEpisodes",
@@ -214,18 +235,13 @@ async fn sample_stream(
             place.send(Err(e.into()));
             break;
         }
-        place.send(Ok(take_batch(
-            &mut buf,
-            rows,
-            shard.config().shard_id,
-            index,
-        )));
+        place.send(Ok(take_batch(&mut buf, rows, shard.config(), index)));
         index += 1;
     }
 }
 
 /// The protocol batch of a drawn one, its columns moved out.
-fn take_batch(buf: &mut Batch, rows: u32, shard_id: u32, index: u64) -> pb::SampleBatch {
+fn take_batch(buf: &mut Batch, rows: u32, table: &ShardConfig, index: u64) -> pb::SampleBatch {
     pb::SampleBatch {
         batch_size: rows,
         obs_dim: buf.obs_dim as u32,
@@ -235,9 +251,10 @@ fn take_batch(buf: &mut Batch, rows: u32, shard_id: u32, index: u64) -> pb::Samp
         reward: std::mem::take(&mut buf.reward).into(),
         next_obs: std::mem::take(&mut buf.next_obs).into(),
         done: std::mem::take(&mut buf.done).into(),
-        shard_id,
+        shard_id: table.shard_id,
         batch_index: index,
         relabelled: buf.relabelled as u32,
+        agent: table.agent,
     }
 }
 
@@ -255,7 +272,7 @@ impl Replay for ReplayService {
     /// Acknowledges every episode in order, each once it is stored (and
     /// logged), a duplicate, or rejected; a bad episode gets a REJECTED ack
     /// naming the field and the stream goes on.
-    #[instrument(skip_all, fields(shard = self.shard.config().shard_id))]
+    #[instrument(skip_all, fields(shard = self.shard().config().shard_id))]
     async fn insert_episodes(
         &self,
         request: Request<Streaming<pb::InsertEpisodesRequest>>,
@@ -272,7 +289,7 @@ impl Replay for ReplayService {
                     }
                     Ok(Some(pb::InsertEpisodesRequest { episode: None })) => {
                         let missing = Error::invalid("InsertEpisodesRequest.episode", "is missing");
-                        this.shard.stats.reject(&missing);
+                        this.shard().stats.reject(&missing);
                         ready(this.rejected(String::new(), 0, missing))
                     }
                     Ok(None) => break,
@@ -304,18 +321,19 @@ impl Replay for ReplayService {
     /// Streams batches drawn uniformly over all stored transitions, once the
     /// shard has stored `max(min_size, replay.min_size)` environment steps, paced
     /// by the rate limiter.
-    #[instrument(skip_all, fields(shard = self.shard.config().shard_id, batch_size, seed))]
+    #[instrument(skip_all, fields(shard = self.shard().config().shard_id, agent, batch_size, seed))]
     async fn sample(
         &self,
         request: Request<pb::SampleRequest>,
     ) -> Result<Response<Self::SampleStream>, Status> {
         let req = request.into_inner();
+        let shard = self.tables.get(req.agent, "SampleRequest.agent")?.clone();
         let rows = if req.batch_size == 0 {
-            self.shard.config().run.replay().batch_size as u32
+            shard.config().run.replay().batch_size as u32
         } else {
             req.batch_size
         };
-        let limits = &self.shard.config().limits;
+        let limits = &shard.config().limits;
         if rows > limits.max_sample_batch {
             return Err(Error::exhausted(
                 "SampleRequest.batch_size",
@@ -325,31 +343,34 @@ impl Replay for ReplayService {
             )
             .into());
         }
-        let layout = self.shard.layout();
+        let layout = shard.layout();
         let bytes =
             crate::limits::batch_bytes(rows as usize, layout.row_width(), layout.action_dim);
         let prefetch = limits.sample_prefetch(bytes)?;
-        let slot = StreamSlot::take(&self.sample_streams, limits.max_sample_streams)?;
+        let open = &self.sample_streams[req.agent as usize];
+        let slot = StreamSlot::take(open, limits.max_sample_streams)?;
+        tracing::Span::current().record("agent", req.agent);
         tracing::Span::current().record("batch_size", rows);
         tracing::Span::current().record("seed", req.seed);
         let (tx, rx) = mpsc::channel(prefetch);
-        tokio::spawn(sample_stream(self.shard.clone(), req, rows, tx, slot));
+        tokio::spawn(sample_stream(shard, req, rows, tx, slot));
         Ok(Response::new(ReceiverStream::new(rx)))
     }
 
-    #[instrument(skip_all, fields(shard = self.shard.config().shard_id))]
+    #[instrument(skip_all, fields(shard = self.shard().config().shard_id))]
     async fn status(
         &self,
         request: Request<pb::StatusRequest>,
     ) -> Result<Response<pb::Status>, Status> {
-        let shard = self.shard.clone();
+        let tables = self.tables.clone();
         let uptime = self.started.elapsed().as_secs_f64();
         let actor = request.into_inner().actor_id;
-        shard
+        tables
+            .first()
             .config()
             .limits
             .check_id("StatusRequest.actor_id", &actor)?;
-        let status = tokio::task::spawn_blocking(move || shard.status(uptime, &actor))
+        let status = tokio::task::spawn_blocking(move || tables.status(uptime, &actor))
             .await
             .map_err(|e| Status::internal(e.to_string()))?;
         Ok(Response::new(status))

@@ -234,6 +234,8 @@ impl Stats {
             strategy: strategy.to_string(),
             actor_next_sequence: actors.next_sequence,
             actors_known: actors.known,
+            agent: 0,
+            tables: Vec::new(),
         };
         let mem = store.memory();
         let waits = self.limiter.waits();

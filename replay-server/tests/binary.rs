@@ -104,6 +104,7 @@ async fn concurrent_inserters_and_one_sampler() {
                 num_batches: 40,
                 seed: 7,
                 min_size: 0,
+                agent: 0,
             })
             .await
             .unwrap()
@@ -238,6 +239,7 @@ async fn sigkill_during_inserts_loses_no_acknowledged_episode() {
             num_batches: 20,
             seed: 3,
             min_size: 0,
+            agent: 0,
         })
         .await
         .unwrap()
@@ -305,6 +307,7 @@ async fn rate_limiter_keeps_the_ratio_within_tolerance() {
                 num_batches: 0,
                 seed: 1,
                 min_size: 0,
+                agent: 0,
             })
             .await
             .unwrap()

@@ -141,6 +141,7 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
             num_batches: 2,
             seed: 3,
             min_size: 0,
+            agent: 0,
         })
         .await
         .unwrap()

@@ -4,6 +4,7 @@ use std::sync::Mutex;
 
 use l2e_actor::policy::Policy;
 use l2e_learner::bench::bench_settings;
+use l2e_learner::checkpoint::policy_file;
 use l2e_learner::{Batch, Sac, SacSettings};
 use tch::{Device, Tensor};
 
@@ -192,4 +193,76 @@ fn groups_refuse_what_they_cannot_do() {
     assert!(group.agent_policy_safetensors(2).is_err());
     assert!(group.policy_safetensors().is_err());
     assert!(build(|| Sac::new_group(s.clone(), 1)).is_err());
+}
+
+#[test]
+fn a_group_checkpoint_resumes_every_agent_bit_for_bit() {
+    let s = settings(true);
+    let batches = |k: usize| {
+        (0..AGENTS)
+            .map(|g| batch(&s, g, k, None))
+            .collect::<Vec<_>>()
+    };
+    let mut run = build(|| Sac::new_group(s.clone(), AGENTS).unwrap());
+    for k in 0..5 {
+        run.update_group(&batches(k)).unwrap();
+    }
+    let dir = tempfile::tempdir().unwrap();
+    run.save_checkpoint(dir.path()).unwrap();
+    // beside the checkpoint: each agent's policy, the file a single learner writes
+    assert!(!dir.path().join(policy_file(1, 0)).exists());
+    for g in 0..AGENTS {
+        let file = dir.path().join(policy_file(AGENTS, g));
+        let bytes = std::fs::read(&file).unwrap();
+        let want = run.agent_policy_safetensors(g).unwrap();
+        assert!(
+            same_safetensors(&bytes, &want),
+            "{} is not agent {g}'s policy",
+            file.display()
+        );
+        let policy = Policy::from_safetensors(&bytes).unwrap();
+        assert_eq!(policy.version(), 5);
+    }
+    let mut resumed = build(|| Sac::new_group(s.clone(), AGENTS).unwrap());
+    resumed.load_checkpoint(dir.path()).unwrap();
+    assert_eq!(resumed.steps(), 5);
+    for k in 5..8 {
+        run.update_group(&batches(k)).unwrap();
+        resumed.update_group(&batches(k)).unwrap();
+    }
+    for g in 0..AGENTS {
+        let (d, name) = relative_difference(&params(&resumed, Some(g)), &params(&run, Some(g)));
+        assert_eq!(d, 0.0, "agent {g} differs after resuming: {name} by {d:e}");
+    }
+    assert_eq!(resumed.ent_coefs(), run.ent_coefs());
+    // a checkpoint of another group size, or of one agent, is refused
+    let mut other = build(|| Sac::new_group(s.clone(), AGENTS - 1).unwrap());
+    let e = other.load_checkpoint(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("agents="), "{e}");
+    let mut single = build(|| Sac::new(s.clone()).unwrap());
+    assert!(single.load_checkpoint(dir.path()).is_err());
+}
+
+/// Whether two safetensors files hold the same tensors and metadata (the
+/// header's key order is not part of the contract).
+fn same_safetensors(a: &[u8], b: &[u8]) -> bool {
+    use safetensors::SafeTensors;
+    let (ta, tb) = (
+        SafeTensors::deserialize(a).unwrap(),
+        SafeTensors::deserialize(b).unwrap(),
+    );
+    let (ma, mb) = (
+        SafeTensors::read_metadata(a).unwrap().1,
+        SafeTensors::read_metadata(b).unwrap().1,
+    );
+    let mut names = ta.names();
+    names.sort();
+    let mut other = tb.names();
+    other.sort();
+    ma.metadata() == mb.metadata()
+        && names == other
+        && names.iter().all(|n| {
+            let (x, y) = (ta.tensor(n).unwrap(), tb.tensor(n).unwrap());
+            x.shape() == y.shape() && x.dtype() == y.dtype() && x.data() == y.data()
+        })
 }

@@ -362,6 +362,7 @@ fn plan_conditioned_policy_learns_the_maze() -> Result<()> {
                     success,
                     env_steps,
                     terminated: false,
+                    agent: 0,
                 };
                 sequence += 1;
                 let result = shard.insert_blocking(episode)?;

@@ -85,6 +85,9 @@ pub struct ActorConfig {
     /// ([`ActorConfig::shard`]). Replicas with ordinals (a StatefulSet) set
     /// `ordinal % K` so that shards get actors evenly.
     pub shard: Option<usize>,
+    /// The agent of the run's group this actor runs (0 to `run.agents - 1`):
+    /// its weights, its episodes' table and its seeds (`run.seed + agent`).
+    pub agent: u32,
     /// Where weights come from.
     pub weights: WeightsSource,
     /// Training actor or evaluator.
@@ -121,6 +124,7 @@ impl ActorConfig {
             planner: planner.into(),
             replay,
             shard: None,
+            agent: 0,
             weights: WeightsSource::Shm,
             mode: Mode::Train,
             max_env_steps: None,
@@ -137,6 +141,13 @@ impl ActorConfig {
     pub fn shard(&self) -> usize {
         self.shard
             .unwrap_or_else(|| crate::runtime::keys::shard_for(&self.actor_id, self.replay.len()))
+    }
+
+    /// The seed of everything random this actor does: its agent's seed
+    /// (`run.seed + agent`), so that agent `g` of a group explores and is
+    /// evaluated as a one-agent run of seed `run.seed + g` would be.
+    pub fn seed(&self) -> u64 {
+        self.run.run().agent_seed(self.agent as usize)
     }
 
     /// Whether this is an evaluator.
@@ -174,6 +185,16 @@ impl ActorConfig {
                 format!(
                     "{k} is not a shard of --replay ({} endpoints)",
                     self.replay.len()
+                ),
+            ));
+        }
+        if self.agent as usize >= self.run.run().agents {
+            return Err(Error::invalid(
+                "agent",
+                format!(
+                    "{} is not an agent of the run (run.agents is {})",
+                    self.agent,
+                    self.run.run().agents
                 ),
             ));
         }

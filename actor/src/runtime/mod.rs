@@ -119,6 +119,7 @@ impl Actor {
             config_digest: config.run.digest(),
             scenario: config.run.scenario().name().to_owned(),
             shard,
+            agent: config.agent,
         };
         let agent = AgentService::new(counters.clone(), identity);
         let (reporter, health, reflection, reflection_v1alpha) =
@@ -151,7 +152,7 @@ impl Actor {
         );
 
         // Retries of this actor's clients wait apart from other actors'.
-        let jitter_seed = l2e_proto::backoff::seed_of(config.run.run().seed, &config.instance());
+        let jitter_seed = l2e_proto::backoff::seed_of(config.seed(), &config.instance());
         // Episode streaming (training actors only).
         let spool = (!config.is_evaluator())
             .then(|| Arc::new(Spool::new(config.spool_episodes, counters.clone())));
@@ -171,6 +172,7 @@ impl Actor {
         let subscription = match &config.weights {
             WeightsSource::Grpc(endpoint) => Some(tokio::spawn(weights::run_grpc_subscription(
                 endpoint.clone(),
+                config.agent,
                 slot.clone(),
                 config.rpc_timeout,
                 stop.clone(),

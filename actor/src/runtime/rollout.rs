@@ -123,8 +123,8 @@ impl<E: Env> Rollout<E> {
         let config = ctx.config.clone();
         let run = &config.run;
         batch.set_parallel(config.parallel_envs);
-        let feed = Feed::open(&config.weights, &run.run().name, &ctx.slot)?;
-        let seeds = Seeds::new(run.run().seed, &config.actor_id);
+        let feed = Feed::open(&config.weights, &run.run().name, config.agent, &ctx.slot)?;
+        let seeds = Seeds::new(config.seed(), &config.actor_id);
         let scenario = run.scenario();
         let m = batch.len();
         let ad = scenario.action_dim();
@@ -534,6 +534,7 @@ impl<E: Env> Rollout<E> {
             success: rec.success,
             env_steps,
             terminated: false,
+            agent: self.ctx.config.agent,
         }
     }
 
@@ -566,6 +567,8 @@ impl<E: Env> Rollout<E> {
     fn evaluate_loop(&mut self, curve: &std::path::Path) -> Result<()> {
         let config = self.ctx.config.clone();
         let interval = config.run.run().eval_interval;
+        // in a group, the steps of this evaluator's agent's tables only
+        let agent = (config.run.run().agents > 1).then_some(config.agent);
         let mut shards = ShardCounter::new(
             config.replay.clone(),
             config.rpc_timeout,
@@ -579,7 +582,7 @@ impl<E: Env> Rollout<E> {
             let stop = self.ctx.stop.clone();
             let steps = self.ctx.handle.block_on(async {
                 tokio::select! {
-                    s = shards.env_steps(self.steps as u64) => Ok(s),
+                    s = shards.env_steps(self.steps as u64, agent) => Ok(s),
                     () = stop.raised() => Err(Error::Stopped),
                 }
             })?;
@@ -597,6 +600,7 @@ impl<E: Env> Rollout<E> {
                         mean_return,
                         weight_version: if self.learned() { self.version } else { 0 },
                         wall_time_s: started.elapsed().as_secs_f64(),
+                        agent: config.agent,
                     };
                     append_row(curve, &row)?;
                     let c = &self.ctx.counters;

@@ -32,9 +32,14 @@ impl ShardCounter {
     /// Environment steps collected so far: the sum over shards of the real
     /// transitions each inserted (its `env_steps` Status counter), or, from a
     /// shard that does not report it, episodes inserted times `episode_len`
-    /// (training episodes always run the full length). `None` when a shard
-    /// cannot be asked now.
-    pub async fn env_steps(&mut self, episode_len: u64) -> Option<u64> {
+    /// (training episodes always run the full length). With `agent`, the
+    /// steps of that agent's tables only (a run of several agents). `None`
+    /// when a shard cannot be asked now.
+    pub async fn env_steps(&mut self, episode_len: u64, agent: Option<u32>) -> Option<u64> {
+        let key = agent.map_or_else(
+            || "env_steps".to_owned(),
+            l2e_proto::agent_env_steps_counter,
+        );
         let mut total = 0u64;
         for (i, endpoint) in self.endpoints.iter().enumerate() {
             let status = match ask(
@@ -58,9 +63,10 @@ impl ShardCounter {
             };
             match status.detail {
                 Some(pb::status::Detail::Replay(r)) => {
-                    total += match status.counters.get("env_steps") {
+                    let table = agent.and_then(|g| r.tables.get(g as usize)).unwrap_or(&r);
+                    total += match status.counters.get(&key) {
                         Some(&v) if v.is_finite() && v >= 0.0 => v as u64,
-                        _ => r.episodes_inserted * episode_len,
+                        _ => table.episodes_inserted * episode_len,
                     }
                 }
                 _ => {

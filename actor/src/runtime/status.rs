@@ -141,6 +141,8 @@ pub struct Identity {
     pub scenario: String,
     /// Index of the shard the actor streams to.
     pub shard: usize,
+    /// The agent of the run's group the actor runs.
+    pub agent: u32,
 }
 
 /// The `l2e.v1.Agent` service of one actor.
@@ -216,6 +218,7 @@ impl AgentService {
             evaluations: c.evaluations.load(Relaxed),
             last_evaluation_success_rate: c.last_eval_success.get(),
             last_evaluation_env_steps: c.last_eval_env_steps.load(Relaxed),
+            agent: id.agent,
         };
         let u = |a: &AtomicU64| a.load(Relaxed) as f64;
         let counters: HashMap<String, f64> = [
@@ -257,6 +260,7 @@ impl AgentService {
         let labels = HashMap::from([
             ("scenario".to_owned(), id.scenario.clone()),
             ("shard".to_owned(), id.shard.to_string()),
+            ("agent".to_owned(), id.agent.to_string()),
         ]);
         pb::Status {
             role: if id.evaluator {

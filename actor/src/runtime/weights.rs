@@ -5,7 +5,7 @@ use crate::policy::Policy;
 use crate::runtime::config::WeightsSource;
 use crate::runtime::spool::{MAX_MESSAGE_BYTES, connect_channel};
 use crate::runtime::stop::Stop;
-use l2e_core::weights_bus::{WeightsSubscriber, service_name};
+use l2e_core::weights_bus::{WeightsSubscriber, agent_service, service_name};
 use l2e_proto::backoff::Backoff;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::learner_client::LearnerClient;
@@ -41,10 +41,10 @@ pub enum Feed {
 impl Feed {
     /// The feed of a source; `slot` is the one a gRPC subscription fills.
     /// Runs on the rollout thread (the iceoryx2 node belongs to it).
-    pub fn open(source: &WeightsSource, run_name: &str, slot: &Slot) -> Result<Feed> {
+    pub fn open(source: &WeightsSource, run_name: &str, agent: u32, slot: &Slot) -> Result<Feed> {
         Ok(match source {
             WeightsSource::Shm => {
-                let service = service_name(run_name);
+                let service = agent_service(&service_name(run_name), agent as usize);
                 let sub = WeightsSubscriber::open(&service).map_err(|e| Error::Weights {
                     reason: e.to_string(),
                 })?;
@@ -96,6 +96,7 @@ impl Feed {
 /// Reconnects with backoff; each new stream asks for the latest version at once.
 pub async fn run_grpc_subscription(
     endpoint: String,
+    agent: u32,
     slot: Slot,
     timeout: Duration,
     stop: Stop,
@@ -111,7 +112,10 @@ pub async fn run_grpc_subscription(
             let mut client =
                 LearnerClient::new(channel).max_decoding_message_size(MAX_MESSAGE_BYTES);
             let mut stream = client
-                .subscribe_weights(pb::SubscribeWeightsRequest { after_version: 0 })
+                .subscribe_weights(pb::SubscribeWeightsRequest {
+                    after_version: 0,
+                    agent,
+                })
                 .await
                 .map_err(|s| Error::rpc("learner", &s))?
                 .into_inner();

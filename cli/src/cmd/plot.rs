@@ -12,7 +12,9 @@ pub struct PlotArgs {
     /// Output PNG; default: curve.png in the run directory for one run, plot.png here for several.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Treat the runs as seeds of one experiment: mean and standard-error band.
+    /// Treat the runs as seeds of one experiment: mean and standard-error band
+    /// (the agents of a run of several agents count as its seeds; one such run
+    /// is drawn so without the flag).
     #[arg(long)]
     mean: bool,
     /// Title of the plot; default: the run's name, or "learning curves".
@@ -49,13 +51,14 @@ fn locate(arg: &Path) -> (PathBuf, String) {
     }
 }
 
+/// Every run of `args`, a run of several agents as one run per agent.
 fn read_runs(args: &[PathBuf]) -> plot::Result<Vec<(String, Curve)>> {
-    args.iter()
-        .map(|arg| {
-            let (path, name) = locate(arg);
-            Ok((name, plot::read_curve(&path)?))
-        })
-        .collect()
+    let mut runs = Vec::new();
+    for arg in args {
+        let (path, name) = locate(arg);
+        runs.extend(plot::agent_runs(&name, plot::read_curve(&path)?));
+    }
+    Ok(runs)
 }
 
 /// Draws the plot and returns where it was written.
@@ -90,7 +93,8 @@ pub fn run(args: &PlotArgs) -> plot::Result<PathBuf> {
         None => "learning curves".to_owned(),
     };
     if groups.is_empty() {
-        plot::render_png(&runs, args.mean, &out, &title)?;
+        let one_group_run = args.runs.len() == 1 && runs.len() > 1;
+        plot::render_png(&runs, args.mean || one_group_run, &out, &title)?;
     } else {
         let mut series = Vec::with_capacity(groups.len() + runs.len());
         if args.mean && !runs.is_empty() {

@@ -153,9 +153,26 @@ fn row(endpoint: &str, s: &pb::Status, health: &str) -> serde_json::Value {
                 "shard_lag_seconds".into(),
                 serde_json::json!(l.shard_lag_seconds),
             );
+            if !l.agents.is_empty() {
+                // a group's progress, agent by agent
+                let agents: Vec<_> = l
+                    .agents
+                    .iter()
+                    .map(|a| {
+                        serde_json::json!({
+                            "agent": a.agent,
+                            "critic_loss": a.critic_loss,
+                            "actor_loss": a.actor_loss,
+                            "entropy_coefficient": a.entropy_coefficient,
+                        })
+                    })
+                    .collect();
+                map.insert("agents".into(), serde_json::json!(agents));
+            }
         }
         Some(pb::status::Detail::Actor(a)) => {
             map.insert("actor_id".into(), serde_json::json!(a.actor_id));
+            map.insert("agent".into(), serde_json::json!(a.agent));
         }
         _ => {}
     }

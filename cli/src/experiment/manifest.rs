@@ -9,13 +9,16 @@ use std::path::{Path, PathBuf};
 pub const MANIFEST_VERSION: u32 = 1;
 
 /// Run keys the runner owns: a manifest may not set them (the runner writes
-/// them per run so that runs never share a seed, a name or a budget).
-const RUNNER_KEYS: [&str; 5] = [
+/// them per run so that runs never share a seed, a name or a budget; a scale's
+/// `agents_per_run` sets `run.agents`, and the report counts each agent of a
+/// run as one seed).
+const RUNNER_KEYS: [&str; 6] = [
     "run.seed",
     "run.name",
     "run.max_env_steps",
     "run.eval_interval",
     "run.eval_episodes",
+    "run.agents",
 ];
 
 /// A manifest error: the field that is wrong and why (the CLI exits 2).
@@ -75,6 +78,10 @@ pub struct Arm {
     pub vae: Option<VaeTraining>,
 }
 
+fn one() -> usize {
+    1
+}
+
 fn default_kind() -> ArmKind {
     ArmKind::Train
 }
@@ -100,6 +107,11 @@ pub struct Scale {
     /// First seed (default 0); seeds are `first_seed .. first_seed + seeds`.
     #[serde(default)]
     pub first_seed: u64,
+    /// Seeds of a learning arm trained together as one agent group (`run.agents`)
+    /// by one cluster (default 1: a cluster per seed). Each agent is still an
+    /// independent seed; the report counts it as one.
+    #[serde(default = "one")]
+    pub agents_per_run: usize,
     /// Environment transitions per learning run.
     pub max_env_steps: u64,
     /// Environment transitions between evaluations.
@@ -130,6 +142,21 @@ pub struct VaeTraining {
 }
 
 impl Scale {
+    /// The runs of an arm of `kind` over `seeds` seeds: (first seed, agents)
+    /// each. Learning arms pack `agents_per_run` consecutive seeds into one
+    /// run (the last run takes what is left); baselines run a seed each.
+    pub fn seed_groups(&self, kind: ArmKind, seeds: usize) -> Vec<(u64, usize)> {
+        let g = if kind == ArmKind::Train {
+            self.agents_per_run.max(1)
+        } else {
+            1
+        };
+        (0..seeds)
+            .step_by(g)
+            .map(|s| (self.first_seed + s as u64, g.min(seeds - s)))
+            .collect()
+    }
+
     /// Whether the arm `key` runs at this scale.
     pub fn runs_arm(&self, key: &str) -> bool {
         self.arms
@@ -199,8 +226,10 @@ pub struct Manifest {
 pub struct RunPlan {
     /// Index of the arm in the manifest.
     pub arm: usize,
-    /// The seed.
+    /// The seed (a group's first seed).
     pub seed: u64,
+    /// Agents trained by the run: seeds `seed .. seed + agents` (1 for baselines).
+    pub agents: usize,
     /// The config `l2e up` (or the baseline evaluation) gets.
     pub config: RunConfig,
 }
@@ -344,6 +373,18 @@ impl Manifest {
         if s.seeds == 0 {
             return Err(invalid(f("seeds"), "must be at least 1"));
         }
+        if !(1..=l2e_core::config::MAX_AGENTS).contains(&s.agents_per_run) {
+            return Err(invalid(
+                f("agents_per_run"),
+                format!("must be in 1..={}", l2e_core::config::MAX_AGENTS),
+            ));
+        }
+        if !s.seeds.is_multiple_of(s.agents_per_run) {
+            return Err(invalid(
+                f("seeds"),
+                format!("a multiple of agents_per_run ({})", s.agents_per_run),
+            ));
+        }
         if s.max_env_steps == 0 || s.eval_interval == 0 || s.eval_interval > s.max_env_steps {
             return Err(invalid(
                 f("eval_interval"),
@@ -410,18 +451,33 @@ impl Manifest {
         if seeds == 0 {
             return Err(invalid("--seeds", "must be at least 1"));
         }
+        if !seeds.is_multiple_of(scale.agents_per_run) {
+            // a group's size is fixed once it runs: more seeds later add whole groups
+            return Err(invalid(
+                "--seeds",
+                format!(
+                    "{seeds} is not a multiple of scale.{scale_name}.agents_per_run ({})",
+                    scale.agents_per_run
+                ),
+            ));
+        }
         let mut out = Vec::new();
         // seed-major: an experiment stopped half-way has every arm at the same seeds
         for s in 0..seeds as u64 {
+            let seed = scale.first_seed + s;
             for (i, arm) in self.arms.iter().enumerate() {
                 if !scale.runs_arm(&arm.key) {
                     continue;
                 }
-                let seed = scale.first_seed + s;
-                let config = self.resolve(i, arm, scale, seed, root, tag)?;
+                let groups = scale.seed_groups(arm.kind, seeds);
+                let Some(&(_, agents)) = groups.iter().find(|g| g.0 == seed) else {
+                    continue;
+                };
+                let config = self.resolve(i, arm, scale, (seed, agents), root, tag)?;
                 out.push(RunPlan {
                     arm: i,
                     seed,
+                    agents,
                     config,
                 });
             }
@@ -434,7 +490,7 @@ impl Manifest {
         i: usize,
         arm: &Arm,
         scale: &Scale,
-        seed: u64,
+        (seed, agents): (u64, usize),
         root: &Path,
         tag: &str,
     ) -> Result<RunConfig, ManifestError> {
@@ -462,6 +518,7 @@ impl Manifest {
             ("run.max_env_steps", scale.max_env_steps.to_string()),
             ("run.eval_interval", scale.eval_interval.to_string()),
             ("run.eval_episodes", self.eval_episodes.to_string()),
+            ("run.agents", agents.to_string()),
         ] {
             source
                 .set(k, &v)
@@ -541,6 +598,53 @@ reason = "fits"
         let paper = m.runs("paper", Some(1), Path::new(REPO), "x").unwrap();
         assert_eq!(paper.len(), 2);
         assert_ne!(paper[0].config.sac().net_arch, vec![32, 32]);
+    }
+
+    #[test]
+    fn agents_per_run_packs_a_learning_arms_seeds_into_agent_groups() {
+        // a plan-execution baseline beside the two learning arms: one run per seed
+        let text = tiny().replacen("seeds = 2\n", "seeds = 4\nagents_per_run = 2\n", 1)
+            + "[[arm]]\nkey = \"plan\"\nlabel = \"plan\"\nkind = \"plan\"\nconfig = \"deploy/configs/maze-smoke.toml\"\n";
+        let m = Manifest::parse(&text).unwrap();
+        let runs = m.runs("cpu", None, Path::new(REPO), "x").unwrap();
+        let got: Vec<(usize, u64, usize, usize, u64)> = runs
+            .iter()
+            .map(|r| {
+                (
+                    r.arm,
+                    r.seed,
+                    r.agents,
+                    r.config.run().agents,
+                    r.config.run().seed,
+                )
+            })
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (0, 0, 2, 2, 0),
+                (1, 0, 2, 2, 0),
+                (2, 0, 1, 1, 0),
+                (2, 1, 1, 1, 1),
+                (0, 2, 2, 2, 2),
+                (1, 2, 2, 2, 2),
+                (2, 2, 1, 1, 2),
+                (2, 3, 1, 1, 3),
+            ]
+        );
+        // whole groups only: 3 seeds in groups of 2 is refused, naming the flag
+        let e = m.runs("cpu", Some(3), Path::new(REPO), "x").unwrap_err();
+        assert_eq!(e.field, "--seeds");
+        assert!(e.message.contains("agents_per_run"), "{e}");
+        for bad in [
+            "agents_per_run = 0",
+            "agents_per_run = 65",
+            "agents_per_run = 3",
+        ] {
+            let t = tiny().replacen("seeds = 2\n", &format!("seeds = 4\n{bad}\n"), 1);
+            let e = Manifest::parse(&t).unwrap_err();
+            assert!(e.field.starts_with("scale.cpu."), "{bad}: {e}");
+        }
     }
 
     #[test]

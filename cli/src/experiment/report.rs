@@ -1,4 +1,4 @@
-//! `l2e experiment report`: one experiment directory as the paper draws it (mean ± s.e.m. over seeds against environment transitions, flat lines for the non-learning baselines), a Markdown table (success at the scale's budgets, final success, area under the curve, seeds, wall time) with the manifest's claims checked, and a JSON summary.
+//! `l2e experiment report`: one experiment directory as the paper draws it (mean ± s.e.m. over seeds against environment transitions, each agent of a group run one seed, flat lines for the non-learning baselines), a Markdown table (success at the scale's budgets, final success, area under the curve, seeds, wall time) with the manifest's claims checked, and a JSON summary.
 
 use super::layout::{self, ExperimentRecord, Layout, RESULT_FILE, RunStatus};
 use super::manifest::{ArmKind, Check, Manifest, Metric, Scale};
@@ -140,21 +140,54 @@ fn auc(curve: &[(f64, f64)]) -> Option<f64> {
     Some(area / (last.0 - first.0))
 }
 
+/// The seeds of one run: one result per agent (seeds `seed .. seed + agents`),
+/// each from its own rows of the run's curve; the run's wall time is shared
+/// out evenly, so that a seed's cost reads the same as a run of its own.
+fn run_results(
+    kind: ArmKind,
+    dir: &Path,
+    (seed, agents): (u64, usize),
+    key: &str,
+    scale: &Scale,
+) -> Result<Vec<SeedResult>> {
+    let curves: Vec<Option<Curve>> = match (kind, plot::read_curve(&dir.join("curve.csv"))) {
+        (ArmKind::Train, Ok(c)) => {
+            let mut each = c.by_agent();
+            (0..agents as u32)
+                .map(|g| {
+                    each.iter()
+                        .position(|(a, _)| *a == g)
+                        .map(|i| each.swap_remove(i).1)
+                })
+                .collect()
+        }
+        _ => vec![None; agents],
+    };
+    curves
+        .into_iter()
+        .enumerate()
+        .map(|(g, c)| {
+            let mut r = seed_result(kind, dir, seed, c.as_ref(), key, scale)?;
+            r.seed = seed + g as u64;
+            r.wall_s /= agents as f64;
+            Ok(r)
+        })
+        .collect()
+}
+
 fn seed_result(
     kind: ArmKind,
     dir: &Path,
     seed: u64,
+    curve: Option<&Curve>,
     key: &str,
     scale: &Scale,
 ) -> Result<SeedResult> {
     let rec = layout::read_run(dir, key, seed);
     let (xy, ret) = match kind {
-        ArmKind::Train => match plot::read_curve(&dir.join("curve.csv")) {
-            Ok(c) => (
-                plot::sorted_xy(&c),
-                plot::sorted_xy_of(&c, |p| p.mean_return),
-            ),
-            Err(_) => (Vec::new(), Vec::new()),
+        ArmKind::Train => match curve {
+            Some(c) => (plot::sorted_xy(c), plot::sorted_xy_of(c, |p| p.mean_return)),
+            None => (Vec::new(), Vec::new()),
         },
         ArmKind::Plan | ArmKind::Idm => {
             let path = dir.join(RESULT_FILE);
@@ -237,15 +270,13 @@ pub fn summarise(dir: &Path) -> Result<Summary> {
     })?;
     let m = Manifest::parse(&rec.manifest)?;
     let scale = m.scale(&rec.scale)?.clone();
-    let seeds: Vec<u64> = (0..rec.seeds as u64)
-        .map(|s| scale.first_seed + s)
-        .collect();
     let mut arms = Vec::new();
     for a in m.arms.iter().filter(|a| scale.runs_arm(&a.key)) {
-        let results = seeds
-            .iter()
-            .map(|&s| seed_result(a.kind, &layout.run_dir(&a.key, s), s, &a.key, &scale))
-            .collect::<Result<Vec<_>>>()?;
+        let mut results = Vec::new();
+        for group in scale.seed_groups(a.kind, rec.seeds) {
+            let dir = layout.run_dir(&a.key, group.0);
+            results.extend(run_results(a.kind, &dir, group, &a.key, &scale)?);
+        }
         let over = |f: &dyn Fn(&SeedResult) -> Option<f64>| {
             stat(&results.iter().filter_map(f).collect::<Vec<_>>())
         };
@@ -455,6 +486,7 @@ fn to_curve(xy: &[(u64, f64)]) -> Curve {
                 mean_return: 0.0,
                 weight_version: 0,
                 wall_time_s: 0.0,
+                agent: 0,
             })
             .collect(),
     }

@@ -111,15 +111,23 @@ fn incompatible(before: &Manifest, now: &Manifest, scale: &str) -> Option<String
     if before.eval_episodes != now.eval_episodes {
         return Some("eval_episodes".into());
     }
-    if before
-        .scale
-        .get(scale)
-        .map(|s| (&s.changes, s.max_env_steps, s.eval_interval))
-        != now
-            .scale
-            .get(scale)
-            .map(|s| (&s.changes, s.max_env_steps, s.eval_interval))
-    {
+    if before.scale.get(scale).map(|s| {
+        (
+            &s.changes,
+            s.max_env_steps,
+            s.eval_interval,
+            s.first_seed,
+            s.agents_per_run,
+        )
+    }) != now.scale.get(scale).map(|s| {
+        (
+            &s.changes,
+            s.max_env_steps,
+            s.eval_interval,
+            s.first_seed,
+            s.agents_per_run,
+        )
+    }) {
         return Some(format!("scale.{scale}"));
     }
     before
@@ -293,7 +301,15 @@ impl Experiment {
     }
     fn name(&self, i: usize) -> String {
         let p = &self.plans[i];
-        format!("{} s{}", self.manifest.arms[p.arm].key, p.seed)
+        match p.agents {
+            1 => format!("{} s{}", self.manifest.arms[p.arm].key, p.seed),
+            n => format!(
+                "{} s{}-{}",
+                self.manifest.arms[p.arm].key,
+                p.seed,
+                p.seed + n as u64 - 1
+            ),
+        }
     }
     fn log(&self, i: usize) -> PathBuf {
         let p = &self.plans[i];
@@ -301,7 +317,11 @@ impl Experiment {
     }
     fn budget(&self, i: usize) -> u64 {
         match self.kind(i) {
-            ArmKind::Train => self.plans[i].config.run().max_env_steps.unwrap_or(0),
+            // every agent of a group runs the budget: steps count over agents
+            ArmKind::Train => {
+                let run = self.plans[i].config.run();
+                run.max_env_steps.unwrap_or(0) * run.agents as u64
+            }
             _ => 0,
         }
     }

@@ -1,4 +1,4 @@
-//! Learning-curve CSV files: `env_steps,success_rate,mean_return,weight_version,wall_time_s`, one row per evaluation.
+//! Learning-curve CSV files: `env_steps,success_rate,mean_return,weight_version,wall_time_s[,agent]`, one row per evaluation and agent (files without `agent` are agent 0's).
 //!
 //! Columns are found by header name, so their order is free and extra columns are ignored. Fields may be
 //! double-quoted (`""` escapes a quote). Blank lines are skipped. A last line without a trailing newline
@@ -34,6 +34,8 @@ pub struct CurvePoint {
     pub weight_version: u64,
     /// Seconds since the run started.
     pub wall_time_s: f64,
+    /// The agent of the run's group evaluated (0 when the file has no `agent` column).
+    pub agent: u32,
 }
 
 /// The evaluations of one run, in file order.
@@ -41,6 +43,20 @@ pub struct CurvePoint {
 pub struct Curve {
     /// One point per row of the file.
     pub points: Vec<CurvePoint>,
+}
+
+impl Curve {
+    /// The curve of each agent of the run, by agent (one entry for a one-agent run).
+    pub fn by_agent(&self) -> Vec<(u32, Curve)> {
+        let mut agents: std::collections::BTreeMap<u32, Curve> = std::collections::BTreeMap::new();
+        for p in &self.points {
+            agents.entry(p.agent).or_default().points.push(*p);
+        }
+        if agents.is_empty() {
+            return vec![(0, Curve::default())];
+        }
+        agents.into_iter().collect()
+    }
 }
 
 /// Reads the curve file at `path`; see the module documentation for what is tolerated.
@@ -67,6 +83,7 @@ pub fn parse_curve(text: &str) -> std::result::Result<Curve, (usize, String)> {
     };
     let last = lines.len() - 1;
     let names = split_fields(header).map_err(|m| (1, m))?;
+    let agent = names.iter().position(|n| n == "agent");
     let index = match column_indices(&names) {
         Ok(index) => index,
         // A header cut short by a writer that is still writing it.
@@ -78,7 +95,7 @@ pub fn parse_curve(text: &str) -> std::result::Result<Curve, (usize, String)> {
         if line.trim().is_empty() {
             continue;
         }
-        match parse_row(line, names.len(), &index) {
+        match parse_row(line, names.len(), &index, agent) {
             Ok(point) => points.push(point),
             Err(_) if i == last && !terminated => break,
             Err(m) => return Err((i + 1, m)),
@@ -106,6 +123,7 @@ fn parse_row(
     line: &str,
     width: usize,
     index: &[usize; 5],
+    agent: Option<usize>,
 ) -> std::result::Result<CurvePoint, String> {
     let fields = split_fields(line)?;
     if fields.len() != width {
@@ -125,6 +143,13 @@ fn parse_row(
         mean_return: parse_f64(COLUMNS[2], field(2))?,
         weight_version: parse_u64(COLUMNS[3], field(3))?,
         wall_time_s: parse_f64(COLUMNS[4], field(4))?,
+        agent: match agent {
+            Some(k) => {
+                let v = parse_u64("agent", &fields[k])?;
+                u32::try_from(v).map_err(|_| format!("agent: {v} is too large"))?
+            }
+            None => 0,
+        },
     })
 }
 
@@ -192,6 +217,8 @@ mod tests {
     use super::*;
 
     const HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s\n";
+    const HEADER_AGENT: &str =
+        "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent\n";
 
     #[test]
     fn good_rows_parse_in_order() {
@@ -205,14 +232,16 @@ mod tests {
                     success_rate: 0.25,
                     mean_return: -3.5,
                     weight_version: 2,
-                    wall_time_s: 10.5
+                    wall_time_s: 10.5,
+                    agent: 0,
                 },
                 CurvePoint {
                     env_steps: 2000,
                     success_rate: 0.5,
                     mean_return: 10.0,
                     weight_version: 4,
-                    wall_time_s: 20.0
+                    wall_time_s: 20.0,
+                    agent: 0,
                 },
             ]
         );
@@ -289,5 +318,27 @@ mod tests {
         assert!(message.contains("mean_return"), "{message}");
         let missing = read_curve(&dir.path().join("absent.csv")).unwrap_err();
         assert!(missing.to_string().contains("absent.csv"), "{missing}");
+    }
+
+    #[test]
+    fn an_agent_column_splits_the_curve_by_agent() {
+        let text = format!(
+            "{HEADER_AGENT}1000,0.25,-3.5,2,10.5,0\n1000,0.5,1,2,10.6,2\n2000,0.75,1,4,20,0\n"
+        );
+        let curve = parse_curve(&text).unwrap();
+        let agents = curve.by_agent();
+        assert_eq!(
+            agents
+                .iter()
+                .map(|(g, c)| (*g, c.points.len()))
+                .collect::<Vec<_>>(),
+            vec![(0, 2), (2, 1)]
+        );
+        assert_eq!(agents[1].1.points[0].success_rate, 0.5);
+        // a file without the column is agent 0's
+        let legacy = parse_curve(&format!("{HEADER}1000,0.25,-3.5,2,10.5\n")).unwrap();
+        assert_eq!(legacy.by_agent().len(), 1);
+        assert_eq!(legacy.points[0].agent, 0);
+        assert!(parse_curve(&format!("{HEADER_AGENT}1000,0.25,-3.5,2,10.5,x\n")).is_err());
     }
 }

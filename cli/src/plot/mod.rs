@@ -77,3 +77,17 @@ pub fn curve_path(run_dir: &Path) -> PathBuf {
 pub fn plot_path(run_dir: &Path) -> PathBuf {
     run_dir.join("curve.png")
 }
+
+/// The runs a run's curve holds: one per agent of its group, named `NAME agent G`
+/// (the run itself, under `name`, when it has one agent). The agents of one
+/// run are seeds of one experiment.
+pub fn agent_runs(name: &str, curve: Curve) -> Vec<(String, Curve)> {
+    let agents = curve.by_agent();
+    if agents.len() == 1 {
+        return vec![(name.to_owned(), curve)];
+    }
+    agents
+        .into_iter()
+        .map(|(g, c)| (format!("{name} agent {g}"), c))
+        .collect()
+}

@@ -105,6 +105,7 @@ mod tests {
                     mean_return: 0.0,
                     weight_version: 0,
                     wall_time_s: 0.0,
+                    agent: 0,
                 })
                 .collect(),
         }

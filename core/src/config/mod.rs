@@ -43,7 +43,7 @@ pub use overrides::{ENV_PREFIX, SECTIONS, env_var_key};
 pub use resolve::CONFIG_VERSION;
 pub use sections::{
     CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, HerReward,
-    PlanConfig, ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
+    MAX_AGENTS, PlanConfig, ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
 };
 
 use crate::encoder::{PlanEncoder, encoding_dim};

@@ -41,6 +41,8 @@ pub(crate) struct RawRun {
     pub eval_interval: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub eval_episodes: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agents: Option<usize>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

@@ -119,6 +119,7 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
             .eval_interval
             .unwrap_or(scenario.default_eval_interval()),
         eval_episodes: run.eval_episodes.unwrap_or(30),
+        agents: run.agents.unwrap_or(1),
     };
     let env = EnvConfig {
         action_noise: match env.action_noise {
@@ -255,6 +256,8 @@ pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
             max_env_steps: c.run.max_env_steps,
             eval_interval: Some(c.run.eval_interval),
             eval_episodes: Some(c.run.eval_episodes),
+            // written only when set, so a one-agent run's file and digest stay as they were
+            agents: (c.run.agents != 1).then_some(c.run.agents),
         },
         env: RawEnv {
             action_noise: Some(pretty_f64(c.env.action_noise)),

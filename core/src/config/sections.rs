@@ -4,6 +4,9 @@ use crate::encoder::Encoding;
 pub use crate::relabel::{HerGoals, Strategy};
 use crate::scenario::Scenario;
 
+/// Most agents one run may train (`run.agents`): one learner holds all their networks.
+pub const MAX_AGENTS: usize = 64;
+
 /// `[run]`: what this run is.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSettings {
@@ -21,6 +24,17 @@ pub struct RunSettings {
     pub eval_interval: u64,
     /// Test episodes per evaluation, deterministic policy (default 30).
     pub eval_episodes: usize,
+    /// Independent agents G the run trains (default 1), agent `g` with seed
+    /// `seed + g`: separate parameters, optimiser state, exploration, replay
+    /// tables and evaluation; one learner updates all of them at once.
+    pub agents: usize,
+}
+
+impl RunSettings {
+    /// The seed of agent `agent`: `seed + agent` (agent 0 is the run's own seed).
+    pub fn agent_seed(&self, agent: usize) -> u64 {
+        self.seed + agent as u64
+    }
 }
 
 /// `[env]`: the environment (reference section 4).

@@ -126,6 +126,8 @@ fn bad_values_name_the_field() {
             "[replay]\nsamples_per_insert = 0.0\n",
             "replay.samples_per_insert",
         ),
+        ("[run]\nagents = 0\n", "run.agents"),
+        ("[run]\nagents = 65\n", "run.agents"),
         ("[sac]\nnet_arch = []\n", "sac.net_arch"),
         ("[sac]\nnet_arch = [64, 0]\n", "sac.net_arch[1]"),
         ("[sac]\ngamma = 1.0\n", "sac.gamma"),
@@ -429,4 +431,25 @@ fn goal_conditioned_agents_see_a_goal_instead_of_the_plan() {
         let back = RunConfig::from_toml_str(&her.to_toml_string()).unwrap();
         assert_eq!(back, her);
     }
+}
+
+#[test]
+fn agents_default_to_one_and_round_trip() {
+    let one = RunConfig::default_for(Scenario::Maze);
+    assert_eq!(one.run().agents, 1);
+    assert!(
+        !one.to_toml_string().contains("agents"),
+        "a one-agent file is as before"
+    );
+    let three = RunConfig::from_toml_str("[run]\nseed = 5\nagents = 3\n").unwrap();
+    assert_eq!(three.run().agents, 3);
+    assert_eq!(three.run().agent_seed(2), 7);
+    let back = RunConfig::from_toml_str(&three.to_toml_string()).unwrap();
+    assert_eq!(back, three);
+    assert_ne!(
+        back.digest(),
+        RunConfig::from_toml_str("[run]\nseed = 5\n")
+            .unwrap()
+            .digest()
+    );
 }

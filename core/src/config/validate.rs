@@ -1,7 +1,9 @@
 //! Validation of a resolved [`RunConfig`]: every range and cross-field check, each error naming the full key.
 
 use super::RunConfig;
-use super::sections::{CapacityCounts, EntCoef, Fsync, HerReward, Strategy, TargetEntropy};
+use super::sections::{
+    CapacityCounts, EntCoef, Fsync, HerReward, MAX_AGENTS, Strategy, TargetEntropy,
+};
 use crate::encoder::encoding_dim;
 use crate::error::{Error, Result};
 use crate::reward::RewardFn;
@@ -73,6 +75,19 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
     }
     at_least("run.eval_interval", c.run.eval_interval, 1)?;
     at_least("run.eval_episodes", c.run.eval_episodes as u64, 1)?;
+    at_least("run.agents", c.run.agents as u64, 1)?;
+    if c.run.agents > MAX_AGENTS {
+        return Err(Error::invalid(
+            "run.agents",
+            format!("must be <= {MAX_AGENTS} (one learner holds every agent's networks)"),
+        ));
+    }
+    if c.run.seed.saturating_add(c.run.agents as u64 - 1) > TOML_MAX {
+        return Err(Error::invalid(
+            "run.agents",
+            format!("the last agent's seed, run.seed + run.agents - 1, must be <= {TOML_MAX}"),
+        ));
+    }
 
     // [env]
     non_negative("env.action_noise", c.env.action_noise as f64)?;

@@ -337,7 +337,7 @@ impl Shard {
             return Ok(Relabelling::None);
         }
         let seed = mix(&[
-            &self.config.run.run().seed.to_le_bytes(),
+            &self.config.seed().to_le_bytes(),
             &self.config.shard_id.to_le_bytes(),
             v.actor_id.as_bytes(),
             &v.sequence.to_le_bytes(),

@@ -98,7 +98,8 @@ struct Cluster {
     shards: Vec<Proc>,
     learner: Proc,
     actors: Vec<Proc>,
-    evaluator: Option<Proc>,
+    /// One evaluator per agent (none with `cluster.evaluator = false`).
+    evaluators: Vec<Proc>,
 }
 
 impl Cluster {
@@ -107,7 +108,7 @@ impl Cluster {
             .chain(self.shards.iter_mut())
             .chain(std::iter::once(&mut self.learner))
             .chain(self.actors.iter_mut())
-            .chain(self.evaluator.iter_mut())
+            .chain(self.evaluators.iter_mut())
     }
 
     fn write_services(&mut self) -> Result<()> {
@@ -227,10 +228,12 @@ fn start_cluster(
         ),
         START_TIMEOUT,
     )?;
-    let actor_args = |id: String| {
+    let actor_args = |id: String, agent: usize| {
         let mut v = common(vec![
             "--id".into(),
             id,
+            "--agent".into(),
+            agent.to_string(),
             "--planner".into(),
             planner.addr.clone(),
             "--replay".into(),
@@ -247,25 +250,37 @@ fn start_cluster(
         }
         v
     };
+    let agents = run.run().agents;
+    // a one-agent run's names are as they always were; agent g of a group's are `agent-<g>-...`
+    let named = |g: usize, name: String| {
+        if agents > 1 {
+            format!("agent-{g}-{name}")
+        } else {
+            name
+        }
+    };
     let mut actors = Vec::new();
-    for i in 0..c.actors.max(1) {
-        // the same id in every launch and after a restart: the actor continues
-        // the episode sequence its shard has stored for it
-        let id = format!("actor-{i}");
-        actors.push(procs::start(
-            &spec(
-                &dir,
-                bins,
-                "actor",
-                format!("actor-{i}"),
-                "l2e-actor",
-                actor_args(id),
-            ),
-            START_TIMEOUT,
-        )?);
+    for g in 0..agents {
+        for i in 0..c.actors.max(1) {
+            // the same id in every launch and after a restart: the actor continues
+            // the episode sequence its shard has stored for it
+            let id = named(g, format!("actor-{i}"));
+            actors.push(procs::start(
+                &spec(
+                    &dir,
+                    bins,
+                    "actor",
+                    id.clone(),
+                    "l2e-actor",
+                    actor_args(id, g),
+                ),
+                START_TIMEOUT,
+            )?);
+        }
     }
-    let evaluator = if c.evaluator {
-        let mut args = actor_args(format!("evaluator-l{launch}"));
+    let mut evaluators = Vec::new();
+    for g in (0..agents).filter(|_| c.evaluator) {
+        let mut args = actor_args(named(g, format!("evaluator-l{launch}")), g);
         args.extend([
             "--evaluate".into(),
             "--curve".into(),
@@ -274,20 +289,18 @@ fn start_cluster(
         if let Some(n) = run.run().max_env_steps {
             args.extend(["--max-env-steps".into(), n.to_string()]);
         }
-        Some(procs::start(
+        evaluators.push(procs::start(
             &spec(
                 &dir,
                 bins,
                 "evaluator",
-                "evaluator".into(),
+                named(g, "evaluator".into()),
                 "l2e-actor",
                 args,
             ),
             START_TIMEOUT,
-        )?)
-    } else {
-        None
-    };
+        )?);
+    }
     let mut cluster = Cluster {
         dir,
         run_name: run.run().name.clone(),
@@ -296,7 +309,7 @@ fn start_cluster(
         shards,
         learner,
         actors,
-        evaluator,
+        evaluators,
     };
     cluster.write_services()?;
     Ok(cluster)
@@ -325,19 +338,18 @@ async fn poll(cluster_addrs: &Addrs, curve: &Path) -> Progress {
     p
 }
 
-/// (env steps, success rate) of the last complete row of a learning curve.
+/// (env steps, success rate) of the last complete row of a learning curve;
+/// for a group, the mean of every agent's last success at the fewest steps among them.
 fn last_curve_row(curve: &Path) -> Option<(u64, f64)> {
-    let text = std::fs::read_to_string(curve).ok()?;
-    text.lines()
-        .skip(1)
-        .filter_map(|l| {
-            let mut f = l.split(',');
-            Some((
-                f.next()?.trim().parse().ok()?,
-                f.next()?.trim().parse().ok()?,
-            ))
-        })
-        .last()
+    let curve = crate::plot::read_curve(curve).ok()?;
+    let last: Vec<_> = curve
+        .by_agent()
+        .into_iter()
+        .filter_map(|(_, c)| c.points.last().copied())
+        .collect();
+    let steps = last.iter().map(|p| p.env_steps).min()?;
+    let success = last.iter().map(|p| p.success_rate).sum::<f64>() / last.len() as f64;
+    Some((steps, success))
 }
 
 struct Addrs {
@@ -369,7 +381,8 @@ pub fn run(args: &UpArgs) -> Result<()> {
     let dir = RunDir::create(&root)?;
     std::fs::write(dir.config(), run.to_toml_string())
         .with_context(|| format!("writing {}", dir.config().display()))?;
-    let max = run.run().max_env_steps;
+    // every agent of a group runs to the limit: the shards count all of them
+    let max = run.run().max_env_steps.map(|m| m * run.run().agents as u64);
     eprintln!(
         "l2e up: run {} in {} (launch {launch}, config digest {})",
         run.run().name,
@@ -387,10 +400,10 @@ pub fn run(args: &UpArgs) -> Result<()> {
         addrs.shards.join(","),
         addrs.learner,
         cluster.actors.len(),
-        if cluster.evaluator.is_some() {
-            " and an evaluator"
-        } else {
-            ""
+        match cluster.evaluators.len() {
+            0 => String::new(),
+            1 => " and an evaluator".to_owned(),
+            n => format!(" and {n} evaluators (one per agent)"),
         },
         cluster.dir.root.display()
     );
@@ -509,9 +522,11 @@ pub fn run(args: &UpArgs) -> Result<()> {
             .with_context(|| format!("writing {}", cluster.dir.finished().display()))?;
     }
     let plotted = crate::plot::read_curve(&cluster.dir.curve()).and_then(|c| {
+        // a group's agents: each a thin line, with their mean and standard-error band
+        let runs = crate::plot::agent_runs(&run.run().name, c);
         crate::plot::render_png(
-            &[(run.run().name.clone(), c)],
-            false,
+            &runs,
+            runs.len() > 1,
             &cluster.dir.plot(),
             &format!("{} success rate", run.run().name),
         )
@@ -545,10 +560,10 @@ fn drain(cluster: &mut Cluster, reached: bool, _tty: bool) {
     for a in &mut cluster.actors {
         a.stop(grace);
     }
-    if let Some(e) = &mut cluster.evaluator {
+    let deadline = Instant::now() + Duration::from_secs(300);
+    for e in &mut cluster.evaluators {
         if reached {
             // it stops by itself after a last evaluation at the step limit
-            let deadline = Instant::now() + Duration::from_secs(300);
             while e.exited().is_none() && Instant::now() < deadline {
                 std::thread::sleep(Duration::from_millis(200));
             }
