@@ -6,7 +6,7 @@
 #   1. runs the learner's tests with L2E_TEST_DEVICE=cuda,
 #   2. times SAC gradient steps per second with the paper's networks on CUDA
 #      (l2e-learner --bench --bench-device cuda) next to Stable-Baselines3 on
-#      CUDA in the same run,
+#      CUDA in the same run, and agent groups' agent-updates/s (G = 1, 4, 10),
 #   3. runs figure 1b's L2E arm at paper scale (deploy/configs/push-basic.toml,
 #      published settings, learner on CUDA) for the minutes left and prints
 #      environment steps/s, updates/s and GPU utilisation (nvidia-smi).
@@ -61,6 +61,12 @@ sb3_rate="$(echo "$sb3" | sed -n 's/.*: \([0-9.]*\) gradient steps\/s.*/\1/p')"
 if [ -n "$ours_rate" ] && [ -n "$sb3_rate" ]; then
     log "sac_speedup_vs_sb3_cuda: $(python3 -c "print(round($ours_rate / $sb3_rate, 2))")"
 fi
+
+# 2b. agent groups (issue 13) on CUDA: agent-updates/s for G = 1, 4, 10 at
+#     [64, 64], [256, 256] and the paper's networks (goal: G = 10 with the
+#     paper's networks at least 5x G = 1)
+groups="$(timeout 150 "$root/bin/l2e-learner" --bench --bench-device cuda --bench-agents 1,4,10 --bench-steps 100 2>>"$out/bench.log")"
+log "agent groups: ${groups:-not run}"
 
 # 3. figure 1b's L2E arm at paper scale for the time left
 run_s=$(( $(left) - 40 ))
