@@ -120,7 +120,9 @@ fn main() -> ExitCode {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("l2e up: {e:#}");
-                    ExitCode::from(2)
+                    // a service given up on is a failure; anything else, bad input
+                    let failed = e.downcast_ref::<cmd::up::restart::GaveUp>().is_some();
+                    ExitCode::from(if failed { 1 } else { 2 })
                 }
             };
         }

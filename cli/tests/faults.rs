@@ -178,3 +178,86 @@ fn training_survives_sigkill_of_each_service() {
         steps = counter(&rows, "replay", "env_steps");
     }
 }
+
+#[test]
+fn a_service_that_cannot_start_again_is_given_up_on_with_backoff_naming_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("run");
+    let err_path = tmp.path().join("up.err");
+    let mut child = l2e()
+        .args(["up", "--max-env-steps", "1000000", "--run-dir"])
+        .arg(&run_dir)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .args(["--set", "run.eval_interval=100000000"])
+        .args(["--progress-every-s", "1000"])
+        .stdin(Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let planner = loop {
+        if let Some(s) = services(&run_dir) {
+            break service(&s, "planner").clone();
+        }
+        assert!(Instant::now() < deadline, "no services.json");
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    // the planner dies and its address is taken: every restart fails at bind
+    let addr = planner["address"].as_str().unwrap().to_owned();
+    let pid = planner["pid"].as_u64().unwrap();
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let taken = loop {
+        match std::net::TcpListener::bind(&addr) {
+            Ok(l) => break l,
+            Err(e) => {
+                assert!(Instant::now() < deadline, "cannot take {addr}: {e}");
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+    };
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(180),
+            "l2e up kept restarting the planner"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    drop(taken);
+    let err = std::fs::read_to_string(&err_path).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("planner failed 5 times in a row"), "{err}");
+    assert!(err.contains("giving up"), "{err}");
+    assert!(
+        err.contains(&addr),
+        "the reason (its bind error) is shown:\n{err}"
+    );
+    assert!(err.contains("resume with: l2e up --resume"), "{err}");
+    // backed off: five waits that grow, not a restart every second forever
+    let waits: Vec<f64> = err
+        .lines()
+        .filter_map(|l| {
+            l.split(" in ")
+                .nth(1)?
+                .split(" s (failure")
+                .next()?
+                .parse()
+                .ok()
+        })
+        .collect();
+    assert_eq!(waits.len(), 5, "{err}");
+    assert!(waits[4] > waits[0], "{waits:?}");
+    // the other services were drained, the run left resumable
+    assert!(!run_dir.join("services.json").exists());
+    assert!(run_dir.join("config.toml").exists());
+}

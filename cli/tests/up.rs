@@ -423,3 +423,140 @@ fn curve_rows(path: &Path) -> Vec<(u64, u64)> {
         })
         .collect()
 }
+
+#[test]
+fn l2e_variables_are_recorded_in_the_run_config_and_set_flags_win_in_every_service() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("run");
+    let err_path = tmp.path().join("up.err");
+    let mut cmd = l2e();
+    for (k, _) in std::env::vars().filter(|(k, _)| k.starts_with("L2E_")) {
+        cmd.env_remove(k);
+    }
+    let mut child = cmd
+        .env("L2E_SAC_LEARNING_RATE", "0.0005")
+        .env("L2E_RUN_EVAL_EPISODES", "7")
+        .args(["up", "--config"])
+        .arg(repo().join("deploy/configs/maze-smoke.toml"))
+        .args(["--max-env-steps", "1000", "--run-dir"])
+        .arg(&run_dir)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .args(["--set", "run.eval_episodes=2", "--progress-every-s", "5"])
+        .stdin(Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let mut digests = std::collections::BTreeMap::new();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "l2e up did not stop by itself");
+        if run_dir.join("services.json").exists() {
+            for r in serving(&run_dir) {
+                if let (Some(i), Some(d)) = (r["instance"].as_str(), r["config_digest"].as_str()) {
+                    digests.insert(i.to_owned(), d.to_owned());
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    };
+    assert!(status.success(), "l2e up exited {status:?}");
+    let err = std::fs::read_to_string(&err_path).unwrap();
+    let recorded = err
+        .split("config digest ")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .unwrap_or_else(|| panic!("no digest line in:\n{err}"));
+    assert!(digests.len() >= 4, "services seen: {digests:?}");
+    for (instance, d) in &digests {
+        assert_eq!(
+            d, recorded,
+            "{instance} ran another config than config.toml records"
+        );
+    }
+    let cfg = std::fs::read_to_string(run_dir.join("config.toml")).unwrap();
+    let value = |section: &str, key: &str| -> toml::Value {
+        let t: toml::Table = cfg.parse().unwrap();
+        t[section][key].clone()
+    };
+    assert_eq!(value("sac", "learning_rate").as_float(), Some(0.0005));
+    assert_eq!(
+        value("run", "eval_episodes").as_integer(),
+        Some(2),
+        "--set wins over L2E_*"
+    );
+}
+
+fn kill(pid: u32, sig: &str) {
+    let ok = std::process::Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+fn alive(pid: u64) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+        && !std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .unwrap_or_default()
+            .contains(") Z ")
+}
+
+#[test]
+fn a_second_ctrl_c_during_the_drain_exits_at_once_and_takes_the_services_with_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_dir = tmp.path().join("run");
+    let mut child = l2e()
+        .args(["up", "--config"])
+        .arg(repo().join("deploy/configs/maze-smoke.toml"))
+        .args(["--max-env-steps", "1000000", "--run-dir"])
+        .arg(&run_dir)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .args(["--progress-every-s", "1000"])
+        .stdin(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let pids: Vec<u64> = loop {
+        assert!(Instant::now() < deadline, "the cluster did not come up");
+        let rows = serving(&run_dir);
+        if rows.iter().any(|r| r["role"] == "actor") && rows.len() >= 5 {
+            let text = std::fs::read_to_string(run_dir.join("services.json")).unwrap();
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            break v["services"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|s| s["pid"].as_u64())
+                .collect();
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    };
+    kill(child.id(), "-INT");
+    std::thread::sleep(Duration::from_millis(300));
+    kill(child.id(), "-INT");
+    let second = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            second.elapsed() < Duration::from_secs(15),
+            "l2e up did not exit after the second signal"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(status.code(), Some(130), "{status:?}");
+    // no service outlives it (each gets SIGTERM when its parent dies, and drains)
+    let gone = Instant::now() + Duration::from_secs(90);
+    while pids.iter().any(|&p| alive(p)) {
+        assert!(Instant::now() < gone, "services left running: {pids:?}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}

@@ -2,8 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use l2e_core::Scenario;
-use l2e_core::config::RunConfig;
+use l2e_core::config::ConfigSource;
 use l2e_core::telemetry::LogFormat;
 use l2e_planner::PlannerConfig;
 use std::io::Write;
@@ -23,6 +22,10 @@ struct Args {
     /// the default plan length and the encoding of its scenario's plans.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Overrides one config key, as `section.key=value` (repeatable; applied
+    /// after the `L2E_<SECTION>_<KEY>` variables, as in every service).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
@@ -52,11 +55,13 @@ struct Args {
 async fn main() -> Result<()> {
     let args = Args::parse();
     l2e_core::telemetry::init(args.log_format);
-    let run = match &args.config {
-        Some(path) => {
-            RunConfig::load(path).with_context(|| format!("loading {}", path.display()))?
+    let run = match ConfigSource::for_service(args.config.as_deref(), std::env::vars(), &args.set) {
+        Ok(run) => run,
+        Err(e) => {
+            // a bad file, variable or --set: named, exit 2, nothing started
+            eprintln!("l2e-planner: {e}");
+            std::process::exit(2);
         }
-        None => RunConfig::default_for(Scenario::PushBasic),
     };
     let mut config = PlannerConfig::new(run);
     if let Some(workers) = args.workers {

@@ -28,7 +28,18 @@ impl Server {
     }
 
     fn start_with(extra: &[&str]) -> Server {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_l2e-planner"))
+        Server::start_env(extra, &[])
+    }
+
+    /// Started with `extra` flags and `env` variables (the `L2E_*` of the test
+    /// process itself are removed, so that only these apply).
+    fn start_env(extra: &[&str], env: &[(&str, &str)]) -> Server {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_l2e-planner"));
+        for (k, _) in std::env::vars().filter(|(k, _)| k.starts_with("L2E_")) {
+            cmd.env_remove(k);
+        }
+        let mut child = cmd
+            .envs(env.iter().copied())
             .args(["--listen", "127.0.0.1:0", "--log-format", "json"])
             .args(extra)
             .stdout(Stdio::piped())
@@ -622,5 +633,51 @@ fn a_bad_bound_is_refused_at_start_naming_the_flag() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(flag), "{flag}: {err}");
         assert!(out.stdout.is_empty(), "{flag}: it started listening");
+    }
+}
+
+/// The length of the plan the planner gives a push problem asking for the default.
+async fn default_length(server: &Server) -> u32 {
+    let problem = push(pb::Scenario::PushBasic, [0.5, 0.5], [-0.5, -0.5], 0);
+    let plan = server
+        .client()
+        .await
+        .plan(pb::PlanRequest {
+            problem: Some(problem),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .plan
+        .unwrap();
+    plan.length
+}
+
+#[tokio::test]
+async fn set_flags_and_l2e_variables_configure_the_planner_as_every_service() {
+    let published = default_length(&Server::start()).await;
+    let by_env = Server::start_env(&[], &[("L2E_PLAN_LENGTH", "9")]);
+    assert_eq!(default_length(&by_env).await, 9);
+    let by_flag = Server::start_env(&["--set", "plan.length=12"], &[]);
+    assert_eq!(default_length(&by_flag).await, 12);
+    // the flag is applied after the variable
+    let both = Server::start_env(&["--set", "plan.length=12"], &[("L2E_PLAN_LENGTH", "9")]);
+    assert_eq!(default_length(&both).await, 12);
+    assert_ne!(published, 12);
+    // a bad override is named, exit 2, nothing listens
+    for (flags, env) in [
+        (vec!["--set", "plan.length=long"], vec![]),
+        (vec![], vec![("L2E_PLAN_LENGTH", "long")]),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_l2e-planner"))
+            .args(["--listen", "127.0.0.1:0"])
+            .args(&flags)
+            .envs(env)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("plan.length"), "{err}");
+        assert!(out.stdout.is_empty(), "it started listening");
     }
 }

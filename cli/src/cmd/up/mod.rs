@@ -1,6 +1,7 @@
 //! `l2e up`: a whole training cluster as local processes on loopback (planner, replay shards, learner, actors, evaluator) with shared-memory weights, one progress line, a run directory, restarts of crashed services and an ordered drain.
 
 pub mod procs;
+pub mod restart;
 pub mod rundir;
 
 use anyhow::{Context, Result, bail};
@@ -68,6 +69,10 @@ fn load_config(args: &UpArgs) -> Result<(RunConfig, PathBuf, u32)> {
             (source, PathBuf::new(), 1)
         }
     };
+    // as every service reads its config: the file, the L2E_* variables, the
+    // --set flags; config.toml records the result (a resumed run's file holds
+    // the variables it started with, and new ones apply on top)
+    source.apply_env(std::env::vars())?;
     for flag in &args.set {
         source.set_flag(flag)?;
     }
@@ -424,6 +429,7 @@ pub fn run(args: &UpArgs) -> Result<()> {
         let _ = sig_tx.send(());
     });
     let mut reached = false;
+    let mut gave_up: Option<anyhow::Error> = None;
     let mut progress = Progress::default();
     loop {
         if sig_rx.try_recv().is_ok() {
@@ -433,33 +439,14 @@ pub fn run(args: &UpArgs) -> Result<()> {
             eprintln!("l2e up: signal received, draining (a second one exits at once)");
             break;
         }
-        // restart crashed services on their addresses
-        let mut changed = false;
-        for p in cluster.all() {
-            if let Some(status) = p.exited() {
-                if p.spec.role == "evaluator" && status.success() {
-                    continue;
-                }
-                eprintln!(
-                    "\nl2e up: {} exited ({status}); restarting it on {} (log {})",
-                    p.spec.instance,
-                    p.addr,
-                    p.spec.log.display()
-                );
-                if p.spec.role == "learner"
-                    && let Some(ckpt) = cluster_ckpt(&p.spec)
-                    && !p.spec.args.iter().any(|a| a == "--resume")
-                {
-                    p.spec.args.extend(["--resume".into(), ckpt]);
-                }
-                if let Err(e) = p.restart(START_TIMEOUT) {
-                    eprintln!("l2e up: restarting {} failed: {e:#}", p.spec.instance);
-                }
-                changed = true;
+        // restart crashed services on their addresses, or give up on one
+        match restart_crashed(&mut cluster) {
+            Ok(true) => cluster.write_services()?,
+            Ok(false) => {}
+            Err(failed) => {
+                gave_up = Some(failed);
+                break;
             }
-        }
-        if changed {
-            cluster.write_services()?;
         }
         progress = rt.block_on(poll(&addrs, &cluster.dir.curve()));
         let now = Instant::now();
@@ -513,6 +500,12 @@ pub fn run(args: &UpArgs) -> Result<()> {
     }
     drain(&mut cluster, reached, tty);
     let _ = std::fs::remove_file(cluster.dir.services());
+    if let Some(mut e) = gave_up {
+        if let Some(g) = e.downcast_mut::<restart::GaveUp>() {
+            g.run_dir = cluster.dir.root.display().to_string();
+        }
+        return Err(e);
+    }
     if reached {
         let finished = serde_json::json!({
             "env_steps": progress.env_steps,
@@ -542,6 +535,57 @@ pub fn run(args: &UpArgs) -> Result<()> {
         cluster.dir.root.display()
     );
     Ok(())
+}
+
+/// Restarts every crashed service whose backoff has passed; true when one
+/// was started again (services.json changes), an error naming the service,
+/// its failures and its log's last lines when one is given up on.
+fn restart_crashed(cluster: &mut Cluster) -> Result<bool> {
+    let mut changed = false;
+    for p in cluster.all() {
+        let Some(status) = p.exited() else {
+            continue;
+        };
+        if p.spec.role == "evaluator" && status.success() {
+            continue;
+        }
+        match p.policy.on_exit(Instant::now()) {
+            (restart::Decision::Wait, None) => {}
+            (restart::Decision::Wait, Some(delay)) => eprintln!(
+                "\nl2e up: {} exited ({status}); restarting it on {} in {:.1} s (failure {} of {} in a row; log {})",
+                p.spec.instance,
+                p.addr,
+                delay.as_secs_f64(),
+                p.policy.failures(),
+                restart::MAX_FAILURES,
+                p.spec.log.display()
+            ),
+            (restart::Decision::GiveUp(failures), _) => {
+                return Err(restart::GaveUp {
+                    instance: p.spec.instance.clone(),
+                    failures,
+                    status: status.to_string(),
+                    log: p.spec.log.display().to_string(),
+                    reason: restart::failure_reason(&p.spec.log),
+                    run_dir: String::new(),
+                }
+                .into());
+            }
+            (restart::Decision::Restart, _) => {
+                if p.spec.role == "learner"
+                    && let Some(ckpt) = cluster_ckpt(&p.spec)
+                    && !p.spec.args.iter().any(|a| a == "--resume")
+                {
+                    p.spec.args.extend(["--resume".into(), ckpt]);
+                }
+                match p.restart(START_TIMEOUT) {
+                    Ok(()) => changed = true,
+                    Err(e) => eprintln!("l2e up: restarting {} failed: {e:#}", p.spec.instance),
+                }
+            }
+        }
+    }
+    Ok(changed)
 }
 
 fn cluster_ckpt(spec: &Spec) -> Option<String> {

@@ -35,6 +35,8 @@ pub struct Proc {
     pub child: Child,
     /// Times it was restarted.
     pub restarts: u32,
+    /// When to start it again after a crash, and when to give up.
+    pub policy: super::restart::Restarts,
 }
 
 /// Makes `cmd` a supervised child: its own process group (a terminal's ctrl-c
@@ -72,6 +74,17 @@ pub fn start(spec: &Spec, timeout: Duration) -> Result<Proc> {
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(log.try_clone()?);
+    // the run's config.toml already holds every L2E_* override (applied once,
+    // before the --set flags): a child applying them again would undo a --set
+    for (name, _) in std::env::vars_os() {
+        if name
+            .to_str()
+            .and_then(l2e_core::config::env_var_key)
+            .is_some()
+        {
+            cmd.env_remove(&name);
+        }
+    }
     supervised(&mut cmd);
     let mut child = cmd
         .spawn()
@@ -108,6 +121,7 @@ pub fn start(spec: &Spec, timeout: Duration) -> Result<Proc> {
                     addr: addr.to_owned(),
                     child,
                     restarts: 0,
+                    policy: super::restart::Restarts::new(&spec.instance, Instant::now()),
                 });
             }
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
@@ -164,14 +178,16 @@ impl Proc {
         self.child.wait().ok()
     }
 
-    /// Starts the service again on the address it had.
+    /// Starts the service again on the address it had (its restart policy
+    /// carries over; a failed start leaves the exited process in place).
     pub fn restart(&mut self, timeout: Duration) -> Result<()> {
         let mut spec = self.spec.clone();
         spec.listen = self.addr.clone();
-        let restarts = self.restarts + 1;
-        let fresh = start(&spec, timeout)?;
+        self.policy.starting(Instant::now());
+        let mut fresh = start(&spec, timeout)?;
+        fresh.restarts = self.restarts + 1;
+        std::mem::swap(&mut fresh.policy, &mut self.policy);
         *self = fresh;
-        self.restarts = restarts;
         Ok(())
     }
 }
