@@ -89,15 +89,9 @@ impl Token {
         let Some(given) = value.strip_prefix(b"Bearer ") else {
             return false;
         };
-        let want = self.0.as_bytes();
-        if given.len() != want.len() {
-            return false;
-        }
-        given
-            .iter()
-            .zip(want)
-            .fold(0u8, |acc, (a, b)| acc | (a ^ b))
-            == 0
+        // subtle: equal lengths compared byte for byte in constant time
+        // (a length mismatch answers at once; the length is not the secret)
+        subtle::ConstantTimeEq::ct_eq(given, self.0.as_bytes()).into()
     }
 }
 
