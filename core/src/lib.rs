@@ -3,6 +3,7 @@
 pub mod config;
 pub mod encoder;
 pub mod error;
+pub mod files;
 pub mod geometry;
 pub mod goal;
 pub mod nn;

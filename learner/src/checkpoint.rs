@@ -21,19 +21,7 @@ use crate::sac::Sac;
 use crate::weights::{encode, load_into};
 use crate::{Error, Result};
 
-/// File name of the checkpoint inside its directory.
-pub const CHECKPOINT_FILE: &str = "sac.safetensors";
-
-/// File name of the exported policy beside the checkpoint: `policy.safetensors`
-/// for a single learner, `policy-agent-<g>.safetensors` for agent `g` of a group;
-/// either is the file the actor's `Policy::from_safetensors` loads.
-pub fn policy_file(agents: usize, agent: usize) -> String {
-    if agents == 1 {
-        "policy.safetensors".to_owned()
-    } else {
-        format!("policy-agent-{agent}.safetensors")
-    }
-}
+pub use l2e_core::files::{CHECKPOINT_FILE, policy_file};
 const FORMAT: &str = "l2e-sac-checkpoint-v1";
 
 fn hex(bytes: &[u8]) -> String {
