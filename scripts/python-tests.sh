@@ -8,7 +8,9 @@
 #   L2E_PY_CLIPPY=1 bash scripts/python-tests.sh # clippy on the crate too
 #
 # The venv ($L2E_CACHE/py-package) is made once with pinned versions and
-# reused; a different pin rebuilds it. torch comes from PyPI (its wheel in
+# reused; a different set of pins is installed over it (pip moves every pinned
+# package to its pin; L2E_PY_FRESH_VENV=1 rebuilds it from nothing instead).
+# torch comes from PyPI (its wheel in
 # $L2E_CACHE/wheels is used when scripts/libtorch.sh left it there); PyPI's
 # Linux wheel brings the CUDA runtime libraries it imports (about 3 GB once)
 # and runs on the CPU here. The extension builds in $L2E_CACHE/target-python.
@@ -22,7 +24,11 @@ TORCH_VERSION=2.13.0
 PYTEST_VERSION=9.2.0
 MATURIN_VERSION=1.16.0
 SAFETENSORS_VERSION=0.7.0
-pins="gymnasium==$GYMNASIUM_VERSION numpy==$NUMPY_VERSION stable-baselines3==$SB3_VERSION torch==$TORCH_VERSION pytest==$PYTEST_VERSION maturin==$MATURIN_VERSION safetensors==$SAFETENSORS_VERSION"
+# l2e.client: grpcio and protobuf at run time; grpcio-tools (the stock protoc, as in
+# scripts/py-tools.sh) regenerates python/l2e/v1 in the test that they match proto/.
+GRPC_VERSION=1.85.5
+PROTOBUF_VERSION=7.37.1
+pins="gymnasium==$GYMNASIUM_VERSION numpy==$NUMPY_VERSION stable-baselines3==$SB3_VERSION torch==$TORCH_VERSION pytest==$PYTEST_VERSION maturin==$MATURIN_VERSION safetensors==$SAFETENSORS_VERSION grpcio==$GRPC_VERSION grpcio-tools==$GRPC_VERSION protobuf==$PROTOBUF_VERSION"
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 L2E_CACHE="${L2E_CACHE:-/var/cache/l2e}"
@@ -51,8 +57,10 @@ if ! ready; then
     flock 9
     if ! ready; then
         start=$SECONDS
-        rm -rf "$venv"
-        "$python" -m venv "$venv"
+        if [ "${L2E_PY_FRESH_VENV:-0}" = 1 ] || [ ! -x "$venv/bin/python" ] || [ ! -f "$venv/.complete" ]; then
+            rm -rf "$venv"
+            "$python" -m venv "$venv"
+        fi
         find_links=()
         [ -d "$L2E_CACHE/wheels" ] && find_links=(--find-links "$L2E_CACHE/wheels")
         # shellcheck disable=SC2086
@@ -85,5 +93,9 @@ nice -n 15 "$venv/bin/python" -m pip install --quiet --no-build-isolation --forc
 echo "pip install ./python took $((SECONDS - start)) s" >&2
 
 # 5. pytest, outside the source tree so that the installed package is the one imported.
+# The client tests start the services' release binaries from $L2E_BIN_DIR
+# (default: the root workspace's $L2E_CACHE/target/release, which
+# scripts/main.sh and scripts/test.sh build); without them they skip.
+export L2E_BIN_DIR="${L2E_BIN_DIR:-$L2E_CACHE/target/release}"
 cd "$repo/python/tests"
 OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}" nice -n 15 "$venv/bin/python" -m pytest -q -p no:cacheprovider "$@" .
