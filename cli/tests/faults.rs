@@ -75,9 +75,7 @@ fn wait_for(run_dir: &Path, what: &str, secs: u64, cond: impl Fn(&[Value]) -> bo
     }
 }
 
-fn kill_and_wait_restart(run_dir: &Path, instance: &str) {
-    let before = services(run_dir).unwrap();
-    let pid = service(&before, instance)["pid"].as_u64().unwrap();
+fn sigkill(pid: u64) {
     assert!(
         Command::new("kill")
             .args(["-KILL", &pid.to_string()])
@@ -85,6 +83,12 @@ fn kill_and_wait_restart(run_dir: &Path, instance: &str) {
             .unwrap()
             .success()
     );
+}
+
+fn kill_and_wait_restart(run_dir: &Path, instance: &str) {
+    let before = services(run_dir).unwrap();
+    let pid = service(&before, instance)["pid"].as_u64().unwrap();
+    sigkill(pid);
     let deadline = Instant::now() + Duration::from_secs(120);
     loop {
         if let Some(s) = services(run_dir) {
@@ -206,13 +210,7 @@ fn a_service_that_cannot_start_again_is_given_up_on_with_backoff_naming_it() {
     // the planner dies and its address is taken: every restart fails at bind
     let addr = planner["address"].as_str().unwrap().to_owned();
     let pid = planner["pid"].as_u64().unwrap();
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &pid.to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    sigkill(pid);
     let taken = loop {
         match std::net::TcpListener::bind(&addr) {
             Ok(l) => break l,

@@ -257,24 +257,7 @@ fn up_runs_the_smoke_config_to_its_step_limit_and_status_sees_every_role() {
     check_tensorboard(&run_dir.join("tensorboard"));
 
     // resume: the learner continues from its checkpoint, the shards from their logs
-    let out = l2e()
-        .args(["up", "--resume"])
-        .arg(&run_dir)
-        .args(["--max-env-steps", "8000", "--bin-dir"])
-        .arg(bin_dir())
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "resume failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
-    assert!(
-        log.contains("resumed from checkpoint"),
-        "learner log:\n{log}"
-    );
+    resume_to(&run_dir, 8000);
 }
 
 #[test]
@@ -380,24 +363,7 @@ fn up_trains_three_agents_each_with_its_own_actor_table_weights_and_curve() {
     assert!(run_dir.join("curve.png").exists());
 
     // resume: the group's checkpoint restores every agent
-    let out = l2e()
-        .args(["up", "--resume"])
-        .arg(&run_dir)
-        .args(["--max-env-steps", "3000", "--bin-dir"])
-        .arg(bin_dir())
-        .stdin(Stdio::null())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "resume failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
-    assert!(
-        log.contains("resumed from checkpoint"),
-        "learner log:\n{log}"
-    );
+    resume_to(&run_dir, 3000);
     let rows = curve_rows(&run_dir.join("curve.csv"));
     for g in 0..3 {
         assert!(
@@ -559,4 +525,27 @@ fn a_second_ctrl_c_during_the_drain_exits_at_once_and_takes_the_services_with_it
         assert!(Instant::now() < gone, "services left running: {pids:?}");
         std::thread::sleep(Duration::from_millis(200));
     }
+}
+
+/// `l2e up --resume RUN_DIR` to `max_env_steps`: it exits 0 and the learner
+/// continued from its checkpoint.
+fn resume_to(run_dir: &Path, max_env_steps: u64) {
+    let out = l2e()
+        .args(["up", "--resume"])
+        .arg(run_dir)
+        .args(["--max-env-steps", &max_env_steps.to_string(), "--bin-dir"])
+        .arg(bin_dir())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "resume failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = std::fs::read_to_string(run_dir.join("logs/learner-0.log")).unwrap();
+    assert!(
+        log.contains("resumed from checkpoint"),
+        "learner log:\n{log}"
+    );
 }
