@@ -150,24 +150,20 @@ fn run_results(
     key: &str,
     scale: &Scale,
 ) -> Result<Vec<SeedResult>> {
-    let curves: Vec<Option<Curve>> = match (kind, plot::read_curve(&dir.join("curve.csv"))) {
-        (ArmKind::Train, Ok(c)) => {
-            let mut each = c.by_agent();
-            (0..agents as u32)
-                .map(|g| {
-                    each.iter()
-                        .position(|(a, _)| *a == g)
-                        .map(|i| each.swap_remove(i).1)
-                })
-                .collect()
-        }
-        _ => vec![None; agents],
+    // only a learning run has a curve; a baseline's result is its result.json
+    let curve = match kind {
+        ArmKind::Train => plot::read_curve(&dir.join("curve.csv")).ok(),
+        ArmKind::Plan | ArmKind::Idm => None,
     };
-    curves
-        .into_iter()
-        .enumerate()
-        .map(|(g, c)| {
-            let mut r = seed_result(kind, dir, seed, c.as_ref(), key, scale)?;
+    let mut each = curve.map(|c| c.by_agent()).unwrap_or_default();
+    let rec = layout::read_run(dir, key, seed);
+    (0..agents)
+        .map(|g| {
+            let c = each
+                .iter()
+                .position(|(a, _)| *a as usize == g)
+                .map(|i| each.swap_remove(i).1);
+            let mut r = seed_result(kind, dir, &rec, c.as_ref(), scale)?;
             r.seed = seed + g as u64;
             r.wall_s /= agents as f64;
             Ok(r)
@@ -178,12 +174,10 @@ fn run_results(
 fn seed_result(
     kind: ArmKind,
     dir: &Path,
-    seed: u64,
+    rec: &layout::RunRecord,
     curve: Option<&Curve>,
-    key: &str,
     scale: &Scale,
 ) -> Result<SeedResult> {
-    let rec = layout::read_run(dir, key, seed);
     let (xy, ret) = match kind {
         ArmKind::Train => match curve {
             Some(c) => (plot::sorted_xy(c), plot::sorted_xy_of(c, |p| p.mean_return)),
@@ -213,7 +207,7 @@ fn seed_result(
     // a run still going has no final success or area yet, only its budgets so far
     let finished = rec.status == RunStatus::Finished;
     Ok(SeedResult {
-        seed,
+        seed: rec.seed,
         status: rec.status,
         at_budgets,
         final_success: xy.last().filter(|_| finished).map(|p| p.1),

@@ -550,8 +550,8 @@ fn restart_crashed(cluster: &mut Cluster) -> Result<bool> {
             continue;
         }
         match p.policy.on_exit(Instant::now()) {
-            (restart::Decision::Wait, None) => {}
-            (restart::Decision::Wait, Some(delay)) => eprintln!(
+            restart::Decision::Wait => {}
+            restart::Decision::Backoff(delay) => eprintln!(
                 "\nl2e up: {} exited ({status}); restarting it on {} in {:.1} s (failure {} of {} in a row; log {})",
                 p.spec.instance,
                 p.addr,
@@ -560,7 +560,7 @@ fn restart_crashed(cluster: &mut Cluster) -> Result<bool> {
                 restart::MAX_FAILURES,
                 p.spec.log.display()
             ),
-            (restart::Decision::GiveUp(failures), _) => {
+            restart::Decision::GiveUp(failures) => {
                 return Err(restart::GaveUp {
                     instance: p.spec.instance.clone(),
                     failures,
@@ -571,7 +571,7 @@ fn restart_crashed(cluster: &mut Cluster) -> Result<bool> {
                 }
                 .into());
             }
-            (restart::Decision::Restart, _) => {
+            restart::Decision::Restart => {
                 if p.spec.role == "learner"
                     && let Some(ckpt) = cluster_ckpt(&p.spec)
                     && !p.spec.args.iter().any(|a| a == "--resume")

@@ -25,6 +25,8 @@ pub enum Decision {
     Restart,
     /// Its backoff has not passed yet.
     Wait,
+    /// A new failure, counted: start it again after this delay.
+    Backoff(Duration),
     /// Stop trying: it failed this many times in a row.
     GiveUp(u32),
 }
@@ -56,12 +58,12 @@ impl Restarts {
 
     /// The service has exited (or a start failed), seen at `now`. The first
     /// call for an exit counts it and sets the delay; later calls wait it out.
-    pub fn on_exit(&mut self, now: Instant) -> (Decision, Option<Duration>) {
+    pub fn on_exit(&mut self, now: Instant) -> Decision {
         match self.retry_at {
-            Some(at) if now < at => (Decision::Wait, None),
+            Some(at) if now < at => Decision::Wait,
             Some(_) => {
                 self.retry_at = None;
-                (Decision::Restart, None)
+                Decision::Restart
             }
             None => {
                 if now.duration_since(self.started) >= HEALTHY_AFTER {
@@ -70,11 +72,11 @@ impl Restarts {
                 }
                 self.failures += 1;
                 if self.failures > MAX_FAILURES {
-                    return (Decision::GiveUp(self.failures - 1), None);
+                    return Decision::GiveUp(self.failures - 1);
                 }
                 let delay = self.backoff.next_delay();
                 self.retry_at = Some(now + delay);
-                (Decision::Wait, Some(delay))
+                Decision::Backoff(delay)
             }
         }
     }
@@ -133,13 +135,13 @@ mod tests {
         let mut now = t0;
         let mut delays = Vec::new();
         for _ in 0..MAX_FAILURES {
-            let (d, delay) = r.on_exit(now);
-            assert_eq!(d, Decision::Wait);
-            let delay = delay.unwrap();
+            let Decision::Backoff(delay) = r.on_exit(now) else {
+                panic!("a new failure backs off");
+            };
             delays.push(delay);
-            assert_eq!(r.on_exit(now).0, Decision::Wait, "before its delay");
+            assert_eq!(r.on_exit(now), Decision::Wait, "before its delay");
             now += delay;
-            assert_eq!(r.on_exit(now).0, Decision::Restart);
+            assert_eq!(r.on_exit(now), Decision::Restart);
             r.starting(now);
         }
         // jittered delays in [min, 2 max), growing
@@ -148,18 +150,20 @@ mod tests {
             "{delays:?}"
         );
         assert!(delays[MAX_FAILURES as usize - 1] > delays[0], "{delays:?}");
-        assert_eq!(r.on_exit(now).0, Decision::GiveUp(MAX_FAILURES));
+        assert_eq!(r.on_exit(now), Decision::GiveUp(MAX_FAILURES));
 
         // a service that ran long enough before it crashed starts counting again
         let mut r = Restarts::new("learner", t0);
         for _ in 0..MAX_FAILURES - 1 {
-            let (_, delay) = r.on_exit(now);
-            now += delay.unwrap();
+            let Decision::Backoff(delay) = r.on_exit(now) else {
+                panic!("a new failure backs off");
+            };
+            now += delay;
             r.on_exit(now);
             r.starting(now);
         }
         now += HEALTHY_AFTER;
-        assert_eq!(r.on_exit(now).0, Decision::Wait);
+        assert!(matches!(r.on_exit(now), Decision::Backoff(_)));
         assert_eq!(r.failures(), 1);
     }
 }
