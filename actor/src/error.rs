@@ -96,8 +96,16 @@ pub enum Error {
 
 impl From<l2e_core::Error> for Error {
     fn from(e: l2e_core::Error) -> Self {
-        Error::Config {
-            message: e.to_string(),
+        match e {
+            l2e_core::Error::File { ref path, .. } | l2e_core::Error::Curve { ref path, .. } => {
+                Error::Io {
+                    what: path.clone(),
+                    message: e.to_string(),
+                }
+            }
+            e => Error::Config {
+                message: e.to_string(),
+            },
         }
     }
 }

@@ -5,7 +5,7 @@ mod cluster;
 use anyhow::Result;
 use cluster::*;
 use l2e_actor::policy::synthetic_export;
-use l2e_actor::runtime::curve::read_rows;
+use l2e_core::curve::read_rows;
 use std::collections::{BTreeMap, HashMap};
 use std::time::Duration;
 

@@ -42,6 +42,26 @@ pub enum Error {
         /// iceoryx2's error, with a hint where one helps.
         reason: String,
     },
+    /// A file could not be opened, read or written; `op` says which.
+    #[error("{path}: {op} failed: {reason}")]
+    File {
+        /// The file (or folder).
+        path: String,
+        /// What was being done (for example `open`, `read`, `write`).
+        op: &'static str,
+        /// The operating system's or encoder's message.
+        reason: String,
+    },
+    /// A line of a learning-curve file (`curve.csv`) that cannot be read or taken.
+    #[error("{path}:{line}: {reason}")]
+    Curve {
+        /// The curve file.
+        path: String,
+        /// The 1-based line at fault.
+        line: u64,
+        /// What is wrong there, naming the column.
+        reason: String,
+    },
 }
 
 impl Error {

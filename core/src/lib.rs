@@ -1,6 +1,7 @@
 //! l2e-core: plans, FV-RS reward shaping, plan encoders, replay strategies, scenario geometry, run configuration, telemetry and shutdown helpers (no tch, no rapier).
 
 pub mod config;
+pub mod curve;
 pub mod encoder;
 pub mod error;
 pub mod files;

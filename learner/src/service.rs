@@ -128,6 +128,7 @@ impl LearnerService {
             counters,
             labels,
             instance: self.identity.instance.clone(),
+            latency_histograms: Default::default(),
             detail: Some(pb::status::Detail::Learner(learner)),
         }
     }

@@ -133,6 +133,7 @@ async fn a_tls_token_learner_trains_from_a_tls_token_shard_and_exports_metrics()
     )
     .expect("lag of shard 0");
     assert!((0.0..60.0).contains(&lag), "{lag}");
+    l2e_tests::promtool_check(&later).unwrap();
     assert!(
         value(
             &later,

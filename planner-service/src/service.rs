@@ -120,7 +120,7 @@ impl PlannerService {
         e.into()
     }
 
-    /// The Status message (role planner, counters, latency quantiles).
+    /// The Status message (role planner, counters, latency quantiles and histogram).
     pub fn status(&self) -> pb::Status {
         let s = &self.stats;
         let planner = pb::PlannerStatus {
@@ -155,6 +155,10 @@ impl PlannerService {
             counters,
             labels,
             instance: "planner".to_owned(),
+            latency_histograms: HashMap::from([(
+                l2e_proto::latency::PLAN.to_owned(),
+                s.latency.snapshot(),
+            )]),
             detail: Some(pb::status::Detail::Planner(planner)),
         }
     }

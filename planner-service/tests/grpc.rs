@@ -422,6 +422,44 @@ async fn bad_requests_are_rejected_naming_the_field() {
         p.plan_p50_ms > 0.0 && p.plan_p99_ms >= p.plan_p50_ms,
         "{p:?}"
     );
+    let h = &status.latency_histograms[l2e_proto::latency::PLAN];
+    assert_eq!(h.count, p.plans_served + p.failures, "{h:?}");
+    assert_eq!(h.cumulative_counts.last(), Some(&h.count));
+
+    // /metrics over the planner's Status: the latency histogram in seconds,
+    // in a text that Prometheus' promtool passes
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let metrics = listener.local_addr().unwrap();
+    let source = l2e_proto::metrics::GrpcStatus::new(
+        pb::Role::Planner,
+        &server.addr,
+        &l2e_proto::security::ClientSecurity::default(),
+    )
+    .unwrap();
+    l2e_proto::metrics::spawn(listener, source, None);
+    let body = scrape(metrics).await;
+    let base = r#"role="planner",instance="planner""#;
+    let series = format!("l2e_planner_plan_seconds_count{{{base}}} ");
+    let count = body
+        .lines()
+        .find_map(|l| l.strip_prefix(&series))
+        .unwrap_or_else(|| panic!("no {series} in\n{body}"));
+    assert_eq!(count.parse::<u64>().unwrap(), h.count);
+    assert!(body.contains("# TYPE l2e_planner_plan_seconds histogram"));
+    l2e_tests::promtool_check(&body).unwrap();
+}
+
+/// The body of `GET /metrics` at `addr`.
+async fn scrape(addr: std::net::SocketAddr) -> String {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    s.write_all(b"GET /metrics HTTP/1.1\r\nHost: x\r\n\r\n")
+        .await
+        .unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).await.unwrap();
+    assert!(out.starts_with("HTTP/1.1 200"), "{out}");
+    out.split_once("\r\n\r\n").unwrap().1.to_owned()
 }
 
 #[cfg(unix)]

@@ -10,6 +10,7 @@ pub mod balance;
 pub mod conv;
 pub mod error;
 mod idle;
+pub mod latency;
 pub mod metrics;
 pub mod security;
 pub mod serve;

@@ -6,9 +6,9 @@ use std::collections::{BTreeSet, HashMap};
 use l2e_proto::FILE_DESCRIPTOR_SET;
 use l2e_proto::conv::{f32s_to_le_bytes, le_bytes_to_f32s};
 use l2e_proto::v1::{
-    Episode, InsertAck, InsertStatus, Plan, PlanBatchResponse, PlanProblem, PlanResult,
-    PushProblem, ReplayStatus, Role, SampleBatch, Scenario, Status, plan_problem, plan_result,
-    status,
+    Episode, InsertAck, InsertStatus, LatencyHistogram, Plan, PlanBatchResponse, PlanProblem,
+    PlanResult, PushProblem, ReplayStatus, Role, SampleBatch, Scenario, Status, plan_problem,
+    plan_result, status,
 };
 use prost::Message;
 use prost_types::{DescriptorProto, FileDescriptorSet};
@@ -102,6 +102,15 @@ fn oneofs_and_enums_round_trip() {
         counters: HashMap::from([("episodes".to_owned(), 4.0)]),
         labels: HashMap::from([("host".to_owned(), "local".to_owned())]),
         instance: "replay-1".into(),
+        latency_histograms: HashMap::from([(
+            "replay_relabel".to_owned(),
+            LatencyHistogram {
+                upper_bounds_seconds: vec![0.001, f64::INFINITY],
+                cumulative_counts: vec![2, 3],
+                count: 3,
+                sum_seconds: 0.25,
+            },
+        )]),
         detail: Some(status::Detail::Replay(ReplayStatus {
             shard_id: 1,
             actor_episodes: HashMap::from([("actor-0".to_owned(), 4)]),

@@ -268,6 +268,15 @@ async fn http_get(addr: SocketAddr, path: &str) -> (u16, String) {
 }
 
 /// The same with extra header lines (each ending in CRLF).
+/// The value of the sample `series` (name and exact labels) in an exposition.
+fn value(body: &str, series: &str) -> f64 {
+    body.lines()
+        .find_map(|l| l.strip_prefix(series)?.strip_prefix(' '))
+        .unwrap_or_else(|| panic!("no {series} in\n{body}"))
+        .parse()
+        .unwrap()
+}
+
 async fn http_get_with(addr: SocketAddr, path: &str, headers: &str) -> (u16, String) {
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
     s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n{headers}\r\n").as_bytes())
@@ -312,20 +321,29 @@ async fn metrics_follow_the_status_of_a_tls_and_token_server() {
     let (code, body) = http_get_with(metrics, "/metrics", auth).await;
     assert_eq!(code, 200, "{body}");
     let base = r#"role="actor",instance="actor-7""#;
-    for line in [
-        format!("l2e_actor_env_steps_total{{{base}}} 100"),
-        format!("l2e_actor_spool_depth{{{base}}} 2"),
-        format!("l2e_actor_weight_version{{{base}}} 9"),
-        format!("l2e_env_steps_per_second{{{base}}} 12.5"),
+    for (series, want) in [
+        (format!("l2e_actor_env_steps_total{{{base}}}"), 100.0),
+        (format!("l2e_actor_spool_depth{{{base}}}"), 2.0),
+        (format!("l2e_actor_weight_version{{{base}}}"), 9.0),
+        (format!("l2e_env_steps_per_second{{{base}}}"), 12.5),
     ] {
-        assert!(body.lines().any(|l| l == line), "no {line:?} in\n{body}");
+        assert_eq!(value(&body, &series), want, "{series} in\n{body}");
     }
+    l2e_tests::promtool_check(&body).unwrap();
     steps.store(250, Ordering::Relaxed);
     let (_, body) = http_get_with(metrics, "/metrics?x=1", auth).await;
-    assert!(
-        body.lines()
-            .any(|l| l == format!("l2e_actor_env_steps_total{{{base}}} 250")),
-        "{body}"
+    assert_eq!(
+        value(&body, &format!("l2e_actor_env_steps_total{{{base}}}")),
+        250.0
+    );
+    // a scraper that asks for OpenMetrics (as Prometheus does) gets it
+    let openmetrics = "Accept: application/openmetrics-text;version=1.0.0\r\n";
+    let (code, body) = http_get_with(metrics, "/metrics", &format!("{auth}{openmetrics}")).await;
+    assert_eq!(code, 200, "{body}");
+    assert!(body.ends_with("# EOF\n"), "{body}");
+    assert_eq!(
+        value(&body, &format!("l2e_actor_env_steps_total{{{base}}}")),
+        250.0
     );
     assert_eq!(http_get_with(metrics, "/", auth).await.0, 404);
     assert_eq!(http_get_with(metrics, "/metricsx", auth).await.0, 404);

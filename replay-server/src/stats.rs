@@ -5,6 +5,7 @@ use crate::rate::RateLimiter;
 use crate::store::Store;
 use l2e_core::config::RunConfig;
 use l2e_core::relabel::Strategy;
+use l2e_proto::latency::Latency;
 use l2e_proto::v1 as pb;
 use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
@@ -39,6 +40,8 @@ pub struct Stats {
     /// Episodes waiting for a relabelling worker.
     pub queue_depth: AtomicU64,
     relabel_ms: Mutex<VecDeque<f64>>,
+    /// Every relabelling's time since start, for the histogram.
+    relabel_latency: Latency,
     recent: Mutex<VecDeque<bool>>,
     actors: Mutex<HashMap<Arc<str>, u64>>,
     /// What opening the log found (cut tail, damaged regions skipped).
@@ -83,6 +86,7 @@ impl Stats {
             batches_served: AtomicU64::new(0),
             queue_depth: AtomicU64::new(0),
             relabel_ms: Mutex::new(VecDeque::new()),
+            relabel_latency: Latency::default(),
             recent: Mutex::new(VecDeque::new()),
             actors: Mutex::new(HashMap::new()),
             recovery: Mutex::new(crate::wal::Recovery::default()),
@@ -152,6 +156,7 @@ impl Stats {
 
     /// Records the time one relabelling took.
     pub fn relabelled_in(&self, d: Duration) {
+        self.relabel_latency.record(d);
         let mut q = self.relabel_ms.lock().expect("stats lock");
         if q.len() == LATENCY_WINDOW {
             q.pop_front();
@@ -283,6 +288,10 @@ impl Stats {
             counters,
             labels,
             instance: format!("replay-{}", self.shard_id),
+            latency_histograms: HashMap::from([(
+                l2e_proto::latency::RELABEL.to_owned(),
+                self.relabel_latency.snapshot(),
+            )]),
             detail: Some(pb::status::Detail::Replay(replay)),
         }
     }

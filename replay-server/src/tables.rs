@@ -68,7 +68,7 @@ impl Tables {
     }
 
     /// The shard's Status: the table's own in a one-agent run; otherwise the
-    /// sums over the tables, with every table's detail in `tables` and its
+    /// sums over the tables (latency histograms added), with every table's detail in `tables` and its
     /// environment steps as the counter `agent_<g>_env_steps`.
     pub fn status(&self, uptime_seconds: f64, actor_id: &str) -> pb::Status {
         let mut each: Vec<pb::Status> = self
@@ -80,8 +80,12 @@ impl Tables {
             return each.remove(0);
         }
         let mut counters: HashMap<String, f64> = HashMap::new();
+        let mut histograms: HashMap<String, pb::LatencyHistogram> = HashMap::new();
         let mut details = Vec::with_capacity(each.len());
         for (g, s) in each.iter_mut().enumerate() {
+            for (k, h) in &s.latency_histograms {
+                l2e_proto::latency::merge(histograms.entry(k.clone()).or_default(), h);
+            }
             for (k, v) in &s.counters {
                 *counters.entry(k.clone()).or_default() += v;
             }
@@ -94,6 +98,7 @@ impl Tables {
         }
         let mut status = each.swap_remove(0);
         status.counters = counters;
+        status.latency_histograms = histograms;
         status
             .labels
             .insert("agents".to_owned(), self.tables.len().to_string());

@@ -187,6 +187,26 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     );
     value(&after, &format!("l2e_env_steps{{{base}}}"));
     assert!(after.contains("# TYPE l2e_replay_episodes_inserted_total counter"));
+    // relabelled episodes are in the latency histogram, in seconds
+    let episodes = value(
+        &after,
+        &format!("l2e_replay_episodes_inserted_total{{{base}}}"),
+    );
+    assert!(after.contains("# TYPE l2e_replay_relabel_seconds histogram"));
+    let count = value(
+        &after,
+        &format!("l2e_replay_relabel_seconds_count{{{base}}}"),
+    );
+    assert!(count > 0.0 && count <= episodes, "{count} of {episodes}");
+    assert_eq!(
+        value(
+            &after,
+            &format!("l2e_replay_relabel_seconds_bucket{{le=\"+Inf\",{base}}}")
+        ),
+        count
+    );
+    assert!(value(&after, &format!("l2e_replay_relabel_seconds_sum{{{base}}}")) > 0.0);
+    l2e_tests::promtool_check(&after).unwrap();
 }
 
 #[test]

@@ -19,9 +19,64 @@ pub fn mlp_parity_tolerance(fan_ins: &[usize], scale: f32) -> f32 {
     (8.0 * spread * F32_ROUNDOFF * scale.max(1.0)).max(1e-5)
 }
 
+/// Checks a metrics exposition (the text of a `/metrics` answer) with
+/// Prometheus' own `promtool check metrics` (`scripts/promtool.sh` provides the
+/// tool); the error is what promtool found, or why it could not run.
+pub fn promtool_check(exposition: &str) -> Result<(), String> {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let found = Command::new("bash")
+        .arg(repo.join("scripts/promtool.sh"))
+        .stderr(Stdio::inherit())
+        .output()
+        .map_err(|e| format!("running scripts/promtool.sh: {e}"))?;
+    if !found.status.success() {
+        return Err(format!("scripts/promtool.sh failed: {}", found.status));
+    }
+    let stdout = String::from_utf8_lossy(&found.stdout);
+    let promtool = stdout.lines().last().unwrap_or("").trim().to_owned();
+    let mut child = Command::new(&promtool)
+        .args(["check", "metrics"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("starting {promtool}: {e}"))?;
+    child
+        .stdin
+        .take()
+        .expect("piped stdin")
+        .write_all(exposition.as_bytes())
+        .map_err(|e| format!("writing to promtool: {e}"))?;
+    let out = child
+        .wait_with_output()
+        .map_err(|e| format!("waiting for promtool: {e}"))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "promtool check metrics ({}): {}{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn promtool_finds_a_bad_exposition_and_passes_a_good_one() {
+        let good = "# HELP l2e_x_total Things.\n# TYPE l2e_x_total counter\nl2e_x_total{role=\"replay\"} 3\n";
+        promtool_check(good).unwrap();
+        // an OpenMetrics counter read as the classic format: a family without help
+        let bad = "# HELP l2e_x Things.\n# TYPE l2e_x counter\nl2e_x_total{role=\"replay\"} 3\n";
+        let e = promtool_check(bad).unwrap_err();
+        assert!(e.contains("l2e_x_total"), "{e}");
+    }
 
     #[test]
     fn the_tolerance_grows_with_fan_in_and_scale() {

@@ -1786,6 +1786,23 @@ fn compose_cluster_trains_over_tls_and_refuses_other_clients() -> Result<()> {
         std::thread::sleep(Duration::from_secs(5));
     };
     println!("prometheus: every role up: {up:?}");
+    // the latency histograms arrive as histograms: a bucket series per shard and bound
+    let buckets = project
+        .exec(
+            "prometheus",
+            &[
+                "promtool",
+                "query",
+                "instant",
+                "http://127.0.0.1:9090",
+                "count by (job) (l2e_replay_relabel_seconds_bucket{le=\"+Inf\"})",
+            ],
+        )
+        .unwrap_or_default();
+    ensure!(
+        buckets.contains("job=\"replay\"") && buckets.contains("=> 2 @"),
+        "no relabel latency histogram of both shards in Prometheus:\n{buckets}"
+    );
 
     // `l2e status` answers for every role over TLS with the CA and the token;
     // actors share the certificate name `actor` (their containers' names are not in it).

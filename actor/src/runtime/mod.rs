@@ -6,12 +6,11 @@
 //! - [`weights`]: the newest weights, polled at every episode start;
 //! - [`spool`]: acked, resumable streaming to shard [`keys::shard_for`];
 //! - [`status`]: counters and the `l2e.v1.Agent` service;
-//! - [`shards`], [`curve`]: the evaluator's step count and learning curve.
+//! - [`shards`]: the evaluator's step count (its learning curve is [`l2e_core::curve`]).
 
 pub mod bench;
 pub mod condition;
 pub mod config;
-pub mod curve;
 pub mod keys;
 pub mod planner;
 mod rollout;

@@ -274,6 +274,7 @@ impl AgentService {
             counters,
             labels,
             instance: id.instance.clone(),
+            latency_histograms: Default::default(),
             detail: Some(pb::status::Detail::Actor(actor)),
         }
     }

@@ -1,12 +1,10 @@
 //! Learning-curve plots: read `curve.csv` files of runs and render success rate against environment steps as a PNG.
 //!
-//! Dependency-light: text comes from a built-in bitmap font (`font`) and the PNG is written with the
-//! pure-Rust `png` crate. [`read_curve`] and [`render_png`] are what `l2e up` calls on every new row;
-//! `l2e plot` ([`crate::cmd::plot`]) wraps them for the command line.
+//! Drawn with `plotters` on its bitmap backend, with an embedded font (no system fonts needed), and
+//! written with the pure-Rust `png` crate. [`read_curve`] and [`render_png`] are what `l2e up` calls on
+//! every new row; `l2e plot` ([`crate::cmd::plot`]) wraps them for the command line.
 
-mod canvas;
 mod curve;
-mod font;
 mod render;
 mod stats;
 
@@ -14,7 +12,7 @@ mod stats;
     unused_imports,
     reason = "API for `l2e up` and other callers, not all used by `l2e plot`"
 )]
-pub use curve::{COLUMNS, Curve, CurvePoint, parse_curve, read_curve};
+pub use curve::{Curve, CurvePoint, read_curve};
 #[allow(
     unused_imports,
     reason = "API for callers that lay out around the plot"

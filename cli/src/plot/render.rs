@@ -1,15 +1,20 @@
-//! Layout and drawing of a learning-curve plot: axes, ticks, grid, lines, mean ± s.e.m. bands, legend, title.
+//! Layout and drawing of a learning-curve plot with `plotters` (bitmap backend, the embedded DejaVu Sans so that no system font is needed): axes, ticks, grid, lines, mean ± s.e.m. bands, a legend right of the plot, a title.
 
-use super::canvas::{Canvas, Rect, Rgb, mix};
-use super::font::{self, text_height, text_width};
 use super::stats::{Xy, mean_sem, sorted_xy};
 use super::{Curve, PlotError, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use std::io::{BufWriter, Write};
 use std::path::Path;
 
 /// Width of the image in pixels.
 pub const WIDTH: usize = 960;
 /// Height of the image in pixels.
 pub const HEIGHT: usize = 600;
+
+/// An 8-bit RGB colour.
+pub type Rgb = [u8; 3];
 
 /// Series colours, in order (the "tab10" palette).
 pub const PALETTE: [Rgb; 10] = [
@@ -24,30 +29,44 @@ pub const PALETTE: [Rgb; 10] = [
     [188, 189, 34],
     [23, 190, 207],
 ];
-/// Opacity of the s.e.m. band.
+/// Opacity of the s.e.m. band over the white background.
 pub const BAND_ALPHA: f64 = 0.25;
 
-const WHITE: Rgb = [255, 255, 255];
+/// DejaVu Sans (Debian's fonts-dejavu-core; licence in `cli/assets/`), registered with plotters as its sans-serif.
+const FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+const FONT_NAME: &str = "sans-serif";
+
+const PAPER: Rgb = [255, 255, 255];
 const INK: Rgb = [40, 40, 40];
 const GRID: Rgb = [228, 228, 228];
 const FRAME: Rgb = [90, 90, 90];
 const LEGEND_BORDER: Rgb = [200, 200, 200];
-const LINE_WIDTH: f64 = 2.5;
-const SEED_LINE_WIDTH: f64 = 1.2;
+const LINE_WIDTH: u32 = 3;
+const SEED_LINE_WIDTH: u32 = 1;
 const SEED_TINT: f64 = 0.55;
-const TEXT_SCALE: usize = 2;
-const TITLE_SCALE: usize = 3;
-const TICK_LEN: i64 = 5;
+const TEXT_PX: f64 = 16.0;
+const TITLE_PX: f64 = 22.0;
 const LEGEND_CHARS: usize = 26;
-const LEGEND_ROW: i64 = 24;
-const SWATCH: i64 = 28;
+const LEGEND_ROW: i32 = 24;
+const SWATCH: i32 = 28;
+const MARGIN: i32 = 14;
 /// The y axis spans [Y_LO, Y_HI] so that lines at 0 and 1 stay clear of the frame.
 const Y_LO: f64 = -0.04;
 const Y_HI: f64 = 1.04;
 
+/// `a` moved towards `b` by `t` in [0, 1], rounded per channel.
+pub fn mix(a: Rgb, b: Rgb, t: f64) -> Rgb {
+    let ch = |x: u8, y: u8| (f64::from(x) + (f64::from(y) - f64::from(x)) * t).round() as u8;
+    [ch(a[0], b[0]), ch(a[1], b[1]), ch(a[2], b[2])]
+}
+
 /// The band colour of palette colour `c` over the white background.
 pub fn band_colour(c: Rgb) -> Rgb {
-    mix(WHITE, c, BAND_ALPHA)
+    mix(PAPER, c, BAND_ALPHA)
+}
+
+fn rgb(c: Rgb) -> RGBColor {
+    RGBColor(c[0], c[1], c[2])
 }
 
 /// What is drawn in one colour: one run's line, or the mean and s.e.m. band of several seeds (with
@@ -89,14 +108,18 @@ pub fn render_series(series: &[Series], out: &Path, title: &str) -> Result<()> {
     if series.iter().all(|s| s.runs.is_empty()) {
         return Err(PlotError::Invalid("no runs to plot".into()));
     }
-    draw(series, title).save_png(out)
+    let drawn = draw(series, title).map_err(|message| PlotError::Write {
+        path: out.display().to_string(),
+        message,
+    })?;
+    save_png(&drawn.rgb, out)
 }
 
 struct LegendEntry {
     text: String,
     colour: Rgb,
-    indent: i64,
-    width: f64,
+    indent: i32,
+    width: u32,
     band: bool,
 }
 
@@ -115,9 +138,9 @@ fn legend_entries(series: &[Series]) -> Vec<LegendEntry> {
             for (name, _) in &s.runs {
                 out.push(LegendEntry {
                     text: name.clone(),
-                    colour: mix(colour, WHITE, SEED_TINT),
+                    colour: mix(colour, PAPER, SEED_TINT),
                     indent: 12,
-                    width: SEED_LINE_WIDTH + 0.8,
+                    width: SEED_LINE_WIDTH + 1,
                     band: false,
                 });
             }
@@ -148,378 +171,336 @@ fn truncate(s: &str, max_chars: usize) -> String {
     }
 }
 
-/// Where things go.
-pub(crate) struct Layout {
-    /// The plot area (inside the frame).
-    pub plot: Rect,
-    legend_x: i64,
-    legend_w: i64,
-    x_hi: f64,
-}
-
-impl Layout {
-    fn new(series: &[Series], entries: &[LegendEntry]) -> Self {
-        let th = text_height(TEXT_SCALE) as i64;
-        let top = 14 + text_height(TITLE_SCALE) as i64 + 14;
-        let left = 14 + th + 10 + text_width("1.0", TEXT_SCALE) as i64 + 8 + TICK_LEN;
-        let bottom = TICK_LEN + 6 + th + 10 + th + 12;
-        let text_w = entries
-            .iter()
-            .map(|e| e.indent + text_width(&e.text, TEXT_SCALE) as i64)
-            .max()
-            .unwrap_or(0);
-        let legend_w = 10 + SWATCH + 8 + text_w + 10;
-        let legend_x = WIDTH as i64 - 12 - legend_w;
-        let plot = Rect {
-            x0: left,
-            y0: top,
-            x1: legend_x - 16,
-            y1: HEIGHT as i64 - bottom,
-        };
-        let x_max = series
-            .iter()
-            .flat_map(|s| &s.runs)
-            .flat_map(|(_, c)| &c.points)
-            .map(|p| p.env_steps as f64)
-            .fold(0.0, f64::max);
-        let x_hi = if x_max > 0.0 { x_max * 1.03 } else { 1.0 };
-        Self {
-            plot,
-            legend_x,
-            legend_w,
-            x_hi,
-        }
-    }
-
-    fn px(&self, x: f64) -> f64 {
-        self.plot.x0 as f64 + x / self.x_hi * (self.plot.x1 - self.plot.x0) as f64
-    }
-
-    /// Pixel row (continuous) of success rate `y`.
-    pub fn py(&self, y: f64) -> f64 {
-        self.plot.y0 as f64 + (Y_HI - y) / (Y_HI - Y_LO) * (self.plot.y1 - self.plot.y0) as f64
-    }
-
-    fn to_px(&self, xy: &[(f64, f64)]) -> Vec<(f64, f64)> {
-        xy.iter().map(|&(x, y)| (self.px(x), self.py(y))).collect()
-    }
-}
-
-/// Where the plot area of `series` lies, for tests.
-#[cfg(test)]
-pub(crate) fn layout(series: &[Series]) -> Layout {
-    Layout::new(series, &legend_entries(series))
-}
-
-/// The smallest of 1, 2, 5 times a power of ten that is at least `raw`.
-fn nice_step(raw: f64) -> f64 {
-    let mag = 10f64.powf(raw.log10().floor());
-    let f = raw / mag;
-    let m = if f <= 1.0 {
-        1.0
-    } else if f <= 2.0 {
-        2.0
-    } else if f <= 5.0 {
-        5.0
-    } else {
-        10.0
-    };
-    m * mag
-}
-
-/// Labels of env-step ticks: `0`, then with a k/M/G suffix chosen by the largest tick.
-fn step_labels(ticks: &[f64], step: f64) -> Vec<String> {
-    let top = ticks.last().copied().unwrap_or(0.0);
-    let (unit, suffix) = if top >= 1e9 {
+/// The label of env-step tick `v` on an axis up to `x_hi`: `0`, otherwise with a k/M/G suffix
+/// chosen by the axis' extent and at most two decimals (`200k`, `1.5M`).
+fn step_label(v: f64, x_hi: f64) -> String {
+    let (unit, suffix) = if x_hi >= 1e9 {
         (1e9, "G")
-    } else if top >= 1e6 {
+    } else if x_hi >= 1e6 {
         (1e6, "M")
-    } else if top >= 1e4 {
+    } else if x_hi >= 1e4 {
         (1e3, "k")
     } else {
         (1.0, "")
     };
-    let decimals = (-(step / unit).log10().floor()).max(0.0) as usize;
-    ticks
+    if v == 0.0 {
+        return "0".to_owned();
+    }
+    let text = format!("{:.2}", v / unit);
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    format!("{text}{suffix}")
+}
+
+/// How many x labels fit `width_px` when the widest (of `x_hi`) is `widest` pixels wide.
+fn x_label_count(width_px: f64, widest: f64) -> usize {
+    ((width_px / (widest + 24.0)).floor() as usize).clamp(2, 10)
+}
+
+/// A pixel rectangle, `x0..x1` by `y0..y1` (end exclusive).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Rect {
+    pub x0: i64,
+    pub y0: i64,
+    pub x1: i64,
+    pub y1: i64,
+}
+
+/// A drawn plot: the RGB pixels, where the plot area lies and the pixel rows of success 1 and 0.
+#[cfg_attr(
+    not(test),
+    allow(dead_code, reason = "the plot area and rows are for tests")
+)]
+pub(crate) struct Drawn {
+    pub rgb: Vec<u8>,
+    pub plot: Rect,
+    pub row_of_one: f64,
+    pub row_of_zero: f64,
+}
+
+/// Registers the embedded font with plotters, once per process (plotters keeps its fonts in one registry).
+fn register_font() -> std::result::Result<(), String> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED
+        .get_or_init(|| plotters::style::register_font(FONT_NAME, FontStyle::Normal, FONT).is_ok());
+    ok.then_some(())
+        .ok_or_else(|| "the embedded font does not load".to_owned())
+}
+
+fn font(px: f64, colour: Rgb) -> TextStyle<'static> {
+    (FONT_NAME, px).into_font().color(&rgb(colour))
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+/// The largest environment-step count of any point, stretched by 3 % (1 when there is none).
+fn x_extent(series: &[Series]) -> f64 {
+    let x_max = series
         .iter()
-        .map(|&v| {
-            if v == 0.0 {
-                "0".to_owned()
-            } else {
-                format!("{:.*}{suffix}", decimals, v / unit)
-            }
-        })
-        .collect()
+        .flat_map(|s| &s.runs)
+        .flat_map(|(_, c)| &c.points)
+        .map(|p| p.env_steps as f64)
+        .fold(0.0, f64::max);
+    if x_max > 0.0 { x_max * 1.03 } else { 1.0 }
 }
 
-/// Tick positions and labels on [0, x_hi] that fit `width_px` without overlapping.
-fn x_ticks(x_hi: f64, width_px: f64) -> (Vec<f64>, Vec<String>) {
-    let mut step = nice_step(x_hi / 8.0);
-    loop {
-        let n = (x_hi / step + 1e-9).floor() as usize;
-        let ticks: Vec<f64> = (0..=n).map(|k| k as f64 * step).collect();
-        let labels = step_labels(&ticks, step);
-        let widest = labels
-            .iter()
-            .map(|l| text_width(l, TEXT_SCALE))
-            .max()
-            .unwrap_or(0) as f64;
-        if widest + 14.0 <= step / x_hi * width_px || n <= 1 {
-            return (ticks, labels);
-        }
-        step = nice_step(step * 1.01);
-    }
+/// Draws the whole image into an RGB buffer.
+pub(crate) fn draw(series: &[Series], title: &str) -> std::result::Result<Drawn, String> {
+    register_font()?;
+    let mut pixels = vec![255u8; WIDTH * HEIGHT * 3];
+    let (plot, row_of_one, row_of_zero) = {
+        let root = BitMapBackend::with_buffer(&mut pixels, (WIDTH as u32, HEIGHT as u32))
+            .into_drawing_area();
+        root.fill(&rgb(PAPER)).map_err(err)?;
+        let body = draw_title(&root, title)?;
+        let entries = legend_entries(series);
+        let legend_w = legend_width(&body, &entries)?;
+        let (chart_area, legend_area) = body.split_horizontally(WIDTH as i32 - legend_w - MARGIN);
+        let placed = draw_chart(&chart_area, series)?;
+        draw_legend(&legend_area, &entries, placed.0)?;
+        root.present().map_err(err)?;
+        placed
+    };
+    Ok(Drawn {
+        rgb: pixels,
+        plot,
+        row_of_one,
+        row_of_zero,
+    })
 }
 
-fn draw(series: &[Series], title: &str) -> Canvas {
-    let entries = legend_entries(series);
-    let l = Layout::new(series, &entries);
-    let p = l.plot;
-    let mut c = Canvas::new(WIDTH, HEIGHT, WHITE);
-    let (xt, xl) = x_ticks(l.x_hi, (p.x1 - p.x0) as f64);
-    let yt: Vec<f64> = (0..=5).map(|k| f64::from(k) * 0.2).collect();
-
-    // Grid.
-    for &x in &xt {
-        let px = l.px(x).round() as i64;
-        c.fill(
-            Rect {
-                x0: px,
-                y0: p.y0,
-                x1: px + 1,
-                y1: p.y1,
-            },
-            GRID,
-        );
+/// The title, centred on the image (shortened to fit); returns the area below it.
+fn draw_title<'a>(
+    root: &DrawingArea<BitMapBackend<'a>, Shift>,
+    title: &str,
+) -> std::result::Result<DrawingArea<BitMapBackend<'a>, Shift>, String> {
+    let mut px = TITLE_PX;
+    let fits = |t: &str, px: f64| {
+        root.estimate_text_size(t, &font(px, INK))
+            .map(|(w, _)| w as usize + 24 <= WIDTH)
+    };
+    if !fits(title, px).map_err(err)? {
+        px = TEXT_PX;
     }
-    for &y in &yt {
-        let py = l.py(y).round() as i64;
-        c.fill(
-            Rect {
-                x0: p.x0,
-                y0: py,
-                x1: p.x1,
-                y1: py + 1,
-            },
-            GRID,
-        );
+    let mut shown = title.to_owned();
+    while !fits(&shown, px).map_err(err)? && shown.chars().count() > 3 {
+        shown = truncate(&shown, shown.chars().count() - 1);
     }
+    root.titled(&shown, font(px, INK)).map_err(err)
+}
 
-    // Data: bands under everything, then seed lines, then the main lines.
+/// The legend's width: the widest entry, the swatch and padding.
+fn legend_width(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    entries: &[LegendEntry],
+) -> std::result::Result<i32, String> {
+    let mut text_w = 0;
+    for e in entries {
+        let (w, _) = area
+            .estimate_text_size(&e.text, &font(TEXT_PX, INK))
+            .map_err(err)?;
+        text_w = text_w.max(e.indent + w as i32);
+    }
+    Ok(10 + SWATCH + 8 + text_w + 10)
+}
+
+/// Axes, grid, bands and lines; returns the plot area and the rows of success 1 and 0.
+fn draw_chart(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    series: &[Series],
+) -> std::result::Result<(Rect, f64, f64), String> {
+    let x_hi = x_extent(series);
+    let widest = area
+        .estimate_text_size(&step_label(x_hi * 0.777, x_hi), &font(TEXT_PX, INK))
+        .map_or(60.0, |(w, _)| f64::from(w));
+    let labels = x_label_count(f64::from(area.dim_in_pixel().0) * 0.8, widest);
+    let mut chart = ChartBuilder::on(area)
+        .margin(MARGIN as u32)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..x_hi, Y_LO..Y_HI)
+        .map_err(err)?;
+    let label_of = |v: &f64| step_label(*v, x_hi);
+    let y_label_of = |v: &f64| {
+        // the y ticks are the tenths 0.0 to 1.0 (plotters' picks of the 12 asked for)
+        format!("{v:.1}")
+    };
+    chart
+        .configure_mesh()
+        .bold_line_style(rgb(GRID))
+        .light_line_style(TRANSPARENT)
+        .axis_style(rgb(FRAME))
+        .x_labels(labels)
+        .y_labels(6)
+        .x_label_formatter(&label_of)
+        .y_label_formatter(&y_label_of)
+        .label_style(font(TEXT_PX, INK))
+        .axis_desc_style(font(TEXT_PX, INK))
+        .x_desc("environment steps")
+        .y_desc("success rate")
+        .draw()
+        .map_err(err)?;
+    draw_data(&mut chart, series)?;
+    let (xs, ys) = chart.plotting_area().get_pixel_range();
+    let plot = Rect {
+        x0: i64::from(xs.start),
+        y0: i64::from(ys.start),
+        x1: i64::from(xs.end),
+        y1: i64::from(ys.end),
+    };
+    chart
+        .plotting_area()
+        .draw(&Rectangle::new(
+            [(0.0, Y_LO), (x_hi, Y_HI)],
+            ShapeStyle::from(rgb(FRAME)).stroke_width(1),
+        ))
+        .map_err(err)?;
+    let row = |y: f64| f64::from(chart.backend_coord(&(0.0, y)).1);
+    Ok((plot, row(1.0), row(0.0)))
+}
+
+/// Bands under everything, then seed lines, then the main lines.
+fn draw_data<X, Y>(
+    chart: &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<X, Y>>,
+    series: &[Series],
+) -> std::result::Result<(), String>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
     let xy: Vec<Vec<Xy>> = series
         .iter()
         .map(|s| s.runs.iter().map(|(_, curve)| sorted_xy(curve)).collect())
         .collect();
-    let means: Vec<Option<Xy>> = series
-        .iter()
-        .zip(&xy)
-        .enumerate()
-        .map(|(i, (s, runs))| {
-            if !s.mean {
-                return None;
-            }
-            let m = mean_sem(runs);
-            let columns: Vec<(f64, f64, f64)> = (0..m.x.len())
-                .map(|k| {
-                    let hi = (m.mean[k] + m.sem[k]).min(1.0);
-                    let lo = (m.mean[k] - m.sem[k]).max(0.0);
-                    (l.px(m.x[k]), l.py(hi), l.py(lo))
-                })
-                .collect();
-            c.band(&columns, PALETTE[i % PALETTE.len()], BAND_ALPHA, p);
-            Some(m.x.iter().copied().zip(m.mean.iter().copied()).collect())
-        })
-        .collect();
+    let mut means: Vec<Option<Xy>> = Vec::with_capacity(series.len());
+    for (i, (s, runs)) in series.iter().zip(&xy).enumerate() {
+        if !s.mean {
+            means.push(None);
+            continue;
+        }
+        let m = mean_sem(runs);
+        let upper = (0..m.x.len()).map(|k| (m.x[k], (m.mean[k] + m.sem[k]).min(1.0)));
+        let lower = (0..m.x.len())
+            .rev()
+            .map(|k| (m.x[k], (m.mean[k] - m.sem[k]).max(0.0)));
+        let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
+        if outline.len() >= 4 {
+            let fill = rgb(band_colour(PALETTE[i % PALETTE.len()])).filled();
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, fill)))
+                .map_err(err)?;
+        }
+        means.push(Some(
+            m.x.iter().copied().zip(m.mean.iter().copied()).collect(),
+        ));
+    }
     for (i, (s, runs)) in series.iter().zip(&xy).enumerate() {
         if s.mean {
-            let tint = mix(PALETTE[i % PALETTE.len()], WHITE, SEED_TINT);
+            let tint = rgb(mix(PALETTE[i % PALETTE.len()], PAPER, SEED_TINT));
             for run in runs {
-                c.polyline(&l.to_px(run), SEED_LINE_WIDTH, tint, p);
+                let style = ShapeStyle::from(tint).stroke_width(SEED_LINE_WIDTH);
+                chart
+                    .draw_series(LineSeries::new(run.iter().copied(), style))
+                    .map_err(err)?;
             }
         }
     }
     for (i, (runs, mean)) in xy.iter().zip(&means).enumerate() {
-        let colour = PALETTE[i % PALETTE.len()];
-        match mean {
-            Some(m) => c.polyline(&l.to_px(m), LINE_WIDTH, colour, p),
-            None => {
-                for run in runs {
-                    c.polyline(&l.to_px(run), LINE_WIDTH, colour, p);
-                }
-            }
+        let style = ShapeStyle::from(rgb(PALETTE[i % PALETTE.len()])).stroke_width(LINE_WIDTH);
+        let lines: Vec<&Xy> = match mean {
+            Some(m) => vec![m],
+            None => runs.iter().collect(),
+        };
+        for line in lines {
+            chart
+                .draw_series(LineSeries::new(line.iter().copied(), style))
+                .map_err(err)?;
         }
     }
+    Ok(())
+}
 
-    // Frame, ticks and tick labels.
-    c.fill(
-        Rect {
-            x0: p.x0 - 1,
-            y0: p.y0 - 1,
-            x1: p.x1 + 1,
-            y1: p.y0,
-        },
-        FRAME,
-    );
-    c.fill(
-        Rect {
-            x0: p.x0 - 1,
-            y0: p.y1,
-            x1: p.x1 + 1,
-            y1: p.y1 + 1,
-        },
-        FRAME,
-    );
-    c.fill(
-        Rect {
-            x0: p.x0 - 1,
-            y0: p.y0,
-            x1: p.x0,
-            y1: p.y1,
-        },
-        FRAME,
-    );
-    c.fill(
-        Rect {
-            x0: p.x1,
-            y0: p.y0,
-            x1: p.x1 + 1,
-            y1: p.y1,
-        },
-        FRAME,
-    );
-    let cap = (font::ASCENT * TEXT_SCALE) as i64;
-    for (&x, label) in xt.iter().zip(&xl) {
-        let px = l.px(x).round() as i64;
-        c.fill(
-            Rect {
-                x0: px,
-                y0: p.y1 + 1,
-                x1: px + 1,
-                y1: p.y1 + 1 + TICK_LEN,
-            },
-            FRAME,
-        );
-        let w = text_width(label, TEXT_SCALE) as i64;
-        c.text(label, px - w / 2, p.y1 + 1 + TICK_LEN + 6, TEXT_SCALE, INK);
-    }
-    for &y in &yt {
-        let py = l.py(y).round() as i64;
-        c.fill(
-            Rect {
-                x0: p.x0 - 1 - TICK_LEN,
-                y0: py,
-                x1: p.x0 - 1,
-                y1: py + 1,
-            },
-            FRAME,
-        );
-        let label = format!("{y:.1}");
-        let w = text_width(&label, TEXT_SCALE) as i64;
-        c.text(
-            &label,
-            p.x0 - 1 - TICK_LEN - 8 - w,
-            py - cap / 2,
-            TEXT_SCALE,
-            INK,
-        );
-    }
-
-    // Axis labels.
-    let th = text_height(TEXT_SCALE) as i64;
-    let xlabel = "environment steps";
-    let w = text_width(xlabel, TEXT_SCALE) as i64;
-    c.text(
-        xlabel,
-        (p.x0 + p.x1) / 2 - w / 2,
-        HEIGHT as i64 - 12 - th,
-        TEXT_SCALE,
-        INK,
-    );
-    let ylabel = "success rate";
-    let w = text_width(ylabel, TEXT_SCALE) as i64;
-    c.text_up(ylabel, 14, (p.y0 + p.y1) / 2 - w / 2, TEXT_SCALE, INK);
-
-    // Title, centred on the image.
-    let mut scale = TITLE_SCALE;
-    if text_width(title, scale) + 24 > WIDTH {
-        scale = TEXT_SCALE;
-    }
-    let max_chars = (WIDTH - 24) / (font::ADVANCE * scale);
-    let title = truncate(title, max_chars);
-    let w = text_width(&title, scale) as i64;
-    c.text(&title, WIDTH as i64 / 2 - w / 2, 14, scale, INK);
-
-    // Legend, right of the plot; rows past the plot's height are summarised.
-    let rows = ((p.y1 - p.y0 - 16) / LEGEND_ROW).max(1) as usize;
+/// The legend, top of `area`; rows past the plot's height are summarised as `+N more`.
+fn draw_legend(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    entries: &[LegendEntry],
+    plot: Rect,
+) -> std::result::Result<(), String> {
+    let (_, ay) = area.get_base_pixel();
+    // in the area's own coordinates, level with the plot's top
+    let top = plot.y0 as i32 - ay;
+    let width = area.dim_in_pixel().0 as i32 - 1;
+    let rows = (((plot.y1 - plot.y0) as i32 - 16) / LEGEND_ROW).max(1) as usize;
     let (shown, hidden) = if entries.len() > rows {
         (rows - 1, entries.len() - (rows - 1))
     } else {
         (entries.len(), 0)
     };
-    let box_h = (shown + usize::from(hidden > 0)) as i64 * LEGEND_ROW + 12;
-    let b = Rect {
-        x0: l.legend_x,
-        y0: p.y0,
-        x1: l.legend_x + l.legend_w,
-        y1: p.y0 + box_h,
-    };
-    c.fill(b, LEGEND_BORDER);
-    c.fill(
-        Rect {
-            x0: b.x0 + 1,
-            y0: b.y0 + 1,
-            x1: b.x1 - 1,
-            y1: b.y1 - 1,
-        },
-        WHITE,
-    );
+    let box_h = (shown + usize::from(hidden > 0)) as i32 * LEGEND_ROW + 12;
+    area.draw(&Rectangle::new(
+        [(0, top), (width, top + box_h)],
+        rgb(LEGEND_BORDER),
+    ))
+    .map_err(err)?;
+    let text = font(TEXT_PX, INK);
     for (k, e) in entries.iter().take(shown).enumerate() {
-        let top = b.y0 + 6 + k as i64 * LEGEND_ROW;
-        let mid = (top + 3 + cap / 2) as f64 + 0.5;
-        let sx = (b.x0 + 10 + e.indent) as f64;
+        let row = top + 6 + k as i32 * LEGEND_ROW;
+        let mid = row + LEGEND_ROW / 2 - 2;
+        let sx = 10 + e.indent;
         if e.band {
-            let sy = mid as i64;
-            c.fill(
-                Rect {
-                    x0: sx as i64,
-                    y0: sy - 7,
-                    x1: sx as i64 + SWATCH,
-                    y1: sy + 7,
-                },
-                band_colour(e.colour),
-            );
+            area.draw(&Rectangle::new(
+                [(sx, mid - 7), (sx + SWATCH, mid + 7)],
+                rgb(band_colour(e.colour)).filled(),
+            ))
+            .map_err(err)?;
         }
-        let swatch = Rect {
-            x0: b.x0,
-            y0: top,
-            x1: b.x1,
-            y1: top + LEGEND_ROW,
-        };
-        c.polyline(
-            &[(sx, mid), (sx + SWATCH as f64, mid)],
-            e.width,
-            e.colour,
-            swatch,
-        );
-        c.text(
-            &e.text,
-            b.x0 + 10 + e.indent + SWATCH + 8,
-            top + 3,
-            TEXT_SCALE,
-            INK,
-        );
+        let style = ShapeStyle::from(rgb(e.colour)).stroke_width(e.width);
+        area.draw(&PathElement::new(
+            vec![(sx, mid), (sx + SWATCH, mid)],
+            style,
+        ))
+        .map_err(err)?;
+        area.draw(&Text::new(
+            e.text.clone(),
+            (sx + SWATCH + 8, row + 4),
+            text.clone(),
+        ))
+        .map_err(err)?;
     }
     if hidden > 0 {
-        let top = b.y0 + 6 + shown as i64 * LEGEND_ROW;
-        c.text(
-            &format!("+{hidden} more"),
-            b.x0 + 10,
-            top + 3,
-            TEXT_SCALE,
-            INK,
-        );
+        let row = top + 6 + shown as i32 * LEGEND_ROW;
+        area.draw(&Text::new(format!("+{hidden} more"), (10, row + 4), text))
+            .map_err(err)?;
     }
-    c
+    Ok(())
+}
+
+/// Writes `rgb` (WIDTH x HEIGHT) as a PNG at `out`, through a temporary file renamed into place.
+fn save_png(rgb: &[u8], out: &Path) -> Result<()> {
+    let mut tmp_name = out.file_name().unwrap_or_default().to_os_string();
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let tmp = out.with_file_name(tmp_name);
+    let result = (|| -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let mut file = BufWriter::new(std::fs::File::create(&tmp)?);
+        let mut encoder = png::Encoder::new(&mut file, WIDTH as u32, HEIGHT as u32);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(rgb)?;
+        writer.finish()?;
+        file.flush()?;
+        drop(file);
+        std::fs::rename(&tmp, out)?;
+        Ok(())
+    })();
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        PlotError::Write {
+            path: out.display().to_string(),
+            message: e.to_string(),
+        }
+    })
 }
 
 #[cfg(test)]
@@ -569,12 +550,37 @@ mod tests {
         rows
     }
 
+    /// Pixels that are neither the paper nor grey: text and lines are drawn (ink, not colour, for text).
+    fn inked(img: &[u8], r: Rect) -> usize {
+        let mut n = 0;
+        for y in r.y0..r.y1 {
+            for x in r.x0..r.x1 {
+                let i = (y as usize * WIDTH + x as usize) * 3;
+                if img[i] < 150 && img[i + 1] < 150 && img[i + 2] < 150 {
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
     fn ramp(scale: f64) -> Curve {
         curve(
             &(0..=10)
                 .map(|k| (k * 10_000, scale * k as f64 / 10.0))
                 .collect::<Vec<_>>(),
         )
+    }
+
+    fn singles(curves: &[(String, Curve)]) -> Vec<Series> {
+        curves
+            .iter()
+            .map(|(n, c)| Series {
+                label: n.clone(),
+                runs: vec![(n.clone(), c.clone())],
+                mean: false,
+            })
+            .collect()
     }
 
     #[test]
@@ -585,12 +591,10 @@ mod tests {
         render_png(&curves, false, &out, "one run").unwrap();
         let (w, h, img) = decode(&out);
         assert_eq!((w as usize, h as usize), (WIDTH, HEIGHT));
-        let plot = layout(&[Series {
-            label: "run-a".into(),
-            runs: curves,
-            mean: false,
-        }])
-        .plot;
+        let drawn = draw(&singles(&curves), "one run").unwrap();
+        assert_eq!(img, drawn.rgb, "the file holds the drawing");
+        let plot = drawn.plot;
+        assert!(plot.x1 - plot.x0 > WIDTH as i64 / 2 && plot.y1 - plot.y0 > HEIGHT as i64 / 2);
         let rows = rows_of(&img, plot, PALETTE[0]);
         assert!(rows.len() > 300, "only {} line pixels", rows.len());
         // A rising ramp spans the plot from bottom to top.
@@ -599,31 +603,38 @@ mod tests {
             lo < plot.y0 + 40 && hi > plot.y1 - 40,
             "rows {lo}..{hi} in {plot:?}"
         );
+        // the title, axis labels and legend are written (the font renders)
+        let above = Rect {
+            x0: 0,
+            y0: 0,
+            x1: WIDTH as i64,
+            y1: plot.y0 - 2,
+        };
+        assert!(inked(&img, above) > 100, "no title");
+        let right = Rect {
+            x0: plot.x1 + 2,
+            y0: plot.y0,
+            x1: WIDTH as i64,
+            y1: plot.y1,
+        };
+        assert!(inked(&img, right) > 30, "no legend text");
+        assert!(
+            rows_of(&img, right, PALETTE[0]).len() > 20,
+            "no legend swatch"
+        );
     }
 
     #[test]
     fn success_one_is_drawn_at_the_top_and_zero_at_the_bottom() {
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("p.png");
         let flat = |y| curve(&[(0, y), (5_000, y), (20_000, y)]);
         let curves = vec![
             ("always".to_owned(), flat(1.0)),
             ("never".to_owned(), flat(0.0)),
         ];
-        render_png(&curves, false, &out, "top and bottom").unwrap();
-        let (_, _, img) = decode(&out);
-        let series: Vec<Series> = curves
-            .iter()
-            .map(|(n, c)| Series {
-                label: n.clone(),
-                runs: vec![(n.clone(), c.clone())],
-                mean: false,
-            })
-            .collect();
-        let l = layout(&series);
-        let (top, bottom) = (l.py(1.0), l.py(0.0));
-        let ones = rows_of(&img, l.plot, PALETTE[0]);
-        let zeros = rows_of(&img, l.plot, PALETTE[1]);
+        let d = draw(&singles(&curves), "top and bottom").unwrap();
+        let (top, bottom) = (d.row_of_one, d.row_of_zero);
+        let ones = rows_of(&d.rgb, d.plot, PALETTE[0]);
+        let zeros = rows_of(&d.rgb, d.plot, PALETTE[1]);
         assert!(ones.len() > 200 && zeros.len() > 200);
         assert!(
             ones.iter().all(|&y| (y as f64 - top).abs() < 3.0),
@@ -633,37 +644,49 @@ mod tests {
             zeros.iter().all(|&y| (y as f64 - bottom).abs() < 3.0),
             "{zeros:?} vs {bottom}"
         );
-        assert!(top < l.plot.y0 as f64 + 30.0 && bottom > l.plot.y1 as f64 - 30.0);
+        assert!(top < d.plot.y0 as f64 + 30.0 && bottom > d.plot.y1 as f64 - 30.0);
     }
 
     #[test]
     fn mean_of_three_seeds_draws_the_band() {
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("m.png");
         let curves: Vec<(String, Curve)> = [0.6, 0.8, 1.0]
             .iter()
             .enumerate()
             .map(|(i, &s)| (format!("seed{i}"), ramp(s)))
             .collect();
-        render_png(&curves, true, &out, "three seeds").unwrap();
-        let (_, _, img) = decode(&out);
-        let plot = layout(&[Series {
+        let mean = [Series {
             label: "mean".into(),
             runs: curves.clone(),
             mean: true,
-        }])
-        .plot;
-        let band = rows_of(&img, plot, band_colour(PALETTE[0]));
+        }];
+        let d = draw(&mean, "three seeds").unwrap();
+        let band = rows_of(&d.rgb, d.plot, band_colour(PALETTE[0]));
         assert!(band.len() > 500, "only {} band pixels", band.len());
         assert!(
-            rows_of(&img, plot, PALETTE[0]).len() > 300,
+            rows_of(&d.rgb, d.plot, PALETTE[0]).len() > 300,
             "mean line missing"
+        );
+        let tint = mix(PALETTE[0], PAPER, SEED_TINT);
+        let near = |c: &[u8]| c.iter().zip(tint).all(|(&a, b)| a.abs_diff(b) <= 16);
+        let seeds = d.rgb.chunks(3).filter(|c| near(c)).count();
+        assert!(
+            seeds > 100,
+            "seed lines missing: {seeds} pixels near {tint:?}"
         );
 
         // Without --mean there is no band.
-        render_png(&curves, false, &out, "three runs").unwrap();
-        let (_, _, img) = decode(&out);
-        assert!(rows_of(&img, plot, band_colour(PALETTE[0])).len() < 20);
+        let d = draw(&singles(&curves), "three runs").unwrap();
+        assert!(rows_of(&d.rgb, d.plot, band_colour(PALETTE[0])).len() < 20);
+    }
+
+    #[test]
+    fn a_long_legend_is_summarised() {
+        let curves: Vec<(String, Curve)> =
+            (0..40).map(|i| (format!("run-{i}"), ramp(0.5))).collect();
+        let entries = legend_entries(&singles(&curves));
+        assert_eq!(entries.len(), 40);
+        draw(&singles(&curves), "forty runs").unwrap();
+        assert_eq!(truncate("abcdefghij", 6), "abcd..");
     }
 
     #[test]
@@ -689,17 +712,14 @@ mod tests {
 
     #[test]
     fn tick_labels_use_suffixes_and_do_not_crowd() {
-        assert_eq!(nice_step(0.17), 0.2);
-        assert_eq!(nice_step(3.0), 5.0);
-        assert_eq!(step_labels(&[0.0, 2e5, 4e5], 2e5), ["0", "200k", "400k"]);
-        assert_eq!(
-            step_labels(&[0.0, 5e5, 1e6, 1.5e6], 5e5),
-            ["0", "0.5M", "1.0M", "1.5M"]
-        );
-        assert_eq!(step_labels(&[0.0, 20.0], 20.0), ["0", "20"]);
-        let (ticks, labels) = x_ticks(1.03e6, 500.0);
-        assert_eq!(ticks.len(), labels.len());
-        assert!(ticks.len() >= 3 && ticks.len() <= 8, "{labels:?}");
-        assert!(*ticks.last().unwrap() <= 1.03e6);
+        assert_eq!(step_label(0.0, 4e5), "0");
+        assert_eq!(step_label(2e5, 4e5), "200k");
+        assert_eq!(step_label(5e5, 1.5e6), "0.5M");
+        assert_eq!(step_label(1e6, 1.5e6), "1M");
+        assert_eq!(step_label(1.25e6, 1.5e6), "1.25M");
+        assert_eq!(step_label(20.0, 40.0), "20");
+        assert_eq!(x_label_count(600.0, 40.0), 9);
+        assert_eq!(x_label_count(100.0, 80.0), 2);
+        assert_eq!(x_label_count(5000.0, 10.0), 10);
     }
 }

@@ -69,7 +69,7 @@ class StatusRequest(_message.Message):
     def __init__(self, actor_id: _Optional[str] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("role", "version", "uptime_seconds", "config_digest", "counters", "labels", "instance", "replay", "learner", "planner", "actor")
+    __slots__ = ("role", "version", "uptime_seconds", "config_digest", "counters", "labels", "instance", "latency_histograms", "replay", "learner", "planner", "actor")
     class CountersEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -84,6 +84,13 @@ class Status(_message.Message):
         key: str
         value: str
         def __init__(self, key: _Optional[str] = ..., value: _Optional[str] = ...) -> None: ...
+    class LatencyHistogramsEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: LatencyHistogram
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[_Union[LatencyHistogram, _Mapping]] = ...) -> None: ...
     ROLE_FIELD_NUMBER: _ClassVar[int]
     VERSION_FIELD_NUMBER: _ClassVar[int]
     UPTIME_SECONDS_FIELD_NUMBER: _ClassVar[int]
@@ -91,6 +98,7 @@ class Status(_message.Message):
     COUNTERS_FIELD_NUMBER: _ClassVar[int]
     LABELS_FIELD_NUMBER: _ClassVar[int]
     INSTANCE_FIELD_NUMBER: _ClassVar[int]
+    LATENCY_HISTOGRAMS_FIELD_NUMBER: _ClassVar[int]
     REPLAY_FIELD_NUMBER: _ClassVar[int]
     LEARNER_FIELD_NUMBER: _ClassVar[int]
     PLANNER_FIELD_NUMBER: _ClassVar[int]
@@ -102,11 +110,24 @@ class Status(_message.Message):
     counters: _containers.ScalarMap[str, float]
     labels: _containers.ScalarMap[str, str]
     instance: str
+    latency_histograms: _containers.MessageMap[str, LatencyHistogram]
     replay: ReplayStatus
     learner: LearnerStatus
     planner: PlannerStatus
     actor: ActorStatus
-    def __init__(self, role: _Optional[_Union[Role, str]] = ..., version: _Optional[str] = ..., uptime_seconds: _Optional[float] = ..., config_digest: _Optional[str] = ..., counters: _Optional[_Mapping[str, float]] = ..., labels: _Optional[_Mapping[str, str]] = ..., instance: _Optional[str] = ..., replay: _Optional[_Union[ReplayStatus, _Mapping]] = ..., learner: _Optional[_Union[LearnerStatus, _Mapping]] = ..., planner: _Optional[_Union[PlannerStatus, _Mapping]] = ..., actor: _Optional[_Union[ActorStatus, _Mapping]] = ...) -> None: ...
+    def __init__(self, role: _Optional[_Union[Role, str]] = ..., version: _Optional[str] = ..., uptime_seconds: _Optional[float] = ..., config_digest: _Optional[str] = ..., counters: _Optional[_Mapping[str, float]] = ..., labels: _Optional[_Mapping[str, str]] = ..., instance: _Optional[str] = ..., latency_histograms: _Optional[_Mapping[str, LatencyHistogram]] = ..., replay: _Optional[_Union[ReplayStatus, _Mapping]] = ..., learner: _Optional[_Union[LearnerStatus, _Mapping]] = ..., planner: _Optional[_Union[PlannerStatus, _Mapping]] = ..., actor: _Optional[_Union[ActorStatus, _Mapping]] = ...) -> None: ...
+
+class LatencyHistogram(_message.Message):
+    __slots__ = ("upper_bounds_seconds", "cumulative_counts", "count", "sum_seconds")
+    UPPER_BOUNDS_SECONDS_FIELD_NUMBER: _ClassVar[int]
+    CUMULATIVE_COUNTS_FIELD_NUMBER: _ClassVar[int]
+    COUNT_FIELD_NUMBER: _ClassVar[int]
+    SUM_SECONDS_FIELD_NUMBER: _ClassVar[int]
+    upper_bounds_seconds: _containers.RepeatedScalarFieldContainer[float]
+    cumulative_counts: _containers.RepeatedScalarFieldContainer[int]
+    count: int
+    sum_seconds: float
+    def __init__(self, upper_bounds_seconds: _Optional[_Iterable[float]] = ..., cumulative_counts: _Optional[_Iterable[int]] = ..., count: _Optional[int] = ..., sum_seconds: _Optional[float] = ...) -> None: ...
 
 class RateLimiterState(_message.Message):
     __slots__ = ("samples_per_insert", "tolerance", "current_ratio", "throttle")

@@ -1,0 +1,465 @@
+//! The learning-curve file `curve.csv`, declared once: one serde row type ([`CurveRow`]), the evaluators' appender and the one reader (`l2e plot`, `l2e up`, the experiment runner and report), both over the `csv` crate.
+//!
+//! Columns: `env_steps,success_rate,mean_return,weight_version,wall_time_s,agent`,
+//! one row per evaluation and agent. A file begun before the `agent` column
+//! existed ([`LEGACY_HEADER`]) keeps its five columns: rows of agent 0 are
+//! appended to it as before, and the reader takes its rows as agent 0's.
+//!
+//! The reader finds columns by header name (order free, extra columns
+//! ignored), takes quoted fields, skips blank lines, and counts written as
+//! `1e6` or `2000.0`. A last line without a trailing newline that does not
+//! parse is taken as torn (a run is still writing it) and dropped, as is a
+//! header still being written; any other bad line is [`Error::Curve`] naming
+//! the file and the 1-based line.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Deserializer, Serialize};
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::Path;
+
+/// The header line of a curve file.
+pub const HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent";
+/// The header of a curve file written before runs had several agents (agent 0 throughout).
+pub const LEGACY_HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s";
+/// The columns every curve file has, in the order this project writes them.
+pub const COLUMNS: [&str; 5] = [
+    "env_steps",
+    "success_rate",
+    "mean_return",
+    "weight_version",
+    "wall_time_s",
+];
+
+/// One evaluation of one agent: a row of `curve.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CurveRow {
+    /// Environment transitions the shards had counted (for the agent) when the evaluation began.
+    #[serde(deserialize_with = "count")]
+    pub env_steps: u64,
+    /// Fraction of test episodes that reached the goal, in [0, 1].
+    pub success_rate: f64,
+    /// Undiscounted return under the episode's plan, averaged over the test episodes.
+    pub mean_return: f64,
+    /// Version of the weights evaluated (0: no weights yet, uniform random actions).
+    #[serde(deserialize_with = "count")]
+    pub weight_version: u64,
+    /// Seconds since the evaluator started.
+    pub wall_time_s: f64,
+    /// The agent of the run's group that was evaluated (0 in a one-agent run or a legacy file).
+    #[serde(default, deserialize_with = "agent")]
+    pub agent: u32,
+}
+
+impl CurveRow {
+    /// The row as written: success rate and return to 6 decimals, wall time to 3.
+    fn rounded(&self) -> CurveRow {
+        let round = |v: f64, d: i32| {
+            let s = 10f64.powi(d);
+            (v * s).round() / s
+        };
+        CurveRow {
+            success_rate: round(self.success_rate, 6),
+            mean_return: round(self.mean_return, 6),
+            wall_time_s: round(self.wall_time_s, 3),
+            ..*self
+        }
+    }
+
+    /// What is wrong with a row beyond its types, if anything.
+    fn check(&self) -> Option<String> {
+        (!(0.0..=1.0).contains(&self.success_rate))
+            .then(|| format!("success_rate: {} is outside [0, 1]", self.success_rate))
+    }
+}
+
+/// A count: digits, or a whole non-negative number in float notation such as `1e6` or `2000.0`.
+fn count<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
+    parse_count(&String::deserialize(d)?).map_err(serde::de::Error::custom)
+}
+
+fn parse_count(s: &str) -> std::result::Result<u64, String> {
+    let s = s.trim();
+    if let Ok(v) = s.parse::<u64>() {
+        return Ok(v);
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v >= 0.0 && v.fract() == 0.0 && v < u64::MAX as f64 => Ok(v as u64),
+        _ => Err(format!("`{s}` is not a non-negative whole number")),
+    }
+}
+
+/// The column of `record` whose value does not parse (serde's custom errors name none).
+fn column_at_fault<'h>(
+    record: &csv::StringRecord,
+    headers: &'h csv::StringRecord,
+) -> Option<&'h str> {
+    headers.iter().zip(record.iter()).find_map(|(name, v)| {
+        let bad = match name {
+            "env_steps" | "weight_version" | "agent" => parse_count(v).is_err(),
+            "success_rate" | "mean_return" | "wall_time_s" => v.trim().parse::<f64>().is_err(),
+            _ => false,
+        };
+        bad.then_some(name)
+    })
+}
+
+fn agent<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<u32, D::Error> {
+    let v = count(d)?;
+    u32::try_from(v).map_err(|_| serde::de::Error::custom(format!("{v} is too large")))
+}
+
+fn file_error(path: &Path, op: &'static str, e: impl std::fmt::Display) -> Error {
+    Error::File {
+        path: path.display().to_string(),
+        op,
+        reason: e.to_string(),
+    }
+}
+
+fn curve_error(path: &Path, line: u64, reason: impl Into<String>) -> Error {
+    Error::Curve {
+        path: path.display().to_string(),
+        line,
+        reason: reason.into(),
+    }
+}
+
+/// Appends `row` to the CSV file at `path` under an exclusive lock (the
+/// evaluators of a run's agents share one file), writing [`HEADER`] first when
+/// the file is new or empty. A legacy five-column file takes rows of agent 0 only.
+pub fn append_row(path: &Path, row: &CurveRow) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| file_error(dir, "create", e))?;
+    }
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .read(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| file_error(path, "open", e))?;
+    file.lock().map_err(|e| file_error(path, "lock", e))?;
+    let mut first = String::new();
+    file.seek(SeekFrom::Start(0))
+        .and_then(|_| {
+            (&file)
+                .take(HEADER.len() as u64 + 2)
+                .read_to_string(&mut first)
+        })
+        .map_err(|e| file_error(path, "read", e))?;
+    let legacy = first.lines().next() == Some(LEGACY_HEADER);
+    if legacy && row.agent != 0 {
+        return Err(curve_error(
+            path,
+            1,
+            format!(
+                "a five-column curve file (written before runs had agents) takes no rows of agent {}",
+                row.agent
+            ),
+        ));
+    }
+    let mut out = csv::WriterBuilder::new()
+        .has_headers(first.is_empty())
+        .from_writer(Vec::new());
+    let row = row.rounded();
+    let written = if legacy {
+        out.serialize((
+            row.env_steps,
+            row.success_rate,
+            row.mean_return,
+            row.weight_version,
+            row.wall_time_s,
+        ))
+    } else {
+        out.serialize(row)
+    };
+    let bytes = written
+        .and_then(|()| out.into_inner().map_err(|e| e.into_error().into()))
+        .map_err(|e| file_error(path, "encode", e))?;
+    file.write_all(&bytes)
+        .and_then(|()| file.flush())
+        .map_err(|e| file_error(path, "write", e))
+    // the lock goes with the file
+}
+
+/// Reads the curve file at `path`; see the module documentation for what is tolerated.
+pub fn read_rows(path: &Path) -> Result<Vec<CurveRow>> {
+    let text = std::fs::read_to_string(path).map_err(|e| file_error(path, "read", e))?;
+    parse_rows(&text).map_err(|(line, reason)| curve_error(path, line, reason))
+}
+
+/// Parses curve CSV text; the error is the 1-based line number and what is wrong there.
+pub fn parse_rows(text: &str) -> std::result::Result<Vec<CurveRow>, (u64, String)> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let terminated = text.ends_with('\n');
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let headers = match reader.headers() {
+        Ok(h) => h.clone(),
+        Err(e) => return Err((1, e.to_string())),
+    };
+    if headers.is_empty() || (headers.len() == 1 && headers[0].is_empty()) {
+        // An empty file: the run has created it and not written the header yet.
+        return Ok(Vec::new());
+    }
+    if let Some(missing) = COLUMNS.iter().find(|c| !headers.iter().any(|h| h == **c)) {
+        let header_torn = !terminated && !text.contains('\n');
+        if header_torn {
+            return Ok(Vec::new());
+        }
+        return Err((
+            1,
+            format!(
+                "header lacks column `{missing}` (expected {}, found {})",
+                COLUMNS.join(","),
+                headers.iter().collect::<Vec<_>>().join(",")
+            ),
+        ));
+    }
+    let records: Vec<_> = reader.records().collect();
+    let last = records.len().saturating_sub(1);
+    let mut rows = Vec::with_capacity(records.len());
+    for (i, record) in records.into_iter().enumerate() {
+        match parse_record(record, &headers) {
+            Ok(row) => rows.push(row),
+            Err(_) if i == last && !terminated => break,
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(rows)
+}
+
+/// One record of the reader as a checked row, or its line and what is wrong there.
+fn parse_record(
+    record: csv::Result<csv::StringRecord>,
+    headers: &csv::StringRecord,
+) -> std::result::Result<CurveRow, (u64, String)> {
+    let record = record.map_err(|e| {
+        let line = e.position().map_or(0, csv::Position::line);
+        let reason = match e.kind() {
+            csv::ErrorKind::UnequalLengths {
+                expected_len, len, ..
+            } => format!("expected {expected_len} fields as in the header, found {len}"),
+            _ => e.to_string(),
+        };
+        (line, reason)
+    })?;
+    let line = record.position().map_or(0, csv::Position::line);
+    let row: CurveRow = record.deserialize(Some(headers)).map_err(|e| {
+        let reason = match e.kind() {
+            csv::ErrorKind::Deserialize { err, .. } => {
+                let column = match err.field() {
+                    Some(k) => headers.get(k as usize),
+                    None => column_at_fault(&record, headers),
+                };
+                match column {
+                    Some(c) => format!("{c}: {}", err.kind()),
+                    None => err.kind().to_string(),
+                }
+            }
+            _ => e.to_string(),
+        };
+        (line, reason)
+    })?;
+    match row.check() {
+        Some(reason) => Err((line, reason)),
+        None => Ok(row),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OLD: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s\n";
+    const NEW: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent\n";
+
+    fn row(env_steps: u64, agent: u32) -> CurveRow {
+        CurveRow {
+            env_steps,
+            success_rate: 0.5,
+            mean_return: 2.0,
+            weight_version: 3,
+            wall_time_s: 1.0,
+            agent,
+        }
+    }
+
+    #[test]
+    fn rows_append_under_one_header_and_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub/curve.csv");
+        let first = CurveRow {
+            env_steps: 500,
+            success_rate: 0.25,
+            mean_return: -3.5,
+            weight_version: 7,
+            wall_time_s: 1.5,
+            agent: 0,
+        };
+        append_row(&path, &first).unwrap();
+        append_row(&path, &row(1000, 0)).unwrap();
+        let rows = read_rows(&path).unwrap();
+        assert_eq!(rows, vec![first, row(1000, 0)]);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with(&format!("{HEADER}\n")), "{text}");
+        assert_eq!(text.matches("env_steps").count(), 1);
+    }
+
+    #[test]
+    fn written_values_are_rounded_as_before() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curve.csv");
+        let r = CurveRow {
+            success_rate: 1.0 / 3.0,
+            mean_return: 12.345_678_9,
+            wall_time_s: 7.123_456,
+            ..row(2000, 1)
+        };
+        append_row(&path, &r).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text.lines().nth(1),
+            Some("2000,0.333333,12.345679,3,7.123,1")
+        );
+    }
+
+    #[test]
+    fn agents_share_a_file_and_legacy_files_stay_five_columns() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curve.csv");
+        // evaluators of three agents appending at once: one header, every row whole
+        std::thread::scope(|s| {
+            for g in 0..3u32 {
+                let path = &path;
+                s.spawn(move || {
+                    for _ in 0..50 {
+                        append_row(path, &row(1000, g)).unwrap();
+                    }
+                });
+            }
+        });
+        let rows = read_rows(&path).unwrap();
+        assert_eq!(rows.len(), 150);
+        for g in 0..3 {
+            assert_eq!(rows.iter().filter(|r| r.agent == g).count(), 50);
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.matches("env_steps").count(), 1);
+
+        let legacy = dir.path().join("old.csv");
+        std::fs::write(&legacy, format!("{OLD}500,0.000000,1.000000,2,3.000\n")).unwrap();
+        append_row(&legacy, &row(1000, 0)).unwrap();
+        let err = append_row(&legacy, &row(1000, 1)).unwrap_err();
+        assert!(err.to_string().contains("agent 1"), "{err}");
+        let rows = read_rows(&legacy).unwrap();
+        assert_eq!(rows.len(), 2);
+        assert!(rows.iter().all(|r| r.agent == 0));
+        let text = std::fs::read_to_string(&legacy).unwrap();
+        assert!(text.lines().all(|l| l.split(',').count() == 5), "{text}");
+    }
+
+    #[test]
+    fn good_rows_parse_in_order() {
+        let text = format!("{OLD}1000,0.25,-3.5,2,10.5\n2000,0.5,1e1,4,20\r\n");
+        let rows = parse_rows(&text).unwrap();
+        assert_eq!(
+            rows,
+            vec![
+                CurveRow {
+                    env_steps: 1000,
+                    success_rate: 0.25,
+                    mean_return: -3.5,
+                    weight_version: 2,
+                    wall_time_s: 10.5,
+                    agent: 0,
+                },
+                CurveRow {
+                    env_steps: 2000,
+                    success_rate: 0.5,
+                    mean_return: 10.0,
+                    weight_version: 4,
+                    wall_time_s: 20.0,
+                    agent: 0,
+                },
+            ]
+        );
+        let counts = parse_rows(&format!("{OLD}1e6,0.5,1,2000.0,1\n")).unwrap();
+        assert_eq!(
+            (counts[0].env_steps, counts[0].weight_version),
+            (1_000_000, 2000)
+        );
+    }
+
+    #[test]
+    fn extra_and_reordered_columns_are_tolerated() {
+        let text = "seed,wall_time_s,note,env_steps,weight_version,mean_return,success_rate\n\
+                    7,1.5,\"a, quoted \"\"note\"\"\",300,1,0.0,1\n\n7,2.5,plain,600,2,0.5,0.75\n";
+        let rows = parse_rows(text).unwrap();
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].env_steps, 300);
+        assert_eq!(rows[0].success_rate, 1.0);
+        assert_eq!(rows[0].wall_time_s, 1.5);
+        assert_eq!(rows[1].env_steps, 600);
+        assert_eq!(rows[1].success_rate, 0.75);
+        assert_eq!(rows[1].mean_return, 0.5);
+    }
+
+    #[test]
+    fn a_torn_last_line_is_dropped() {
+        for torn in ["3000,0.7", "3000,0.7,1.0,6,", "3000,0.7,1.0,6,3x", "30"] {
+            let text = format!("{OLD}1000,0.25,-3.5,2,10.5\n2000,0.5,1,4,20\n{torn}");
+            assert_eq!(parse_rows(&text).unwrap().len(), 2, "{torn:?}");
+        }
+        // An unterminated last line that is whole is kept.
+        let text = format!("{OLD}1000,0.25,-3.5,2,10.5\n2000,0.5,1,4,20");
+        assert_eq!(parse_rows(&text).unwrap().len(), 2);
+        // A file being created: empty, or its header still being written.
+        assert!(parse_rows("").unwrap().is_empty());
+        assert!(parse_rows("env_steps,succ").unwrap().is_empty());
+        assert!(parse_rows(OLD).unwrap().is_empty());
+    }
+
+    #[test]
+    fn a_bad_value_names_its_line_and_column() {
+        let text = format!("{OLD}1000,0.25,-3.5,2,10.5\n2000,abc,1,4,20\n3000,0.5,1,4,20\n");
+        let (line, message) = parse_rows(&text).unwrap_err();
+        assert_eq!(line, 3);
+        assert!(message.contains("success_rate"), "{message}");
+
+        // Even on the last line, when it is terminated (so not torn).
+        let text = format!("{OLD}1000,0.25,-3.5,2,10.5\n2000,0.5,1,-4,20\n");
+        let (line, message) = parse_rows(&text).unwrap_err();
+        assert_eq!(line, 3);
+        assert!(message.contains("weight_version"), "{message}");
+
+        let text = format!("{OLD}1000,1.5,-3.5,2,10.5\n");
+        let (line, message) = parse_rows(&text).unwrap_err();
+        assert_eq!(line, 2);
+        assert!(message.contains("outside [0, 1]"), "{message}");
+        let text = format!("{OLD}1000,0.5,-3.5,2\n2000,0.5,1,4,20\n");
+        let (line, message) = parse_rows(&text).unwrap_err();
+        assert_eq!(line, 2);
+        assert!(message.contains("expected 5 fields"), "{message}");
+        assert!(parse_rows(&format!("{NEW}1000,0.25,-3.5,2,10.5,x\n")).is_err());
+    }
+
+    #[test]
+    fn a_header_without_the_columns_is_line_one() {
+        let (line, message) = parse_rows("steps,success\n1,0.5\n").unwrap_err();
+        assert_eq!(line, 1);
+        assert!(message.contains("env_steps"), "{message}");
+    }
+
+    #[test]
+    fn read_rows_names_the_file_and_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curve.csv");
+        std::fs::write(&path, format!("{OLD}1,0.5,0,1,1\n2,0.5,x,1,1\n")).unwrap();
+        let message = read_rows(&path).unwrap_err().to_string();
+        assert!(message.contains("curve.csv:3:"), "{message}");
+        assert!(message.contains("mean_return"), "{message}");
+        let missing = read_rows(&dir.path().join("absent.csv")).unwrap_err();
+        assert!(missing.to_string().contains("absent.csv"), "{missing}");
+    }
+}
