@@ -107,14 +107,14 @@ fn check_tensorboard(dir: &Path) {
             &[
                 "replay/episodes",
                 "replay/real_transitions",
-                "replay/relabel_p50_ms",
-                "replay/relabel_p99_ms",
+                "replay/relabel_p50_seconds",
+                "replay/relabel_p99_seconds",
             ],
         ),
         (
             "planner",
             1,
-            &["planner/plans_served", "planner/plan_p50_ms"],
+            &["planner/plans_served", "planner/plan_p50_seconds"],
         ),
     ] {
         let found = find(prefix);

@@ -9,7 +9,7 @@
 //! protobuf stack; CRC-32C comes from the `crc32c` crate).
 //!
 //! Tags are `ROLE/NAME` (`learner/critic_loss`, `actor/recent_return`,
-//! `evaluator/last_evaluation_success_rate`, `replay/relabel_p99_ms`), with
+//! `evaluator/last_evaluation_success_rate`, `replay/relabel_p99_seconds`), with
 //! `/KEY=VALUE` for labelled numbers (`learner/shard_lag_seconds/shard=0`);
 //! the step is the role's own progress ([`progress`]).
 

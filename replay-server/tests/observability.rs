@@ -167,8 +167,8 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
         value(&after, &format!("l2e_replay_real_transitions{{{base}}}")),
         240.0
     );
-    assert!(value(&after, &format!("l2e_replay_relabel_p50_ms{{{base}}}")) > 0.0);
-    assert!(value(&after, &format!("l2e_replay_relabel_p99_ms{{{base}}}")) > 0.0);
+    assert!(value(&after, &format!("l2e_replay_relabel_p50_seconds{{{base}}}")) > 0.0);
+    assert!(value(&after, &format!("l2e_replay_relabel_p99_seconds{{{base}}}")) > 0.0);
     assert_eq!(
         value(
             &after,
@@ -198,13 +198,16 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
         &format!("l2e_replay_relabel_seconds_count{{{base}}}"),
     );
     assert!(count > 0.0 && count <= episodes, "{count} of {episodes}");
-    assert_eq!(
-        value(
-            &after,
-            &format!("l2e_replay_relabel_seconds_bucket{{le=\"+Inf\",{base}}}")
-        ),
-        count
-    );
+    // the bucket at +Inf holds every observation (its `le` label in either place)
+    let inf = after
+        .lines()
+        .find(|l| {
+            l.starts_with("l2e_replay_relabel_seconds_bucket{")
+                && l.contains(base)
+                && l.contains("le=\"+Inf\"")
+        })
+        .and_then(|l| l.rsplit(' ').next()?.parse::<f64>().ok());
+    assert_eq!(inf, Some(count), "{after}");
     assert!(value(&after, &format!("l2e_replay_relabel_seconds_sum{{{base}}}")) > 0.0);
     l2e_tests::promtool_check(&after).unwrap();
 }

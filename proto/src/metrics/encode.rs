@@ -156,7 +156,7 @@ mod tests {
         let base = r#"role="replay",instance="replay-1",shard="1""#;
         for (series, want) in [
             (format!("l2e_replay_episodes_inserted_total{{{base}}}"), 3.0),
-            (format!("l2e_replay_relabel_p99_ms{{{base}}}"), 0.75),
+            (format!("l2e_replay_relabel_p99_seconds{{{base}}}"), 0.00075),
             (
                 format!("l2e_replay_rate_limiter_current_ratio{{{base}}}"),
                 0.5,

@@ -2,10 +2,11 @@
 //!
 //! - `l2e_info{version, config_digest, <status labels>} 1` and
 //!   `l2e_uptime_seconds`;
-//! - every entry of `Status.counters` as the gauge `l2e_<name>`;
+//! - every entry of `Status.counters` as the gauge `l2e_<name>` (one named in
+//!   `_ms` or `_us` as `_seconds`, scaled: Prometheus names time in seconds);
 //! - the numeric fields of the role's detail as `l2e_<role>_<field>`
 //!   (`_total` for counts since start), for example
-//!   `l2e_replay_episodes_inserted_total`, `l2e_replay_relabel_p99_ms`,
+//!   `l2e_replay_episodes_inserted_total`, `l2e_replay_relabel_p99_seconds`,
 //!   `l2e_replay_rate_limiter_throttle{throttle="inserts"}`,
 //!   `l2e_learner_updates_per_second`,
 //!   `l2e_learner_shard_lag_seconds{shard="0"}`,
@@ -171,6 +172,18 @@ pub fn samples(status: &pb::Status) -> Vec<Sample> {
     out
 }
 
+/// A counter named in milliseconds or microseconds (`publish_us`) as
+/// Prometheus names time, in seconds (`publish_seconds`), with its value scaled.
+fn in_seconds(name: &str, v: f64) -> (String, f64) {
+    if let Some(stem) = name.strip_suffix("_ms") {
+        (format!("{stem}_seconds"), v / 1e3)
+    } else if let Some(stem) = name.strip_suffix("_us") {
+        (format!("{stem}_seconds"), v / 1e6)
+    } else {
+        (name.to_owned(), v)
+    }
+}
+
 /// The families of `status` (see the module docs).
 pub fn exposition(status: &pb::Status) -> Exposition {
     let role = status.role().name().unwrap_or("unknown");
@@ -234,9 +247,10 @@ pub fn exposition(status: &pb::Status) -> Exposition {
     let mut counters: Vec<_> = status.counters.iter().collect();
     counters.sort_by(|a, b| a.0.cmp(b.0));
     for (name, v) in counters {
-        let metric = sanitize_name(&format!("l2e_{name}"));
+        let (base, v) = in_seconds(name, *v);
+        let metric = sanitize_name(&format!("l2e_{base}"));
         if !x.families.contains_key(&metric) {
-            x.gauge(&metric, &format!("Status counter {name}."), *v);
+            x.gauge(&metric, &format!("Status counter {name}."), v);
         }
     }
     x
@@ -289,14 +303,14 @@ fn replay(x: &mut Exposition, r: &pb::ReplayStatus) {
         r.batches_served,
     );
     x.gauge(
-        "l2e_replay_relabel_p50_ms",
-        "Median time to relabel one episode, in milliseconds.",
-        r.relabel_p50_ms,
+        "l2e_replay_relabel_p50_seconds",
+        "Median time to relabel one episode, in seconds.",
+        r.relabel_p50_ms / 1e3,
     );
     x.gauge(
-        "l2e_replay_relabel_p99_ms",
-        "99th percentile of the time to relabel one episode, in milliseconds.",
-        r.relabel_p99_ms,
+        "l2e_replay_relabel_p99_seconds",
+        "99th percentile of the time to relabel one episode, in seconds.",
+        r.relabel_p99_ms / 1e3,
     );
     if let Some(rl) = &r.rate_limiter {
         x.gauge(
@@ -478,14 +492,14 @@ fn planner(x: &mut Exposition, p: &pb::PlannerStatus) {
         p.failures,
     );
     x.gauge(
-        "l2e_planner_plan_p50_ms",
-        "Median time to plan one problem, in milliseconds.",
-        p.plan_p50_ms,
+        "l2e_planner_plan_p50_seconds",
+        "Median time to plan one problem, in seconds.",
+        p.plan_p50_ms / 1e3,
     );
     x.gauge(
-        "l2e_planner_plan_p99_ms",
-        "99th percentile of the time to plan one problem, in milliseconds.",
-        p.plan_p99_ms,
+        "l2e_planner_plan_p99_seconds",
+        "99th percentile of the time to plan one problem, in seconds.",
+        p.plan_p99_ms / 1e3,
     );
 }
 
@@ -561,6 +575,15 @@ mod tests {
         assert_eq!(sanitize_name("a:b"), "a:b");
         assert_eq!(sanitize_label("a:b"), "a_b");
         assert_eq!(sanitize_label("__x"), "_x");
+        assert_eq!(
+            in_seconds("publish_us", 250.0),
+            ("publish_seconds".to_owned(), 0.00025)
+        );
+        assert_eq!(
+            in_seconds("wait_ms", 1500.0),
+            ("wait_seconds".to_owned(), 1.5)
+        );
+        assert_eq!(in_seconds("episodes", 3.0), ("episodes".to_owned(), 3.0));
     }
 
     #[test]
