@@ -11,6 +11,7 @@ use l2e_proto::security::{self, ClientSecurity, ServerSecurity};
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::agent_client::AgentClient;
 use l2e_proto::v1::agent_server::{Agent, AgentServer};
+use l2e_tests::metric_value as value;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpListener;
 
@@ -268,15 +269,6 @@ async fn http_get(addr: SocketAddr, path: &str) -> (u16, String) {
 }
 
 /// The same with extra header lines (each ending in CRLF).
-/// The value of the sample `series` (name and exact labels) in an exposition.
-fn value(body: &str, series: &str) -> f64 {
-    body.lines()
-        .find_map(|l| l.strip_prefix(series)?.strip_prefix(' '))
-        .unwrap_or_else(|| panic!("no {series} in\n{body}"))
-        .parse()
-        .unwrap()
-}
-
 async fn http_get_with(addr: SocketAddr, path: &str, headers: &str) -> (u16, String) {
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
     s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n{headers}\r\n").as_bytes())

@@ -10,6 +10,7 @@ use l2e_core::config::RunConfig;
 use l2e_proto::security::{ClientSecurity, ServerSecurity, Token};
 use l2e_proto::v1 as pb;
 use l2e_replay::ShardConfig;
+use l2e_tests::metric_value as value;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 const MAZE: &str = r#"
@@ -39,15 +40,6 @@ async fn http_get(addr: SocketAddr, path: &str, token: &str) -> (u16, String) {
     s.read_to_string(&mut out).await.unwrap();
     let code = out[9..12].parse().unwrap();
     (code, out.split_once("\r\n\r\n").unwrap().1.to_owned())
-}
-
-/// The value of the sample `name{labels}` (exact label set) in an exposition.
-fn value(body: &str, series: &str) -> f64 {
-    body.lines()
-        .find_map(|l| l.strip_prefix(series)?.strip_prefix(' '))
-        .unwrap_or_else(|| panic!("no {series} in\n{body}"))
-        .parse()
-        .unwrap()
 }
 
 /// A self-signed certificate for localhost, as (cert, key) files in `dir`.
@@ -199,14 +191,7 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     );
     assert!(count > 0.0 && count <= episodes, "{count} of {episodes}");
     // the bucket at +Inf holds every observation (its `le` label in either place)
-    let inf = after
-        .lines()
-        .find(|l| {
-            l.starts_with("l2e_replay_relabel_seconds_bucket{")
-                && l.contains(base)
-                && l.contains("le=\"+Inf\"")
-        })
-        .and_then(|l| l.rsplit(' ').next()?.parse::<f64>().ok());
+    let inf = l2e_tests::bucket_value(&after, "l2e_replay_relabel_seconds", base, "+Inf");
     assert_eq!(inf, Some(count), "{after}");
     assert!(value(&after, &format!("l2e_replay_relabel_seconds_sum{{{base}}}")) > 0.0);
     l2e_tests::promtool_check(&after).unwrap();

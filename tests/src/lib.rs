@@ -19,6 +19,27 @@ pub fn mlp_parity_tolerance(fan_ins: &[usize], scale: f32) -> f32 {
     (8.0 * spread * F32_ROUNDOFF * scale.max(1.0)).max(1e-5)
 }
 
+/// The value of the sample `series` (name and exact labels, as written) in a
+/// metrics exposition; panics naming it when it is absent.
+pub fn metric_value(body: &str, series: &str) -> f64 {
+    body.lines()
+        .find_map(|l| l.strip_prefix(series)?.strip_prefix(' '))
+        .unwrap_or_else(|| panic!("no {series} in\n{body}"))
+        .parse()
+        .unwrap()
+}
+
+/// The count of histogram `name`'s bucket `le` among the samples whose labels
+/// hold `labels` (written contiguously, as `role="replay",instance="replay-0"`);
+/// `le` may stand before or after them, as encoders differ.
+pub fn bucket_value(body: &str, name: &str, labels: &str, le: &str) -> Option<f64> {
+    let prefix = format!("{name}_bucket{{");
+    let le = format!("le=\"{le}\"");
+    body.lines()
+        .find(|l| l.starts_with(&prefix) && l.contains(labels) && l.contains(&le))
+        .and_then(|l| l.rsplit(' ').next()?.parse().ok())
+}
+
 /// Checks a metrics exposition (the text of a `/metrics` answer) with
 /// Prometheus' own `promtool check metrics` (`scripts/promtool.sh` provides the
 /// tool); the error is what promtool found, or why it could not run.
@@ -67,6 +88,16 @@ pub fn promtool_check(exposition: &str) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn samples_and_buckets_are_found_by_their_labels() {
+        let body =
+            "x{a=\"1\"} 2.5\nh_bucket{le=\"0.1\",a=\"1\"} 3\nh_bucket{a=\"1\",le=\"+Inf\"} 4\n";
+        assert_eq!(metric_value(body, "x{a=\"1\"}"), 2.5);
+        assert_eq!(bucket_value(body, "h", "a=\"1\"", "0.1"), Some(3.0));
+        assert_eq!(bucket_value(body, "h", "a=\"1\"", "+Inf"), Some(4.0));
+        assert_eq!(bucket_value(body, "h", "a=\"2\"", "+Inf"), None);
+    }
 
     #[test]
     fn promtool_finds_a_bad_exposition_and_passes_a_good_one() {

@@ -1751,9 +1751,9 @@ fn compose_cluster_trains_over_tls_and_refuses_other_clients() -> Result<()> {
         ("actor", 2),
     ]
     .into();
-    let deadline = Instant::now() + Duration::from_secs(90);
-    let up = loop {
-        let out = project
+    // an instant PromQL query in the Prometheus container (empty when it fails)
+    let query = |expr: &str| {
+        project
             .exec(
                 "prometheus",
                 &[
@@ -1761,10 +1761,14 @@ fn compose_cluster_trains_over_tls_and_refuses_other_clients() -> Result<()> {
                     "query",
                     "instant",
                     "http://127.0.0.1:9090",
-                    "up",
+                    expr,
                 ],
             )
-            .unwrap_or_default();
+            .unwrap_or_default()
+    };
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let up = loop {
+        let out = query("up");
         let mut up: BTreeMap<String, usize> = BTreeMap::new();
         for line in out.lines().filter(|l| l.contains("=> 1 @")) {
             if let Some(job) = line
@@ -1787,18 +1791,7 @@ fn compose_cluster_trains_over_tls_and_refuses_other_clients() -> Result<()> {
     };
     println!("prometheus: every role up: {up:?}");
     // the latency histograms arrive as histograms: a bucket series per shard and bound
-    let buckets = project
-        .exec(
-            "prometheus",
-            &[
-                "promtool",
-                "query",
-                "instant",
-                "http://127.0.0.1:9090",
-                "count by (job) (l2e_replay_relabel_seconds_bucket{le=\"+Inf\"})",
-            ],
-        )
-        .unwrap_or_default();
+    let buckets = query("count by (job) (l2e_replay_relabel_seconds_bucket{le=\"+Inf\"})");
     ensure!(
         buckets.contains("job=\"replay\"") && buckets.contains("=> 2 @"),
         "no relabel latency histogram of both shards in Prometheus:\n{buckets}"

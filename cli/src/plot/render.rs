@@ -680,11 +680,13 @@ mod tests {
     }
 
     #[test]
-    fn a_long_legend_is_summarised() {
+    fn forty_runs_draw_with_shortened_legend_entries() {
         let curves: Vec<(String, Curve)> =
             (0..40).map(|i| (format!("run-{i}"), ramp(0.5))).collect();
         let entries = legend_entries(&singles(&curves));
         assert_eq!(entries.len(), 40);
+        let long = legend_entries(&singles(&[("a".repeat(60), ramp(0.5))]));
+        assert_eq!(long[0].text.chars().count(), LEGEND_CHARS);
         draw(&singles(&curves), "forty runs").unwrap();
         assert_eq!(truncate("abcdefghij", 6), "abcd..");
     }

@@ -208,16 +208,8 @@ mod tests {
         for format in [Format::Prometheus, Format::OpenMetrics] {
             let text = render(&replay_status(), format);
             // prometheus-client writes `le` first; the test takes either order
-            let bucket = |le: &str| {
-                let le = format!("le=\"{le}\"");
-                text.lines()
-                    .find(|l| {
-                        l.starts_with("l2e_replay_relabel_seconds_bucket{")
-                            && l.contains(base)
-                            && l.contains(&le)
-                    })
-                    .and_then(|l| l.rsplit(' ').next()?.parse::<f64>().ok())
-            };
+            let bucket =
+                |le: &str| l2e_tests::bucket_value(&text, "l2e_replay_relabel_seconds", base, le);
             assert_eq!(bucket("0.001"), Some(1.0), "{text}");
             assert_eq!(bucket("0.0025"), Some(1.0), "{text}");
             assert_eq!(bucket("0.005"), Some(3.0), "{text}");
