@@ -103,6 +103,9 @@ impl From<l2e_core::Error> for Error {
                     message: e.to_string(),
                 }
             }
+            l2e_core::Error::Weights { .. } => Error::Weights {
+                reason: e.to_string(),
+            },
             e => Error::Config {
                 message: e.to_string(),
             },

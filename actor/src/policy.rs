@@ -1,7 +1,7 @@
 //! The policy MLP in pure Rust (nalgebra, f32): loads the learner's safetensors
 //! export and computes deterministic and gSDE-exploring actions without libtorch.
 //!
-//! The format is the learner's `l2e-policy-v1` (see `l2e_learner::weights`):
+//! The format is `l2e-policy-v1` (declared in `l2e_core::formats::policy`):
 //! ReLU hidden layers `latent.{i}`, the mean head `mu` (clamped to ±`clip_mean`
 //! with gSDE), and either the gSDE `log_std` `[L, A]` or the diagonal head
 //! `log_std.{weight,bias}`. The deterministic action is `tanh(mu)`; the gSDE
@@ -10,32 +10,14 @@
 //! ([`ExplorationMatrix`], SB3's `full_std` gSDE).
 //! A forward pass allocates nothing: every layer writes into a scratch vector.
 
-use nalgebra::{DMatrix, DVector};
+use l2e_core::formats::policy::{CLIP_MEAN, LATENT, LOG_STD, LOG_STD_BOUNDS, MU, PolicyHeader};
+use l2e_core::formats::tensors::{f32_bytes, open, read_f32, write_f32};
+use l2e_core::nn::{Dense, DenseMlp};
+use nalgebra::{DMatrix, DVectorView, DVectorViewMut};
 use rand::RngCore;
-use safetensors::{Dtype, SafeTensors};
+use safetensors::SafeTensors;
 
 use crate::{Error, Result};
-
-/// The `format` metadata value this reader accepts.
-pub const POLICY_FORMAT: &str = "l2e-policy-v1";
-/// Bounds of the diagonal head's log standard deviation (SB3's LOG_STD_MIN/MAX).
-pub const LOG_STD_BOUNDS: (f32, f32) = (-20.0, 2.0);
-
-/// A dense layer `y = W x + b`, `W` stored transposed (`[in, out]` column-major,
-/// which is the row-major `[out, in]` of `nn.Linear` as it is on disk).
-#[derive(Debug, Clone)]
-struct Dense {
-    wt: DMatrix<f32>,
-    b: DVector<f32>,
-}
-
-impl Dense {
-    /// `y = W x + b` into `y`.
-    fn apply(&self, x: &DVector<f32>, y: &mut DVector<f32>) {
-        y.copy_from(&self.b);
-        y.gemv_tr(1.0, &self.wt, x, 1.0);
-    }
-}
 
 /// How exploration noise is parameterised.
 #[derive(Debug, Clone)]
@@ -49,18 +31,15 @@ enum Std {
 /// The policy network with its scratch buffers.
 #[derive(Debug, Clone)]
 pub struct Policy {
-    version: u64,
-    input_dim: usize,
-    action_dim: usize,
-    net_arch: Vec<usize>,
-    clip_mean: f32,
-    latent: Vec<Dense>,
+    header: PolicyHeader,
+    latent: DenseMlp,
     mu: Dense,
     std: Std,
-    /// `h[0]` the input, `h[i + 1]` the output of hidden layer `i`.
-    h: Vec<DVector<f32>>,
-    mean: DVector<f32>,
-    extra: DVector<f32>,
+    /// The latent features `z` of the last forward pass.
+    z: Vec<f32>,
+    scratch: Vec<f32>,
+    mean: Vec<f32>,
+    extra: Vec<f32>,
 }
 
 /// A gSDE exploration matrix `E = exp(log_std) * eps` (`[L, A]`), drawn once per episode.
@@ -73,161 +52,77 @@ fn invalid(field: &str, reason: impl Into<String>) -> Error {
     Error::invalid(field, reason)
 }
 
-/// The F32 values of tensor `name` with shape `shape`, all finite (core's
-/// reader; its error becomes this crate's, naming the same tensor).
-fn read_tensor(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-    l2e_core::nn::read_f32(st, name, shape).map_err(|e| match e {
+/// Core's weights error as this crate's, naming the same tensor or key.
+fn weights(e: l2e_core::Error) -> Error {
+    match e {
         l2e_core::Error::Weights { tensor, reason } => invalid(&tensor, reason),
-        other => invalid(name, other.to_string()),
-    })
+        other => invalid("policy", other.to_string()),
+    }
 }
 
-fn read_dense(st: &SafeTensors<'_>, prefix: &str, input: usize, output: usize) -> Result<Dense> {
-    let w = read_tensor(st, &format!("{prefix}.weight"), &[output, input])?;
-    let b = read_tensor(st, &format!("{prefix}.bias"), &[output])?;
-    Ok(Dense {
-        wt: DMatrix::from_column_slice(input, output, &w),
-        b: DVector::from_vec(b),
-    })
-}
-
-fn meta<'m>(metadata: &'m std::collections::HashMap<String, String>, key: &str) -> Result<&'m str> {
-    metadata
-        .get(key)
-        .map(String::as_str)
-        .ok_or_else(|| invalid(&format!("metadata.{key}"), "missing"))
-}
-
-fn parse<T: std::str::FromStr>(value: &str, key: &str) -> Result<T> {
-    value.trim().parse().map_err(|_| {
-        invalid(
-            &format!("metadata.{key}"),
-            format!("cannot parse {value:?}"),
-        )
-    })
+/// The tensor of `st` that a policy with `header` does not have, if any.
+fn unexpected_tensor(st: &SafeTensors<'_>, header: &PolicyHeader) -> Option<String> {
+    let expected = header.tensor_names();
+    st.names()
+        .into_iter()
+        .find(|n| !expected.iter().any(|e| e == *n))
+        .map(str::to_string)
 }
 
 impl Policy {
     /// Reads and validates a policy export: metadata, tensor names, dtypes, shapes
     /// and finite values; an error names the tensor or `metadata.<key>` at fault.
     pub fn from_safetensors(bytes: &[u8]) -> Result<Policy> {
-        let (_, header) = SafeTensors::read_metadata(bytes)
-            .map_err(|e| invalid("policy", format!("not a safetensors file: {e}")))?;
-        let metadata = header
-            .metadata()
-            .clone()
-            .ok_or_else(|| invalid("metadata", "missing"))?;
-        let format = meta(&metadata, "format")?;
-        if format != POLICY_FORMAT {
-            return Err(invalid(
-                "metadata.format",
-                format!("{format:?}, expected {POLICY_FORMAT:?}"),
-            ));
-        }
-        let activation = meta(&metadata, "activation")?;
-        if activation != "relu" {
-            return Err(invalid(
-                "metadata.activation",
-                format!("{activation:?} is not supported (only relu)"),
-            ));
-        }
-        let version: u64 = parse(meta(&metadata, "version")?, "version")?;
-        let input_dim: usize = parse(meta(&metadata, "input_dim")?, "input_dim")?;
-        let action_dim: usize = parse(meta(&metadata, "action_dim")?, "action_dim")?;
-        let use_sde: bool = parse(meta(&metadata, "use_sde")?, "use_sde")?;
-        let clip_mean: f32 = parse(meta(&metadata, "clip_mean")?, "clip_mean")?;
-        let net_arch = meta(&metadata, "net_arch")?
-            .split(',')
-            .map(|s| parse::<usize>(s, "net_arch"))
-            .collect::<Result<Vec<usize>>>()?;
-        if input_dim == 0 || action_dim == 0 {
-            return Err(invalid(
-                "metadata.input_dim",
-                "input and action widths must be positive",
-            ));
-        }
-        if net_arch.is_empty() || net_arch.contains(&0) {
-            return Err(invalid("metadata.net_arch", "empty layer"));
-        }
-        if !(clip_mean.is_finite() && clip_mean > 0.0) {
-            return Err(invalid(
-                "metadata.clip_mean",
-                format!("must be positive, got {clip_mean}"),
-            ));
-        }
-
-        let st = SafeTensors::deserialize(bytes)
-            .map_err(|e| invalid("policy", format!("not a safetensors file: {e}")))?;
-        let mut expected = Vec::new();
-        let mut latent = Vec::with_capacity(net_arch.len());
-        let mut width = input_dim;
-        for (i, &out) in net_arch.iter().enumerate() {
-            let prefix = format!("latent.{i}");
-            latent.push(read_dense(&st, &prefix, width, out)?);
-            expected.push(format!("{prefix}.weight"));
-            expected.push(format!("{prefix}.bias"));
-            width = out;
-        }
-        let last = width;
-        let mu = read_dense(&st, "mu", last, action_dim)?;
-        expected.extend(["mu.weight".to_string(), "mu.bias".to_string()]);
-        let std = if use_sde {
-            let v = read_tensor(&st, "log_std", &[last, action_dim])?;
-            expected.push("log_std".into());
+        let (metadata, st) = open(bytes, "policy").map_err(weights)?;
+        let header = PolicyHeader::from_metadata(&metadata).map_err(weights)?;
+        let (last, actions) = (header.latent_dim(), header.action_dim);
+        let latent = DenseMlp::read(&st, LATENT, &header.latent_sizes(), true).map_err(weights)?;
+        let mu = Dense::read(&st, MU, last, actions).map_err(weights)?;
+        let std = if header.use_sde {
+            let v = read_f32(&st, LOG_STD, &[last, actions]).map_err(weights)?;
             // Row-major [L, A] on disk: the column-major [A, L] transposed.
-            Std::Sde(DMatrix::from_column_slice(action_dim, last, &v).transpose())
+            Std::Sde(DMatrix::from_column_slice(actions, last, &v).transpose())
         } else {
-            expected.extend(["log_std.weight".to_string(), "log_std.bias".to_string()]);
-            Std::Head(read_dense(&st, "log_std", last, action_dim)?)
+            Std::Head(Dense::read(&st, LOG_STD, last, actions).map_err(weights)?)
         };
-        if let Some(extra) = st
-            .names()
-            .into_iter()
-            .find(|n| !expected.iter().any(|e| e == *n))
-        {
-            return Err(invalid(extra, "unexpected tensor"));
+        if let Some(extra) = unexpected_tensor(&st, &header) {
+            return Err(invalid(&extra, "unexpected tensor"));
         }
-
-        let mut h = vec![DVector::zeros(input_dim)];
-        h.extend(net_arch.iter().map(|&n| DVector::zeros(n)));
         Ok(Policy {
-            version,
-            input_dim,
-            action_dim,
-            net_arch,
-            clip_mean,
             latent,
             mu,
             std,
-            h,
-            mean: DVector::zeros(action_dim),
-            extra: DVector::zeros(action_dim),
+            z: Vec::with_capacity(last),
+            scratch: Vec::new(),
+            mean: Vec::with_capacity(actions),
+            extra: vec![0.0; actions],
+            header,
         })
     }
 
     /// The learner step count the weights were exported at.
     pub fn version(&self) -> u64 {
-        self.version
+        self.header.version
     }
 
     /// Input width (observation plus plan encoding).
     pub fn input_dim(&self) -> usize {
-        self.input_dim
+        self.header.input_dim
     }
 
     /// Action width.
     pub fn action_dim(&self) -> usize {
-        self.action_dim
+        self.header.action_dim
     }
 
     /// Hidden layer widths.
     pub fn net_arch(&self) -> &[usize] {
-        &self.net_arch
+        &self.header.net_arch
     }
 
     /// Width of the last hidden layer (the gSDE features).
     pub fn latent_dim(&self) -> usize {
-        *self.net_arch.last().expect("validated non-empty")
+        self.header.latent_dim()
     }
 
     /// Whether the policy explores with gSDE (else a diagonal Gaussian).
@@ -236,37 +131,30 @@ impl Policy {
     }
 
     fn check(&self, obs: &[f32], out: &[f32]) -> Result<()> {
-        if obs.len() != self.input_dim {
+        if obs.len() != self.input_dim() {
             return Err(Error::BadLength {
                 what: "observation",
-                expected: self.input_dim,
+                expected: self.input_dim(),
                 got: obs.len(),
             });
         }
-        if out.len() != self.action_dim {
+        if out.len() != self.action_dim() {
             return Err(Error::BadLength {
                 what: "action",
-                expected: self.action_dim,
+                expected: self.action_dim(),
                 got: out.len(),
             });
         }
         Ok(())
     }
 
-    /// Latent features into `h[last]` and the (clipped with gSDE) mean into `mean`.
+    /// Latent features into `z` and the (clipped with gSDE) mean into `mean`.
     fn forward(&mut self, obs: &[f32]) {
-        self.h[0].as_mut_slice().copy_from_slice(obs);
-        for (i, layer) in self.latent.iter().enumerate() {
-            let (before, after) = self.h.split_at_mut(i + 1);
-            let y = &mut after[0];
-            layer.apply(&before[i], y);
-            y.apply(|v| *v = v.max(0.0));
-        }
-        let z = self.h.last().expect("input buffer");
-        self.mu.apply(z, &mut self.mean);
+        self.latent.forward(obs, &mut self.scratch, &mut self.z);
+        self.mu.apply(&self.z, false, &mut self.mean);
         if let Std::Sde(_) = self.std {
-            let c = self.clip_mean;
-            self.mean.apply(|v| *v = v.clamp(-c, c));
+            let c = self.header.clip_mean;
+            self.mean.iter_mut().for_each(|v| *v = v.clamp(-c, c));
         }
     }
 
@@ -288,7 +176,7 @@ impl Policy {
         out: &mut [f32],
     ) -> Result<()> {
         self.check(obs, out)?;
-        let (l, a) = (self.latent_dim(), self.action_dim);
+        let (l, a) = (self.latent_dim(), self.action_dim());
         if !self.use_sde() || matrix.e.shape() != (l, a) {
             return Err(invalid(
                 "exploration_matrix",
@@ -299,8 +187,8 @@ impl Policy {
             ));
         }
         self.forward(obs);
-        let z = self.h.last().expect("input buffer");
-        self.extra.gemv_tr(1.0, &matrix.e, z, 0.0);
+        let z = DVectorView::from_slice(&self.z, l);
+        DVectorViewMut::from_slice(&mut self.extra, a).gemv_tr(1.0, &matrix.e, &z, 0.0);
         for ((o, m), n) in out.iter_mut().zip(self.mean.iter()).zip(self.extra.iter()) {
             *o = (m + n).tanh();
         }
@@ -311,10 +199,10 @@ impl Policy {
     /// for a policy exported without gSDE; `eps` are `action_dim` standard normals.
     pub fn explore_action_diag(&mut self, obs: &[f32], eps: &[f32], out: &mut [f32]) -> Result<()> {
         self.check(obs, out)?;
-        if eps.len() != self.action_dim {
+        if eps.len() != self.action_dim() {
             return Err(Error::BadLength {
                 what: "eps",
-                expected: self.action_dim,
+                expected: self.action_dim(),
                 got: eps.len(),
             });
         }
@@ -322,9 +210,8 @@ impl Policy {
             return Err(invalid("eps", "the policy explores with gSDE"));
         }
         self.forward(obs);
-        let z = self.h.last().expect("input buffer");
         if let Std::Head(head) = &self.std {
-            head.apply(z, &mut self.extra);
+            head.apply(&self.z, false, &mut self.extra);
         }
         let (lo, hi) = LOG_STD_BOUNDS;
         for (((o, m), s), e) in out
@@ -437,60 +324,41 @@ pub fn synthetic_export(
     seed: u64,
 ) -> Result<Vec<u8>> {
     use rand::{Rng, SeedableRng};
-    use safetensors::tensor::TensorView;
+    let header = PolicyHeader {
+        version,
+        input_dim,
+        action_dim,
+        net_arch: net_arch.to_vec(),
+        use_sde: true,
+        clip_mean: CLIP_MEAN,
+    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut tensors: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
-    let mut dense = |name: &str, input: usize, output: usize, rng: &mut rand_chacha::ChaCha8Rng| {
+    let mut dense = |name: &str, input: usize, output: usize| {
         let bound = 1.0 / (input as f32).sqrt();
-        let mut values = |n: usize| -> Vec<u8> {
-            (0..n)
-                .flat_map(|_| rng.random_range(-bound..bound).to_le_bytes())
-                .collect()
-        };
-        let w = values(output * input);
-        let b = values(output);
-        tensors.push((format!("{name}.weight"), vec![output, input], w));
-        tensors.push((format!("{name}.bias"), vec![output], b));
+        let mut values =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..bound)).collect() };
+        let (w, b) = (values(output * input), values(output));
+        tensors.push((format!("{name}.weight"), vec![output, input], f32_bytes(&w)));
+        tensors.push((format!("{name}.bias"), vec![output], f32_bytes(&b)));
     };
-    let mut width = input_dim;
-    for (i, &n) in net_arch.iter().enumerate() {
-        dense(&format!("latent.{i}"), width, n, &mut rng);
-        width = n;
+    let sizes = header.latent_sizes();
+    for (i, w) in sizes.windows(2).enumerate() {
+        dense(&format!("{LATENT}.{i}"), w[0], w[1]);
     }
-    dense("mu", width, action_dim, &mut rng);
-    let log_std: Vec<u8> = (0..width * action_dim)
-        .flat_map(|_| log_std_init.to_le_bytes())
-        .collect();
-    tensors.push(("log_std".into(), vec![width, action_dim], log_std));
-    let views = tensors
-        .iter()
-        .map(|(n, s, b)| {
-            TensorView::new(Dtype::F32, s.clone(), b)
-                .map(|v| (n.as_str(), v))
-                .map_err(|e| invalid("policy", e.to_string()))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let arch: Vec<String> = net_arch.iter().map(|n| n.to_string()).collect();
-    let metadata: std::collections::HashMap<String, String> = [
-        ("format", POLICY_FORMAT.to_string()),
-        ("version", version.to_string()),
-        ("input_dim", input_dim.to_string()),
-        ("action_dim", action_dim.to_string()),
-        ("net_arch", arch.join(",")),
-        ("use_sde", "true".to_string()),
-        ("clip_mean", "2".to_string()),
-        ("activation", "relu".to_string()),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect();
-    safetensors::serialize(views, Some(metadata)).map_err(|e| invalid("policy", e.to_string()))
+    let last = header.latent_dim();
+    dense(MU, last, action_dim);
+    let log_std = vec![log_std_init; last * action_dim];
+    tensors.push((LOG_STD.into(), vec![last, action_dim], f32_bytes(&log_std)));
+    write_f32(&tensors, header.metadata()).map_err(weights)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use l2e_core::formats::policy::POLICY_FORMAT;
     use rand::SeedableRng;
+    use safetensors::Dtype;
 
     #[test]
     fn synthetic_exports_load() {

@@ -4,7 +4,7 @@ pub mod config;
 pub mod curve;
 pub mod encoder;
 pub mod error;
-pub mod files;
+pub mod formats;
 pub mod geometry;
 pub mod goal;
 pub mod nn;

@@ -1,138 +1,55 @@
-//! Small dense ReLU networks in pure Rust (f32 weights, f64 accumulation) read from safetensors: the forward passes of the learned plan encoder and the inverse dynamics model.
+//! Small dense ReLU networks in pure Rust (nalgebra, f32) read from safetensors: the one forward pass of the actors' policy, the learned plan encoder and the inverse dynamics model.
 //!
 //! Layers are stored as `nn.Linear` stores them: `{prefix}.{i}.weight`
-//! `[out, in]` row-major and `{prefix}.{i}.bias` `[out]`, all F32. The
-//! trainer (l2e-learner's `supervised` module) writes these files; every
-//! reading error names the tensor (or `metadata.<key>`) at fault.
+//! `[out, in]` row-major and `{prefix}.{i}.bias` `[out]`, all F32; reading
+//! goes through [`crate::formats::tensors`], so every error names the tensor
+//! at fault. A forward pass allocates nothing once its buffers have grown.
 
-use std::collections::HashMap;
+use nalgebra::{DMatrix, DVector, DVectorView, DVectorViewMut};
+use safetensors::SafeTensors;
 
-use safetensors::{Dtype, SafeTensors};
+use crate::error::Result;
+use crate::formats::tensors::{read_f32, weights_error};
 
-use crate::error::{Error, Result};
-
-/// A weights error naming the tensor or metadata key.
-pub fn weights_error(tensor: impl Into<String>, reason: impl Into<String>) -> Error {
-    Error::Weights {
-        tensor: tensor.into(),
-        reason: reason.into(),
-    }
-}
-
-/// The F32 values of tensor `name`, which must have `shape` and hold only finite numbers.
-pub fn read_f32(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-    let view = st
-        .tensor(name)
-        .map_err(|e| weights_error(name, format!("missing: {e}")))?;
-    if view.dtype() != Dtype::F32 {
-        return Err(weights_error(
-            name,
-            format!("dtype {:?}, expected F32", view.dtype()),
-        ));
-    }
-    if view.shape() != shape {
-        return Err(weights_error(
-            name,
-            format!("shape {:?}, expected {shape:?}", view.shape()),
-        ));
-    }
-    let values: Vec<f32> = view
-        .data()
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        return Err(weights_error(
-            name,
-            format!("non-finite value {} at index {i}", values[i]),
-        ));
-    }
-    Ok(values)
-}
-
-/// The metadata of a safetensors file and the parsed file (errors name `what`).
-pub fn open<'a>(bytes: &'a [u8], what: &str) -> Result<(HashMap<String, String>, SafeTensors<'a>)> {
-    let (_, header) = SafeTensors::read_metadata(bytes)
-        .map_err(|e| weights_error(what, format!("not a safetensors file: {e}")))?;
-    let metadata = header
-        .metadata()
-        .clone()
-        .ok_or_else(|| weights_error("metadata", "missing"))?;
-    let st = SafeTensors::deserialize(bytes)
-        .map_err(|e| weights_error(what, format!("not a safetensors file: {e}")))?;
-    Ok((metadata, st))
-}
-
-/// Metadata value `key`, parsed.
-pub fn meta<T: std::str::FromStr>(metadata: &HashMap<String, String>, key: &str) -> Result<T> {
-    let v = metadata
-        .get(key)
-        .ok_or_else(|| weights_error(format!("metadata.{key}"), "missing"))?;
-    v.trim()
-        .parse()
-        .map_err(|_| weights_error(format!("metadata.{key}"), format!("cannot parse {v:?}")))
-}
-
-/// A comma-separated list of positive layer widths in metadata `key`.
-pub fn meta_sizes(metadata: &HashMap<String, String>, key: &str) -> Result<Vec<usize>> {
-    let v: String = meta(metadata, key)?;
-    let sizes = v
-        .split(',')
-        .map(|s| s.trim().parse::<usize>())
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(|_| weights_error(format!("metadata.{key}"), format!("cannot parse {v:?}")))?;
-    if sizes.is_empty() || sizes.contains(&0) {
-        return Err(weights_error(format!("metadata.{key}"), "empty layer"));
-    }
-    Ok(sizes)
-}
-
-/// One fully connected layer `y = W x + b`, `W` row-major `[out, in]`.
+/// One fully connected layer `y = W x + b`, `W` held transposed (`[in, out]`
+/// column-major, which is the row-major `[out, in]` of the file).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dense {
-    input: usize,
-    output: usize,
-    weight: Vec<f32>,
-    bias: Vec<f32>,
+    wt: DMatrix<f32>,
+    bias: DVector<f32>,
 }
 
 impl Dense {
     /// Reads `{prefix}.weight` `[output, input]` and `{prefix}.bias` `[output]`.
     pub fn read(st: &SafeTensors<'_>, prefix: &str, input: usize, output: usize) -> Result<Self> {
+        let weight = read_f32(st, &format!("{prefix}.weight"), &[output, input])?;
+        let bias = read_f32(st, &format!("{prefix}.bias"), &[output])?;
         Ok(Dense {
-            input,
-            output,
-            weight: read_f32(st, &format!("{prefix}.weight"), &[output, input])?,
-            bias: read_f32(st, &format!("{prefix}.bias"), &[output])?,
+            wt: DMatrix::from_column_slice(input, output, &weight),
+            bias: DVector::from_vec(bias),
         })
     }
 
     /// Input width.
     pub fn input(&self) -> usize {
-        self.input
+        self.wt.nrows()
     }
 
     /// Output width.
     pub fn output(&self) -> usize {
-        self.output
+        self.wt.ncols()
     }
 
     /// `y = W x + b` (optionally followed by ReLU) into `y` (resized to the output width).
     pub fn apply(&self, x: &[f32], relu: bool, y: &mut Vec<f32>) {
-        debug_assert_eq!(x.len(), self.input);
-        y.clear();
-        y.extend(
-            self.weight
-                .chunks_exact(self.input)
-                .zip(&self.bias)
-                .map(|(row, &b)| {
-                    let s = row.iter().zip(x).fold(f64::from(b), |acc, (&w, &v)| {
-                        acc + f64::from(w) * f64::from(v)
-                    });
-                    let s = s as f32;
-                    if relu { s.max(0.0) } else { s }
-                }),
-        );
+        debug_assert_eq!(x.len(), self.input());
+        y.resize(self.output(), 0.0);
+        let mut out = DVectorViewMut::from_slice(y, self.output());
+        out.copy_from(&self.bias);
+        out.gemv_tr(1.0, &self.wt, &DVectorView::from_slice(x, x.len()), 1.0);
+        if relu {
+            out.apply(|v| *v = v.max(0.0));
+        }
     }
 }
 
@@ -164,12 +81,12 @@ impl DenseMlp {
 
     /// Input width.
     pub fn input(&self) -> usize {
-        self.layers[0].input
+        self.layers[0].input()
     }
 
     /// Output width.
     pub fn output(&self) -> usize {
-        self.layers[self.layers.len() - 1].output
+        self.layers[self.layers.len() - 1].output()
     }
 
     /// The forward pass into `out` (resized); `scratch` is reused between calls.
@@ -226,5 +143,45 @@ impl Standardise {
         for ((v, &m), &s) in y.iter_mut().zip(&self.mean).zip(&self.std) {
             *v = *v * s + m;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formats::tensors::{f32_bytes, write_f32};
+
+    /// A 2 -> 3 -> 1 network: `layers.0` and `layers.1`.
+    fn file() -> Vec<u8> {
+        let t = |name: &str, shape: Vec<usize>, v: &[f32]| (name.to_string(), shape, f32_bytes(v));
+        let tensors = [
+            t(
+                "layers.0.weight",
+                vec![3, 2],
+                &[1.0, 0.0, 0.0, 1.0, 1.0, -1.0],
+            ),
+            t("layers.0.bias", vec![3], &[0.0, -5.0, 0.5]),
+            t("layers.1.weight", vec![1, 3], &[2.0, 3.0, -1.0]),
+            t("layers.1.bias", vec![1], &[0.25]),
+        ];
+        write_f32(&tensors, Default::default()).unwrap()
+    }
+
+    #[test]
+    fn forward_matches_a_hand_computation() {
+        let bytes = file();
+        let st = SafeTensors::deserialize(&bytes).unwrap();
+        let net = DenseMlp::read(&st, "layers", &[2, 3, 1], false).unwrap();
+        assert_eq!((net.input(), net.output()), (2, 1));
+        let (mut scratch, mut out) = (Vec::new(), Vec::new());
+        // h = relu([2, 1 - 5, 2 - 1 + 0.5]) = [2, 0, 1.5]; y = 4 + 0 - 1.5 + 0.25.
+        net.forward(&[2.0, 1.0], &mut scratch, &mut out);
+        assert_eq!(out, [2.75]);
+        let relu_last = DenseMlp::read(&st, "layers", &[2, 3, 1], true).unwrap();
+        relu_last.forward(&[-2.0, 0.0], &mut scratch, &mut out);
+        // h = relu([-2, -5, -1.5]) = 0; y = relu(0.25).
+        assert_eq!(out, [0.25]);
+        let e = DenseMlp::read(&st, "layers", &[2, 4, 1], false).unwrap_err();
+        assert!(e.to_string().contains("layers.0.weight"), "{e}");
     }
 }

@@ -17,7 +17,8 @@
 use safetensors::SafeTensors;
 
 use crate::error::Result;
-use crate::nn::{Dense, DenseMlp, Standardise, meta, meta_sizes, open, weights_error};
+use crate::formats::tensors::{meta, meta_sizes, open, weights_error};
+use crate::nn::{Dense, DenseMlp, Standardise};
 use crate::scenario::Scenario;
 
 /// The `format` metadata value of a plan VAE file.

@@ -21,7 +21,7 @@ use crate::sac::Sac;
 use crate::weights::{encode, load_into};
 use crate::{Error, Result};
 
-pub use l2e_core::files::{CHECKPOINT_FILE, policy_file};
+use l2e_core::formats::{CHECKPOINT_FILE, policy_file};
 const FORMAT: &str = "l2e-sac-checkpoint-v1";
 
 fn hex(bytes: &[u8]) -> String {

@@ -100,7 +100,7 @@ async fn serve(args: Args) -> Result<()> {
     config.checkpoint_dir = args.checkpoint_dir.clone();
     config.resume = args.resume.clone();
     if let Some(dir) = &config.resume {
-        let file = dir.join(l2e_learner::checkpoint::CHECKPOINT_FILE);
+        let file = dir.join(l2e_core::formats::CHECKPOINT_FILE);
         if !file.exists() {
             bail!(
                 "--resume {}: no checkpoint ({} is missing)",

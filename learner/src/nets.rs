@@ -5,12 +5,16 @@
 //! named list. Initialisation is PyTorch's `nn.Linear` default (uniform in
 //! ±1/sqrt(fan_in) for weights and biases), as Stable-Baselines3's SAC uses.
 
+use l2e_core::formats::policy;
 use tch::{Device, Kind, Tensor};
 
-/// Mean clipping of the gSDE actor (SB3's `clip_mean` 2.0 for SAC with gSDE).
-pub const CLIP_MEAN: f64 = 2.0;
-/// Bounds of the diagonal actor's log standard deviation (SB3's LOG_STD_MIN/MAX).
-pub const LOG_STD_BOUNDS: (f64, f64) = (-20.0, 2.0);
+/// The gSDE actor's mean clipping ([`policy::CLIP_MEAN`]) as tch's scalar.
+pub(crate) const CLIP_MEAN: f64 = policy::CLIP_MEAN as f64;
+/// The diagonal actor's log-std bounds ([`policy::LOG_STD_BOUNDS`]) as tch's scalars.
+pub(crate) const LOG_STD_BOUNDS: (f64, f64) = (
+    policy::LOG_STD_BOUNDS.0 as f64,
+    policy::LOG_STD_BOUNDS.1 as f64,
+);
 
 /// Arithmetic of the hidden layers' matrix products.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

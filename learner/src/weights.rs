@@ -1,19 +1,8 @@
 //! The policy as safetensors bytes: the one weight format of checkpoints, shared
 //! memory and gRPC, readable by the actors' pure-Rust forward pass.
 //!
-//! Tensor names (all F32, row-major; `W` is `[out, in]` as in `nn.Linear`):
-//! - `latent.{i}.weight`, `latent.{i}.bias` for hidden layer `i = 0..n`: `h_{i+1} = relu(h_i W^T + b)`, `h_0` the input;
-//! - `mu.weight` `[A, L]`, `mu.bias` `[A]`: the pre-squash mean `mu = h_n W^T + b`,
-//!   clamped to ±`clip_mean` when `use_sde` is true;
-//! - gSDE (`use_sde` "true"): `log_std` `[L, A]`; an episode's exploration matrix
-//!   is `E = exp(log_std) * eps` with `eps ~ N(0, 1)^{L x A}`, the action `tanh(mu + h_n E)`;
-//! - diagonal (`use_sde` "false"): `log_std.weight` `[A, L]`, `log_std.bias` `[A]`,
-//!   `log_std = clamp(h_n W^T + b, -20, 2)`, the action `tanh(mu + exp(log_std) * eps)`.
-//!
-//! The deterministic action is `tanh(mu)`; actions lie in [-1, 1] (the actor scales
-//! them to the scenario's action bounds). Metadata (string map): `format`
-//! ("l2e-policy-v1"), `version` (learner gradient steps), `input_dim`, `action_dim`,
-//! `net_arch` (comma-separated), `use_sde`, `clip_mean`, `activation` ("relu").
+//! The format (`l2e-policy-v1`: tensor names, metadata, bounds) is declared in
+//! `l2e_core::formats::policy`; this module writes the learner's tch tensors in it.
 
 use std::collections::HashMap;
 
@@ -21,12 +10,9 @@ use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
 use tch::{Device, Kind, Tensor};
 
-use crate::nets::CLIP_MEAN;
 use crate::sac::Sac;
 use crate::{Error, Result};
-
-/// The `format` metadata value of a policy export.
-pub const POLICY_FORMAT: &str = "l2e-policy-v1";
+use l2e_core::formats::policy::{CLIP_MEAN, PolicyHeader};
 
 /// F32 bytes of a tensor (copied to the CPU, contiguous).
 pub(crate) fn tensor_bytes(t: &Tensor) -> (Vec<usize>, Vec<u8>) {
@@ -130,17 +116,15 @@ impl Sac {
 
     fn policy_metadata(&self) -> HashMap<String, String> {
         let s = &self.settings;
-        let arch: Vec<String> = s.net_arch.iter().map(|n| n.to_string()).collect();
-        HashMap::from([
-            ("format".to_string(), POLICY_FORMAT.to_string()),
-            ("version".to_string(), self.steps.to_string()),
-            ("input_dim".to_string(), s.input_dim.to_string()),
-            ("action_dim".to_string(), s.action_dim.to_string()),
-            ("net_arch".to_string(), arch.join(",")),
-            ("use_sde".to_string(), s.use_sde.to_string()),
-            ("clip_mean".to_string(), CLIP_MEAN.to_string()),
-            ("activation".to_string(), "relu".to_string()),
-        ])
+        PolicyHeader {
+            version: self.steps,
+            input_dim: s.input_dim,
+            action_dim: s.action_dim,
+            net_arch: s.net_arch.clone(),
+            use_sde: s.use_sde,
+            clip_mean: CLIP_MEAN,
+        }
+        .metadata()
     }
 
     /// Loads policy weights exported by [`Sac::policy_safetensors`] into the actor.

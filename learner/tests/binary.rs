@@ -185,13 +185,12 @@ async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     assert!(code.success(), "exit {code:?}");
-    let ckpt = std::fs::read(dir.path().join(l2e_learner::checkpoint::CHECKPOINT_FILE)).unwrap();
+    let ckpt = std::fs::read(dir.path().join(l2e_core::formats::CHECKPOINT_FILE)).unwrap();
     let (_, meta) = safetensors::SafeTensors::read_metadata(&ckpt).unwrap();
     let saved: u64 = meta.metadata().as_ref().unwrap()["steps"].parse().unwrap();
     assert!(saved >= steps, "{saved} < {steps}");
     // the policy of that checkpoint beside it, in the published weights' format
-    let policy =
-        std::fs::read(dir.path().join(l2e_learner::checkpoint::policy_file(1, 0))).unwrap();
+    let policy = std::fs::read(dir.path().join(l2e_core::formats::policy_file(1, 0))).unwrap();
     let (_, meta) = safetensors::SafeTensors::read_metadata(&policy).unwrap();
     let meta = meta.metadata().as_ref().unwrap();
     assert_eq!(meta["version"].parse::<u64>().unwrap(), saved);

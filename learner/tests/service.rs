@@ -72,7 +72,7 @@ async fn learner_status(c: &mut LearnerClient<tonic::transport::Channel>) -> pb:
 }
 
 fn checkpoint_step(dir: &Path) -> u64 {
-    let bytes = std::fs::read(dir.join(l2e_learner::checkpoint::CHECKPOINT_FILE)).unwrap();
+    let bytes = std::fs::read(dir.join(l2e_core::formats::CHECKPOINT_FILE)).unwrap();
     let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
     let meta = meta.metadata().clone().unwrap_or_default();
     meta.get("steps")

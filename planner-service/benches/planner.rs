@@ -1,8 +1,8 @@
 //! Planner throughput on one thread: Manhattan plans (basic L = 50, obstacle L = 100) and RRT* maze plans (L = 20) on random problems.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use l2e_planner::bench::{random_maze_problem, random_push_problem};
-use l2e_planner::{manhattan, rrt};
+use l2e_planning::sample::{random_maze_problem, random_push_problem};
+use l2e_planning::{manhattan, rrt};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;

@@ -5,52 +5,16 @@
 
 use crate::config::PlannerConfig;
 use crate::error::{Error, Result};
-use crate::manhattan::{self, PushProblem};
-use crate::rrt::{self, MazeProblem};
 use crate::server::run;
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
-use l2e_core::geometry::{
-    BOX_SAMPLE_RANGE, FINGER_Z_NOMINAL, MAZE_OBSTACLES, Rect, finger_box_separated, maze_point_free,
-};
+use l2e_planning::manhattan::{self, PushProblem};
+use l2e_planning::rrt::{self, MazeProblem};
+use l2e_planning::sample::{random_maze_problem, random_push_problem};
 use l2e_proto::v1 as pb;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
-
-/// A basic-pushing start as the environment resets it: finger at (0, 0,
-/// 0.14), box and goal uniform in [-1.3, 1.3]^2, finger and box apart.
-pub fn random_push_problem<R: Rng + ?Sized>(rng: &mut R) -> PushProblem {
-    let r = BOX_SAMPLE_RANGE;
-    let finger = [0.0, 0.0, FINGER_Z_NOMINAL];
-    loop {
-        let b = [rng.random_range(-r..=r), rng.random_range(-r..=r)];
-        let g = [rng.random_range(-r..=r), rng.random_range(-r..=r)];
-        if finger_box_separated([finger[0], finger[1]], b) {
-            return PushProblem::new(finger, b, g);
-        }
-    }
-}
-
-/// A maze episode as the environment draws it: 3 obstacles
-/// ([`Rect::random_obstacle`]) and uniform collision-free start and goal.
-pub fn random_maze_problem<R: Rng + ?Sized>(rng: &mut R) -> MazeProblem {
-    let obstacles: Vec<Rect> = (0..MAZE_OBSTACLES)
-        .map(|_| Rect::random_obstacle(rng))
-        .collect();
-    let mut point = || loop {
-        let p = [rng.random::<f32>(), rng.random::<f32>()];
-        if maze_point_free(p, &obstacles) {
-            return p;
-        }
-    };
-    let (start, goal) = (point(), point());
-    MazeProblem {
-        start,
-        goal,
-        obstacles,
-    }
-}
 
 /// Basic-pushing Manhattan plans (L = 50) per second on the calling thread.
 pub fn manhattan_plans_per_s(plans: usize, seed: u64) -> f64 {
@@ -95,7 +59,7 @@ pub fn rrt_bench(attempts: usize, seed: u64) -> RrtBench {
                 plans += 1;
                 std::hint::black_box(&m);
             }
-            Err(Error::NoPath { .. }) => {}
+            Err(l2e_planning::Error::NoPath { .. }) => {}
             Err(e) => panic!("random maze problem {i} is invalid: {e}"),
         }
     }

@@ -1,9 +1,8 @@
 //! The planner service's configuration: the run configuration plus service limits, and the per-scenario defaults it implies.
 
 use crate::error::{Error, Result};
-use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
-use l2e_core::encoder::Encoding;
+use l2e_planning::{DEFAULT_MAX_PLAN_LEN, PlanDefaults};
 use std::time::Duration;
 
 /// Default largest number of problems in one PlanBatch call: with the slowest
@@ -16,12 +15,8 @@ pub const DEFAULT_MAX_RESPONSE_BYTES: usize = 16 << 20;
 /// chunk by chunk, so a single plan waits for at most one chunk of another
 /// call's batch, not for all of it.
 pub const FAIR_CHUNK_PER_WORKER: usize = 2;
-/// Default largest plan length L a problem may ask for.
-pub const DEFAULT_MAX_PLAN_LEN: usize = 10_000;
 /// Default time in-flight calls get to finish after shutdown begins.
 pub const DEFAULT_DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
-/// Most intermediate keyframes a pushing problem may ask for (as `plan.keyframes` in the run config).
-pub const MAX_KEYFRAMES: usize = 16;
 
 /// Everything `run` needs: the run configuration and the service's limits.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,36 +69,11 @@ impl PlannerConfig {
         }
     }
 
-    /// Plan length L when a problem asks for the default (length 0): the
-    /// run's `plan.length` for the run's scenario, the published one for the others.
-    pub fn default_len(&self, scenario: Scenario) -> usize {
-        if scenario == self.run.scenario() {
-            self.run.plan().length
-        } else {
-            scenario.default_plan_len()
-        }
-    }
-
-    /// Intermediate keyframes when a pushing problem asks for 0: the run's
-    /// `plan.keyframes` for the run's scenario, the published number (0
-    /// basic, 1 obstacle) for the others.
-    pub fn default_keyframes(&self, scenario: Scenario) -> usize {
-        if scenario == self.run.scenario() {
-            self.run.plan().keyframes
-        } else {
-            scenario.default_keyframes()
-        }
-    }
-
-    /// The encoding returned plans carry and whether it includes the finger
-    /// start: the run's `plan.encoding` and `env.random_finger_start` for the
-    /// run's scenario, the published encoding without the finger for the
-    /// others (analytical for pushing, none for the maze).
-    pub fn encoding(&self, scenario: Scenario) -> (Encoding, bool) {
-        if scenario == self.run.scenario() {
-            (self.run.plan().encoding, self.run.env().random_finger_start)
-        } else {
-            (Encoding::default_for(scenario), false)
+    /// The defaults and bounds problems are validated and planned with.
+    pub fn defaults(&self) -> PlanDefaults<'_> {
+        PlanDefaults {
+            run: &self.run,
+            max_plan_len: self.max_plan_len,
         }
     }
 }
@@ -111,6 +81,8 @@ impl PlannerConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use l2e_core::Scenario;
+    use l2e_core::encoder::Encoding;
 
     #[test]
     fn defaults_follow_the_run_for_its_scenario() {
@@ -120,16 +92,18 @@ mod tests {
         let c = PlannerConfig::new(run);
         assert_eq!(c.workers, 2);
         assert!(c.validate().is_ok());
-        assert_eq!(c.default_len(Scenario::PushBasic), 12);
-        assert_eq!(c.default_len(Scenario::PushObstacle), 100);
-        assert_eq!(c.default_len(Scenario::Maze), 20);
-        assert_eq!(c.default_keyframes(Scenario::PushObstacle), 1);
-        assert_eq!(c.encoding(Scenario::PushBasic), (Encoding::None, false));
+        let d = c.defaults();
+        assert_eq!(d.max_plan_len, c.max_plan_len);
+        assert_eq!(d.default_len(Scenario::PushBasic), 12);
+        assert_eq!(d.default_len(Scenario::PushObstacle), 100);
+        assert_eq!(d.default_len(Scenario::Maze), 20);
+        assert_eq!(d.default_keyframes(Scenario::PushObstacle), 1);
+        assert_eq!(d.encoding(Scenario::PushBasic), (Encoding::None, false));
         assert_eq!(
-            c.encoding(Scenario::PushObstacle),
+            d.encoding(Scenario::PushObstacle),
             (Encoding::Analytical, false)
         );
-        assert_eq!(c.encoding(Scenario::Maze), (Encoding::None, false));
+        assert_eq!(d.encoding(Scenario::Maze), (Encoding::None, false));
         let bad = PlannerConfig { max_batch: 0, ..c };
         assert!(
             bad.validate()

@@ -5,15 +5,9 @@ use tonic::Code;
 /// Everything that can go wrong in l2e-planner.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// A problem or request that can never be planned as given; `field` names
-    /// it the way the request spells it (`problems[3].push.finger_x`).
-    #[error("{field}: {reason}")]
-    InvalidArgument {
-        /// The field, for example `problems[3].push.finger_x`.
-        field: String,
-        /// What is wrong with it.
-        reason: String,
-    },
+    /// A problem that cannot be planned as given, or has no plan (l2e-planning's error).
+    #[error(transparent)]
+    Planning(#[from] l2e_planning::Error),
     /// A request past one of the service's bounds (RESOURCE_EXHAUSTED).
     #[error("{field}: {reason} (limit {limit}: {value})")]
     Exhausted {
@@ -25,26 +19,6 @@ pub enum Error {
         limit: &'static str,
         /// The bound's value.
         value: u64,
-    },
-    /// RRT* found no collision-free path in its iterations; the caller should
-    /// draw a new episode (reference 4.3).
-    #[error(
-        "no collision-free path from start to goal after {iterations} RRT* iterations; \
-         draw a new episode"
-    )]
-    NoPath {
-        /// RRT* iterations run.
-        iterations: usize,
-    },
-    /// Every draw of the intermediate keyframes of an obstacle-pushing plan
-    /// put the finger or the box into the bar.
-    #[error(
-        "no plan that keeps finger and box out of the bar in {tries} draws of the \
-         intermediate keyframes; draw a new episode"
-    )]
-    NoClearPlan {
-        /// Draws tried.
-        tries: usize,
     },
     /// A run configuration that cannot serve (for example no worker threads).
     #[error("config: {reason}")]
@@ -76,24 +50,9 @@ pub enum Error {
 }
 
 impl Error {
-    /// Shorthand for [`Error::InvalidArgument`].
+    /// An invalid request field (l2e-planning's [`l2e_planning::Error::InvalidArgument`]).
     pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Error::InvalidArgument {
-            field: field.into(),
-            reason: reason.into(),
-        }
-    }
-
-    /// The same error with `prefix.` in front of an invalid field's name
-    /// (`push.box` becomes `problems[3].push.box`); other errors pass unchanged.
-    pub fn within(self, prefix: &str) -> Self {
-        match self {
-            Error::InvalidArgument { field, reason } => Error::InvalidArgument {
-                field: format!("{prefix}.{field}"),
-                reason,
-            },
-            other => other,
-        }
+        Error::Planning(l2e_planning::Error::invalid(field, reason))
     }
 
     /// The gRPC status code of this error: INVALID_ARGUMENT for bad input,
@@ -102,9 +61,14 @@ impl Error {
     /// episode), INTERNAL for the rest.
     pub fn code(&self) -> Code {
         match self {
-            Error::InvalidArgument { .. } => Code::InvalidArgument,
+            Error::Planning(e) => match e {
+                l2e_planning::Error::InvalidArgument { .. } => Code::InvalidArgument,
+                l2e_planning::Error::NoPath { .. } | l2e_planning::Error::NoClearPlan { .. } => {
+                    Code::FailedPrecondition
+                }
+                l2e_planning::Error::Internal { .. } => Code::Internal,
+            },
             Error::Exhausted { .. } => Code::ResourceExhausted,
-            Error::NoPath { .. } | Error::NoClearPlan { .. } => Code::FailedPrecondition,
             Error::Config { .. }
             | Error::WorkerPool { .. }
             | Error::Internal { .. }
@@ -121,15 +85,6 @@ impl From<Error> for tonic::Status {
     }
 }
 
-impl From<l2e_core::Error> for Error {
-    /// Core errors reach the planner only from plans it built itself, so they are bugs.
-    fn from(e: l2e_core::Error) -> Self {
-        Error::Internal {
-            reason: e.to_string(),
-        }
-    }
-}
-
 /// Result alias of l2e-planner.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
@@ -139,7 +94,9 @@ mod tests {
 
     #[test]
     fn codes_and_messages() {
-        let e = Error::invalid("push.finger_x", "not a finite number").within("problems[3]");
+        let e: Error = l2e_planning::Error::invalid("push.finger_x", "not a finite number")
+            .within("problems[3]")
+            .into();
         assert_eq!(
             e.to_string(),
             "problems[3].push.finger_x: not a finite number"
@@ -150,7 +107,7 @@ mod tests {
             s.message(),
             "problems[3].push.finger_x: not a finite number"
         );
-        let s = tonic::Status::from(Error::NoPath { iterations: 500 });
+        let s = tonic::Status::from(Error::from(l2e_planning::Error::NoPath { iterations: 500 }));
         assert_eq!(s.code(), Code::FailedPrecondition);
         assert!(
             s.message().contains("draw a new episode"),
@@ -159,10 +116,10 @@ mod tests {
         );
         assert!(!s.message().ends_with('.'));
         assert_eq!(
-            Error::NoClearPlan { tries: 3 }.code(),
+            Error::from(l2e_planning::Error::NoClearPlan { tries: 3 }).code(),
             Code::FailedPrecondition
         );
-        let core = l2e_core::Error::invalid("plan", "x");
+        let core = l2e_planning::Error::from(l2e_core::Error::invalid("plan", "x"));
         assert_eq!(Error::from(core).code(), Code::Internal);
     }
 }

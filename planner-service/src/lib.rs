@@ -1,23 +1,16 @@
 //! l2e-planner: crude plans as a service — Manhattan push plans (reference 5) and RRT* maze plans (reference 4.3) over gRPC.
 //!
-//! The planners are pure functions ([`manhattan::plan`], [`rrt::plan`]) of a
-//! problem, a plan length and a random stream; [`run`] serves them as
+//! The planners are l2e-planning's pure functions (`manhattan::plan`,
+//! `rrt::plan`) of a problem, a plan length and a random stream; [`run`] serves them as
 //! `l2e.v1.Planner` with gRPC health and reflection, planning on a rayon
 //! pool of `cluster.planner_workers` threads off the async runtime.
 
 pub mod bench;
 pub mod config;
-mod densify;
 pub mod error;
-mod grid;
-pub mod manhattan;
-pub mod problem;
-pub mod rrt;
 mod server;
 pub mod service;
 mod stats;
-#[cfg(test)]
-mod testutil;
 
 pub use config::PlannerConfig;
 pub use error::{Error, Result};

@@ -2,8 +2,8 @@
 
 use crate::config::{FAIR_CHUNK_PER_WORKER, PlannerConfig};
 use crate::error::{Error, Result};
-use crate::problem::Task;
 use crate::stats::Stats;
+use l2e_planning::problem::Task;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::planner_server::Planner;
 use rayon::prelude::*;
@@ -94,7 +94,7 @@ impl PlannerService {
                     .par_iter()
                     .map(|t| {
                         let t0 = Instant::now();
-                        let r = t.solve(&config);
+                        let r = t.solve(&config.defaults()).map_err(Error::from);
                         stats.record_problem(t0.elapsed(), r.is_ok());
                         r
                     })
@@ -177,7 +177,8 @@ impl Planner for PlannerService {
             None => Err(Error::invalid("problem", "missing")),
             Some(p) => {
                 tracing::Span::current().record("seed", p.seed);
-                Task::from_proto(&p, &self.config).map_err(|e| e.within("problem"))
+                Task::from_proto(&p, &self.config.defaults())
+                    .map_err(|e| Error::from(e.within("problem")))
             }
         }
         .map_err(|e| self.reject(e))?;
@@ -215,7 +216,8 @@ impl Planner for PlannerService {
             .iter()
             .enumerate()
             .map(|(i, p)| {
-                Task::from_proto(p, &self.config).map_err(|e| e.within(&format!("problems[{i}]")))
+                Task::from_proto(p, &self.config.defaults())
+                    .map_err(|e| Error::from(e.within(&format!("problems[{i}]"))))
             })
             .collect::<Result<Vec<_>>>()
             .map_err(|e| self.reject(e))?;

@@ -11,7 +11,7 @@ pub enum Error {
     Actor(#[from] l2e_actor::Error),
     /// The planner rejected a problem (a bad problem, not a missing path).
     #[error("planner: {0}")]
-    Planner(#[from] l2e_planner::Error),
+    Planner(#[from] l2e_planning::Error),
     /// An argument has the wrong value or shape; `field` names it as the caller wrote it.
     #[error("invalid {field}: {reason}")]
     Invalid {

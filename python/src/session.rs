@@ -3,7 +3,7 @@
 //! `reset(seed)` resets the environment with `seed` itself (as
 //! [`Env::reset`]), builds the planning problem of its start exactly as an
 //! actor does ([`l2e_actor::runtime::planner::problem`]), solves it with the
-//! planner service's own code ([`Task::solve`]) and decodes and encodes the
+//! planner library's code, which the service runs ([`Task::solve`]) and decodes and encodes the
 //! plan as an actor does ([`decode`]). When the planner finds no plan the
 //! start is redrawn as an actor redraws it (at most [`MAX_REDRAWS`] draws).
 //!
@@ -22,8 +22,8 @@ use l2e_core::encoder::{Encoding, PlanEncoder};
 use l2e_core::geometry::ACTION_LIMIT;
 use l2e_core::reward::is_success;
 use l2e_core::{RewardFn, Scenario};
-use l2e_planner::PlannerConfig;
-use l2e_planner::problem::Task;
+use l2e_planning::problem::Task;
+use l2e_planning::{DEFAULT_MAX_PLAN_LEN, PlanDefaults};
 
 /// Most draws of one episode start when the planner finds no plan (the actor's limit).
 pub const MAX_REDRAWS: u64 = 100;
@@ -73,7 +73,6 @@ pub struct Session {
     run: RunConfig,
     scenario: Scenario,
     env: Box<dyn Env>,
-    planner: PlannerConfig,
     encoder: PlanEncoder,
     reward: RewardFn,
     episode: Option<Episode>,
@@ -101,7 +100,6 @@ impl Session {
         let scenario = run.scenario();
         Ok(Session {
             env: envs::build(scenario, run.env())?,
-            planner: PlannerConfig::new(run.clone()),
             encoder: run.plan_encoder(),
             reward: run.reward_fn(),
             scenario,
@@ -146,8 +144,12 @@ impl Session {
                 keyframes,
                 planner_seed(seed, redraw),
             );
-            let task = Task::from_proto(&p, &self.planner)?;
-            match task.solve(&self.planner) {
+            let defaults = PlanDefaults {
+                run: &self.run,
+                max_plan_len: DEFAULT_MAX_PLAN_LEN,
+            };
+            let task = Task::from_proto(&p, &defaults)?;
+            match task.solve(&defaults) {
                 Ok(message) => {
                     let planned = decode(self.scenario, message, &self.encoder)?;
                     let condition = Condition::for_episode(&self.run, &planned);

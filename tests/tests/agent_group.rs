@@ -3,8 +3,8 @@
 use std::sync::Mutex;
 
 use l2e_actor::policy::Policy;
+use l2e_core::formats::policy_file;
 use l2e_learner::bench::bench_settings;
-use l2e_learner::checkpoint::policy_file;
 use l2e_learner::{Batch, Sac, SacSettings};
 use tch::{Device, Tensor};
 

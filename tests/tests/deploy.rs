@@ -1367,7 +1367,7 @@ fn entrypoint_maps_roles_ids_shards_and_resume() -> Result<()> {
     let bin = stub_bins(&dir)?;
     let ck = dir.join("ck");
     std::fs::create_dir_all(&ck)?;
-    std::fs::write(ck.join(l2e_core::files::CHECKPOINT_FILE), b"")?;
+    std::fs::write(ck.join(l2e_core::formats::CHECKPOINT_FILE), b"")?;
     let ck = ck.display().to_string();
     let e = |host: &str, args: &[&str]| entrypoint(host, args, &bin);
 

@@ -7,7 +7,7 @@ use l2e_actor::env::{EpisodeStart, PushEnv};
 use l2e_core::{RewardFn, Scenario};
 use l2e_learner::rng::NoiseRng;
 use l2e_learner::supervised::{IdmData, IdmSettings, train_idm};
-use l2e_planner::manhattan;
+use l2e_planning::manhattan;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tch::Tensor;

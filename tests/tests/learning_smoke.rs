@@ -23,7 +23,7 @@ use l2e_core::encoder::PlanEncoder;
 use l2e_core::geometry::ACTION_LIMIT;
 use l2e_core::{Plan, RewardFn, Scenario};
 use l2e_learner::{Batch, BatchColumns, Sac, SacSettings};
-use l2e_planner::rrt;
+use l2e_planning::rrt;
 use l2e_proto::v1 as pb;
 use l2e_replay::store::Batch as ReplayBatch;
 use l2e_replay::{Outcome, Shard, ShardConfig};

@@ -6,9 +6,10 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 
 use l2e_actor::policy::{ExplorationMatrix, Policy};
+use l2e_core::formats::policy::LOG_STD_BOUNDS;
 use l2e_learner::bench::bench_settings;
 use l2e_learner::gsde;
-use l2e_learner::nets::{LOG_STD_BOUNDS, LogStd};
+use l2e_learner::nets::LogStd;
 use l2e_learner::rng::NoiseRng;
 use l2e_learner::{Batch, Sac, SacSettings};
 use safetensors::tensor::TensorView;
@@ -176,7 +177,7 @@ fn diagonal_gaussian_matches_tch() {
         let out = sac.actor().forward(&obs_t);
         let log_std = head
             .forward(&out.latent)
-            .clamp(LOG_STD_BOUNDS.0, LOG_STD_BOUNDS.1);
+            .clamp(f64::from(LOG_STD_BOUNDS.0), f64::from(LOG_STD_BOUNDS.1));
         rows(&gsde::sample_diag(&out.mean, &log_std, &eps_t).action)
     });
     let diag = max_diff(&want, |k, out| {

@@ -1,6 +1,6 @@
 //! Plan execution with an inverse dynamics model (reference section 7): the pure-Rust forward pass of phi(s, s') -> a and the controller that acts with phi(s, p_{k+1}).
 //!
-//! The model file is l2e-learner's `l2e-idm-v1` (`l2e-train idm`):
+//! The model file is `l2e-idm-v1` (`l2e_core::formats::idm`, written by `l2e-train idm`):
 //! `u = [s, s' - s]`, `x = (u - input_mean) / input_std`, ReLU layers `layers.{i}`, a
 //! linear last layer, `a = y * output_std + output_mean`. The controller takes
 //! the plan state p_k nearest the achieved goal (as [`PlanExecution`] does)
@@ -10,15 +10,14 @@
 //!
 //! [`PlanExecution`]: super::plan_exec::PlanExecution
 
-use l2e_core::nn::{DenseMlp, Standardise, meta, meta_sizes, open, weights_error};
+use l2e_core::formats::idm::{IDM_LAYERS, IdmHeader};
+use l2e_core::formats::tensors::open;
+use l2e_core::nn::{DenseMlp, Standardise};
 use l2e_core::reward::nearest;
 use l2e_core::{Plan, Scenario};
 
 use crate::baseline::plan_exec::Controller;
 use crate::error::{Error, Result};
-
-/// The `format` metadata value of an IDM file.
-pub const IDM_FORMAT: &str = "l2e-idm-v1";
 
 /// The identity quaternion (w, x, y, z): a box lying flat.
 pub const FLAT: [f32; 4] = [1.0, 0.0, 0.0, 0.0];
@@ -47,42 +46,11 @@ impl InverseDynamics {
     /// Reads and validates an `l2e-idm-v1` file; errors name the tensor or metadata key.
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self> {
         let (md, st) = open(bytes, "idm").map_err(weights)?;
-        let format: String = meta(&md, "format").map_err(weights)?;
-        if format != IDM_FORMAT {
-            return Err(weights(weights_error(
-                "metadata.format",
-                format!("{format:?}, expected {IDM_FORMAT:?}"),
-            )));
-        }
-        let activation: String = meta(&md, "activation").map_err(weights)?;
-        if activation != "relu" {
-            return Err(weights(weights_error(
-                "metadata.activation",
-                format!("{activation:?} is not supported (only relu)"),
-            )));
-        }
-        let obs_dim: usize = meta(&md, "obs_dim").map_err(weights)?;
-        let action_dim: usize = meta(&md, "action_dim").map_err(weights)?;
-        if obs_dim == 0 || action_dim == 0 {
-            return Err(weights(weights_error(
-                "metadata.obs_dim",
-                "observation and action widths must be >= 1",
-            )));
-        }
-        let input: String = meta(&md, "input").map_err(weights)?;
-        if input != "obs,next_obs-obs" {
-            return Err(weights(weights_error(
-                "metadata.input",
-                format!("{input:?} is not supported (only \"obs,next_obs-obs\")"),
-            )));
-        }
-        let hidden = meta_sizes(&md, "hidden").map_err(weights)?;
-        let mut sizes = vec![2 * obs_dim];
-        sizes.extend_from_slice(&hidden);
-        sizes.push(action_dim);
+        let header = IdmHeader::from_metadata(&md).map_err(weights)?;
+        let (obs_dim, action_dim) = (header.obs_dim, header.action_dim);
         let input = Standardise::read(&st, "input", 2 * obs_dim).map_err(weights)?;
         let output = Standardise::read(&st, "output", action_dim).map_err(weights)?;
-        let net = DenseMlp::read(&st, "layers", &sizes, false).map_err(weights)?;
+        let net = DenseMlp::read(&st, IDM_LAYERS, &header.sizes(), false).map_err(weights)?;
         Ok(InverseDynamics {
             obs_dim,
             action_dim,

@@ -10,28 +10,21 @@
 //! noise acts as it does for every controller. Episode `e` draws from
 //! `env_seed(seed, e)`.
 //!
-//! File (format `l2e-idm-data-v1`, read by `l2e-train idm`): F32 `obs`
-//! `[N, O]`, `next_obs` `[N, O]`, `action` `[N, A]`; metadata `format`,
-//! `scenario`, `obs_dim`, `action_dim`, `episodes`, `steps`, `seed`,
-//! `toward_box`.
+//! The file is `l2e-idm-data-v1` (`l2e_core::formats::idm`, read by `l2e-train
+//! idm`), with the collection's `episodes`, `steps`, `seed` and `toward_box`
+//! in its metadata.
 
-use std::collections::HashMap;
-
+use l2e_core::formats::idm::IdmData;
 use l2e_core::geometry::{
     ACTION_LIMIT, BOX_SAMPLE_RANGE, FINGER_Z_ORIGIN, finger_box_separated, finger_touches_bar,
     obstacle_start_feasible,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use safetensors::Dtype;
-use safetensors::tensor::TensorView;
 
 use crate::env::seed::env_seed;
 use crate::env::{Env, PushEnv};
 use crate::error::{Error, Result};
-
-/// The `format` metadata value of an IDM data file.
-pub const IDM_DATA_FORMAT: &str = "l2e-idm-data-v1";
 
 /// Range of the finger's random start x and y.
 const FINGER_XY: f32 = 1.5;
@@ -68,16 +61,8 @@ impl IdmCollectConfig {
 pub struct IdmTransitions {
     /// The scenario they come from.
     pub scenario: l2e_core::Scenario,
-    /// Observation width O.
-    pub obs_dim: usize,
-    /// Action width A.
-    pub action_dim: usize,
-    /// `[N, O]`.
-    pub obs: Vec<f32>,
-    /// `[N, O]`.
-    pub next_obs: Vec<f32>,
-    /// `[N, A]` commanded actions.
-    pub action: Vec<f32>,
+    /// The transitions, as the data file holds them.
+    pub data: IdmData,
     /// The configuration that produced them.
     pub config: IdmCollectConfig,
 }
@@ -85,43 +70,24 @@ pub struct IdmTransitions {
 impl IdmTransitions {
     /// Number of transitions.
     pub fn len(&self) -> usize {
-        self.action.len() / self.action_dim
+        self.data.len()
     }
 
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
-        self.action.is_empty()
+        self.data.is_empty()
     }
 
-    /// The data file's bytes (names and metadata in the module docs).
+    /// The data file's bytes, with the collection's settings in its metadata.
     pub fn to_safetensors(&self) -> Result<Vec<u8>> {
-        let n = self.len();
-        let bytes = |v: &[f32]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
-        let (o, no, a) = (bytes(&self.obs), bytes(&self.next_obs), bytes(&self.action));
-        fn view(b: &[u8], rows: usize, cols: usize) -> Result<TensorView<'_>> {
-            TensorView::new(Dtype::F32, vec![rows, cols], b).map_err(|e| Error::Internal {
-                reason: format!("idm data tensor: {e}"),
-            })
-        }
-        let views = vec![
-            ("obs", view(&o, n, self.obs_dim)?),
-            ("next_obs", view(&no, n, self.obs_dim)?),
-            ("action", view(&a, n, self.action_dim)?),
-        ];
         let c = &self.config;
-        let md = HashMap::from([
-            ("format".to_string(), IDM_DATA_FORMAT.to_string()),
-            ("scenario".to_string(), self.scenario.name().to_string()),
-            ("obs_dim".to_string(), self.obs_dim.to_string()),
-            ("action_dim".to_string(), self.action_dim.to_string()),
-            ("episodes".to_string(), c.episodes.to_string()),
-            ("steps".to_string(), c.steps.to_string()),
-            ("seed".to_string(), c.seed.to_string()),
-            ("toward_box".to_string(), c.toward_box.to_string()),
-        ]);
-        safetensors::serialize(views, Some(md)).map_err(|e| Error::Internal {
-            reason: format!("idm data file: {e}"),
-        })
+        let extra = [
+            ("episodes", c.episodes.to_string()),
+            ("steps", c.steps.to_string()),
+            ("seed", c.seed.to_string()),
+            ("toward_box", c.toward_box.to_string()),
+        ];
+        Ok(self.data.to_safetensors(self.scenario, &extra)?)
     }
 }
 
@@ -203,11 +169,13 @@ pub fn collect_idm(env: &mut PushEnv, config: &IdmCollectConfig) -> Result<IdmTr
     }
     Ok(IdmTransitions {
         scenario,
-        obs_dim: o,
-        action_dim: a,
-        obs,
-        next_obs,
-        action: actions,
+        data: IdmData {
+            obs_dim: o,
+            action_dim: a,
+            obs,
+            next_obs,
+            action: actions,
+        },
         config: *config,
     })
 }

@@ -6,7 +6,7 @@ use l2e_actor::baseline::{
 };
 use l2e_actor::env::{EpisodeStart, MazeConfig, MazeEnv, PushConfig, PushEnv};
 use l2e_core::{Plan, RewardFn, Scenario};
-use l2e_planner::{manhattan, rrt};
+use l2e_planning::{manhattan, rrt};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -3,8 +3,8 @@
 use crate::input::{InputError, read_json};
 use anyhow::Context;
 use l2e_core::config::RunConfig;
-use l2e_planner::PlannerConfig;
-use l2e_planner::problem::Task;
+use l2e_planning::problem::Task;
+use l2e_planning::{DEFAULT_MAX_PLAN_LEN, PlanDefaults};
 use l2e_proto::v1 as pb;
 use std::path::{Path, PathBuf};
 
@@ -98,7 +98,10 @@ fn plan_local(
         Some(path) => RunConfig::load(path).map_err(|e| PlanFailure::Input(e.into()))?,
         None => RunConfig::default_for(l2e_core::Scenario::PushBasic),
     };
-    let config = PlannerConfig::new(run);
+    let config = PlanDefaults {
+        run: &run,
+        max_plan_len: DEFAULT_MAX_PLAN_LEN,
+    };
     let mut out = Vec::with_capacity(problems.len());
     for (i, p) in problems.iter().enumerate() {
         let task = Task::from_proto(p, &config).map_err(|e| {

@@ -9,20 +9,12 @@
 //! `y` against the standardised action; reported losses are MSEs in action
 //! units (mean over rows and components).
 //!
-//! File format `l2e-idm-v1` (safetensors, F32, `W` row-major `[out, in]`):
-//! `input_mean`, `input_std` `[2 O]` (statistics of `u`); `output_mean`, `output_std` `[A]`;
-//! `layers.{i}.weight`, `layers.{i}.bias` for `i = 0..=H` (the last is the
-//! linear output). Metadata: `format` ("l2e-idm-v1"), `kind` ("idm"),
-//! `obs_dim` (O), `action_dim` (A), `hidden` (comma-separated widths),
-//! `activation` ("relu"), `input` ("obs,next_obs-obs"), `epochs`, `seed`. Read in pure Rust by
-//! `l2e_actor::baseline::idm`.
-
-use std::collections::HashMap;
+//! The file (`l2e-idm-v1`) is declared in `l2e_core::formats::idm` and read
+//! in pure Rust by `l2e_actor::baseline::idm`.
 
 use tch::{Device, Kind, Reduction, Tensor};
 use tracing::info;
 
-use super::data::IdmData;
 use super::{
     check_common, column_stats, forward, layers, matrix, minibatches, push_named, scalar, split,
     stream,
@@ -31,9 +23,7 @@ use crate::adam::Adam;
 use crate::nets::Linear;
 use crate::weights::encode;
 use crate::{Error, Result};
-
-/// The `format` metadata value of an IDM file.
-pub const IDM_FORMAT: &str = "l2e-idm-v1";
+use l2e_core::formats::idm::{IDM_LAYERS, IdmData, IdmHeader};
 
 /// How an inverse dynamics model is trained.
 #[derive(Debug, Clone, PartialEq)]
@@ -133,23 +123,20 @@ impl Idm {
             ("output_mean".to_string(), &self.output_mean),
             ("output_std".to_string(), &self.output_std),
         ];
-        push_named("layers", &self.layers, &mut out);
+        push_named(IDM_LAYERS, &self.layers, &mut out);
         out
     }
 
     /// The model as safetensors bytes (names and metadata in the module docs).
     pub fn safetensors(&self) -> Result<Vec<u8>> {
-        let hidden: Vec<String> = self.hidden.iter().map(|h| h.to_string()).collect();
-        let md = HashMap::from([
-            ("format".to_string(), IDM_FORMAT.to_string()),
-            ("kind".to_string(), "idm".to_string()),
-            ("obs_dim".to_string(), self.obs_dim.to_string()),
-            ("action_dim".to_string(), self.action_dim.to_string()),
-            ("hidden".to_string(), hidden.join(",")),
-            ("activation".to_string(), "relu".to_string()),
-            ("input".to_string(), "obs,next_obs-obs".to_string()),
-            ("epochs".to_string(), self.epochs.to_string()),
-            ("seed".to_string(), self.seed.to_string()),
+        let header = IdmHeader {
+            obs_dim: self.obs_dim,
+            action_dim: self.action_dim,
+            hidden: self.hidden.clone(),
+        };
+        let md = header.metadata(&[
+            ("epochs", self.epochs.to_string()),
+            ("seed", self.seed.to_string()),
         ]);
         encode(&self.named(), md)
     }

@@ -12,8 +12,9 @@ pub mod data;
 pub mod idm;
 pub mod vae;
 
-pub use data::{IdmData, training_plans};
+pub use data::training_plans;
 pub use idm::{Idm, IdmReport, IdmSettings, train_idm};
+pub use l2e_core::formats::idm::IdmData;
 pub use vae::{Vae, VaeReport, VaeSettings, train_vae};
 
 use rand::seq::SliceRandom;

@@ -219,7 +219,7 @@ fn start_cluster(
         "--checkpoint-dir".into(),
         ckpt.display().to_string(),
     ]);
-    if ckpt.join(l2e_core::files::CHECKPOINT_FILE).exists() {
+    if ckpt.join(l2e_core::formats::CHECKPOINT_FILE).exists() {
         learner_args.extend(["--resume".into(), ckpt.display().to_string()]);
     }
     let learner = procs::start(
@@ -591,7 +591,7 @@ fn restart_crashed(cluster: &mut Cluster) -> Result<bool> {
 fn cluster_ckpt(spec: &Spec) -> Option<String> {
     let i = spec.args.iter().position(|a| a == "--checkpoint-dir")?;
     let dir = PathBuf::from(spec.args.get(i + 1)?);
-    dir.join(l2e_core::files::CHECKPOINT_FILE)
+    dir.join(l2e_core::formats::CHECKPOINT_FILE)
         .exists()
         .then(|| dir.display().to_string())
 }

@@ -3,8 +3,14 @@
 use super::*;
 use l2e_core::config::RunConfig;
 
-fn config() -> PlannerConfig {
-    PlannerConfig::new(RunConfig::default_for(Scenario::PushBasic))
+static RUN: std::sync::LazyLock<RunConfig> =
+    std::sync::LazyLock::new(|| RunConfig::default_for(Scenario::PushBasic));
+
+fn config() -> PlanDefaults<'static> {
+    PlanDefaults {
+        run: &RUN,
+        max_plan_len: crate::DEFAULT_MAX_PLAN_LEN,
+    }
 }
 
 pub(crate) fn push(scenario: pb::Scenario, box_xy: [f32; 2], goal: [f32; 2]) -> pb::PlanProblem {

@@ -10,7 +10,7 @@ fn rng(seed: u64) -> ChaCha8Rng {
 }
 
 fn random_problem(seed: u64) -> MazeProblem {
-    crate::bench::random_maze_problem(&mut rng(seed ^ 0x5eed))
+    crate::sample::random_maze_problem(&mut rng(seed ^ 0x5eed))
 }
 
 fn check_plan(p: &MazeProblem, m: &MazePlan, len: usize) {
@@ -127,7 +127,6 @@ fn enclosed_goal_has_no_path() {
     };
     let e = plan(&p, 20, &mut rng(0)).unwrap_err();
     assert!(matches!(e, Error::NoPath { iterations: 500 }), "{e}");
-    assert_eq!(e.code(), tonic::Code::FailedPrecondition);
     assert!(e.to_string().contains("draw a new episode"));
 }
 

@@ -6,7 +6,7 @@
 //! pushing, `intermediate_keyframes`: 0 basic, 1 obstacle) and for `box_z`
 //! (the box at rest, 0.65), since proto3 cannot tell zero from unset.
 
-use crate::config::{MAX_KEYFRAMES, PlannerConfig};
+use crate::defaults::{MAX_KEYFRAMES, PlanDefaults};
 use crate::error::{Error, Result};
 use crate::manhattan::{self, PushProblem};
 use crate::rrt::{self, MazeProblem};
@@ -62,8 +62,8 @@ fn scenario_of(p: &pb::PlanProblem) -> Result<Scenario> {
 
 impl Task {
     /// Validates a protocol problem; length 0 and (for pushing) 0 keyframes
-    /// ask for the defaults of [`PlannerConfig`].
-    pub fn from_proto(p: &pb::PlanProblem, config: &PlannerConfig) -> Result<Self> {
+    /// ask for the defaults of [`PlanDefaults`].
+    pub fn from_proto(p: &pb::PlanProblem, config: &PlanDefaults<'_>) -> Result<Self> {
         let scenario = scenario_of(p)?;
         let len = match p.length as usize {
             0 => config.default_len(scenario),
@@ -166,9 +166,9 @@ impl Task {
     }
 
     /// Plans the task with a ChaCha8 stream seeded from its seed and returns
-    /// the protocol plan with its encoding (per [`PlannerConfig::encoding`])
+    /// the protocol plan with its encoding (per [`PlanDefaults::encoding`])
     /// and box keyframes (start, intermediate, corner, goal; none for the maze).
-    pub fn solve(&self, config: &PlannerConfig) -> Result<pb::Plan> {
+    pub fn solve(&self, config: &PlanDefaults<'_>) -> Result<pb::Plan> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         let (plan, keyframes): (Plan, Vec<[f32; 2]>) = match &self.job {
             Job::Push { problem, keyframes } => {
