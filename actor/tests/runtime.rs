@@ -482,28 +482,6 @@ async fn evaluator_appends_curve_rows_and_sends_nothing() -> Result<()> {
     Ok(())
 }
 
-#[test]
-fn actor_bench_reports_rates_and_shares() {
-    for scenario in [l2e_core::Scenario::Maze, l2e_core::Scenario::PushBasic] {
-        let b = l2e_actor::actor_bench(scenario, Some(2), 1, 3).unwrap();
-        assert_eq!(b.env_steps, 2 * scenario.episode_len() as u64, "{b:?}");
-        assert_eq!(b.episodes_acked, 2, "{b:?}");
-        assert!(b.steps_per_s > 0.0 && b.steps_per_s.is_finite(), "{b:?}");
-        let shares = b.planner_wait_share + b.shard_wait_share + b.step_share;
-        assert!(shares > 0.5 && shares <= 1.0 + 1e-6, "{b:?}");
-    }
-}
-
-/// `cargo test -p l2e-actor --test runtime actor_bench_report -- --ignored --nocapture`
-#[test]
-#[ignore = "timing report, run by hand"]
-fn actor_bench_report() {
-    for scenario in [l2e_core::Scenario::PushBasic, l2e_core::Scenario::Maze] {
-        let b = l2e_actor::actor_bench(scenario, None, 20_000, 0).unwrap();
-        println!("{}", serde_json::to_string(&b).unwrap());
-    }
-}
-
 /// How many calls the planner at `addr` has answered (its Status).
 async fn planner_requests(addr: &str) -> Result<u64> {
     let channel = tonic::transport::Endpoint::from_shared(format!("http://{addr}"))?

@@ -5,7 +5,6 @@
 //! `l2e.v1.Planner` with gRPC health and reflection, planning on a rayon
 //! pool of `cluster.planner_workers` threads off the async runtime.
 
-pub mod bench;
 pub mod config;
 pub mod error;
 mod server;

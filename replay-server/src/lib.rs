@@ -6,7 +6,6 @@
 //! dedicated rayon pool off the async runtime. [`load`] and [`bench`] are the
 //! functions behind `l2e load` and the replay keys of `l2e bench`.
 
-pub mod bench;
 #[cfg(test)]
 mod bounds_tests;
 pub mod config;

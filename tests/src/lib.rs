@@ -120,3 +120,6 @@ mod tests {
         assert!(paper < 1e-3, "{paper}");
     }
 }
+
+#[cfg(test)]
+mod lockfiles;

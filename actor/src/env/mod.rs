@@ -11,6 +11,7 @@ pub mod maze;
 pub mod noise;
 pub mod push;
 mod push_world;
+pub mod scripted;
 pub mod seed;
 
 pub use batch::EnvBatch;

@@ -8,7 +8,6 @@
 //! - [`status`]: counters and the `l2e.v1.Agent` service;
 //! - [`shards`]: the evaluator's step count (its learning curve is [`l2e_core::curve`]).
 
-pub mod bench;
 pub mod condition;
 pub mod config;
 pub mod keys;

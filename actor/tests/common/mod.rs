@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 /// The scripted pusher of the benchmarks with random jitter: plenty of contact.
 pub fn chase_action(env: &PushEnv, rng: &mut ChaCha8Rng) -> [f32; 3] {
     let jitter = [(); 3].map(|_| rng.random_range(-0.03f32..0.03));
-    l2e_actor::bench::pusher_action(env, jitter)
+    l2e_actor::env::scripted::pusher_action(env, jitter)
 }
 
 /// A uniform random action in [-0.1, 0.1]^dim.

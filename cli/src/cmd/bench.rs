@@ -1,8 +1,9 @@
 //! `l2e bench`: micro-benchmarks of relabelling and environment stepping on one core, as a table or JSON.
 
 use anyhow::{Context, Result, bail};
+use l2e_bench::relabel::bench_strategy_ms_with;
 use l2e_core::Scenario;
-use l2e_core::relabel::{KernelKind, Strategy, bench::bench_strategy_ms_with};
+use l2e_core::relabel::{KernelKind, Strategy};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -69,19 +70,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         bench_strategy_ms_with(Strategy::Biased { n, m }, reps, args.seed, kernel)
             .context("relabel bench")
     };
-    let rrt = l2e_planner::bench::rrt_bench(plans, args.seed);
+    let rrt = l2e_bench::planner::rrt_bench(plans, args.seed);
     let memory_episodes = if args.quick { 4 } else { 40 };
     let memory = (
-        l2e_replay::bench::bytes_per_relabelled_transition(memory_episodes, args.seed)
+        l2e_bench::replay::bytes_per_relabelled_transition(memory_episodes, args.seed)
             .context("replay memory bench")?,
-        l2e_replay::bench::bytes_per_real_transition(memory_episodes, args.seed)
+        l2e_bench::replay::bytes_per_real_transition(memory_episodes, args.seed)
             .context("replay memory bench")?,
     );
     let sample_rate = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()?
-        .block_on(l2e_replay::bench::grpc_sample_transitions_per_s(
+        .block_on(l2e_bench::replay::grpc_sample_transitions_per_s(
             memory_episodes,
             (plans / 5) as u64 + 4,
             256,
@@ -110,23 +111,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         },
         Row {
             key: "push_env_steps_per_s",
-            value: l2e_actor::bench::push_steps_per_s(Scenario::PushBasic, push_steps, args.seed),
+            value: l2e_bench::envs::push_steps_per_s(Scenario::PushBasic, push_steps, args.seed),
             unit: "steps/s",
             what: "basic pushing, 50 physics sub-steps per step, random actions, one core",
         },
         Row {
             key: "obstacle_env_steps_per_s",
-            value: l2e_actor::bench::push_steps_per_s(
-                Scenario::PushObstacle,
-                push_steps,
-                args.seed,
-            ),
+            value: l2e_bench::envs::push_steps_per_s(Scenario::PushObstacle, push_steps, args.seed),
             unit: "steps/s",
             what: "obstacle pushing, random actions, one core",
         },
         Row {
             key: "push_env_pusher_steps_per_s",
-            value: l2e_actor::bench::pusher_steps_per_s(
+            value: l2e_bench::envs::pusher_steps_per_s(
                 Scenario::PushBasic,
                 push_steps / 4,
                 args.seed,
@@ -136,13 +133,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         },
         Row {
             key: "maze_env_steps_per_s",
-            value: l2e_actor::bench::maze_steps_per_s(maze_steps, args.seed),
+            value: l2e_bench::envs::maze_steps_per_s(maze_steps, args.seed),
             unit: "steps/s",
             what: "2D maze, 3 obstacles, random actions, one core",
         },
         Row {
             key: "manhattan_plans_per_s",
-            value: l2e_planner::bench::manhattan_plans_per_s(plans * 20, args.seed),
+            value: l2e_bench::planner::manhattan_plans_per_s(plans * 20, args.seed),
             unit: "plans/s",
             what: "Manhattan push plans (L=50, no keyframes), one core",
         },
@@ -160,14 +157,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         },
         Row {
             key: "planner_grpc_plans_per_s",
-            value: l2e_planner::bench::grpc_plans_per_s(plans / 10 + 1, 64, 1, args.seed)
+            value: l2e_bench::planner::grpc_plans_per_s(plans / 10 + 1, 64, 1, args.seed)
                 .context("planner gRPC bench")?,
             unit: "plans/s",
             what: "PlanBatch of 64 basic-pushing problems from one client, 1 planner worker, loopback",
         },
         Row {
             key: "replay_insert_bias_episodes_per_s",
-            value: l2e_replay::bench::insert_bias_episodes_per_s(
+            value: l2e_bench::replay::insert_bias_episodes_per_s(
                 100,
                 1000,
                 plans / 10 + 5,
@@ -358,9 +355,9 @@ fn sb3_anchor_steps_per_s(python: &PathBuf, dir: &std::path::Path, steps: usize)
 /// episode's time goes.
 fn actor_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
     let steps = if args.quick { 400 } else { 20_000 };
-    let push = l2e_actor::actor_bench(Scenario::PushBasic, None, steps, args.seed)
+    let push = l2e_bench::actor::actor_bench(Scenario::PushBasic, None, steps, args.seed)
         .context("actor push bench")?;
-    let maze = l2e_actor::actor_bench(Scenario::Maze, None, steps, args.seed)
+    let maze = l2e_bench::actor::actor_bench(Scenario::Maze, None, steps, args.seed)
         .context("actor maze bench")?;
     rows.push(Row {
         key: "actor_push_steps_per_s",

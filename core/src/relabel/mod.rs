@@ -6,9 +6,8 @@
 //! episode; the result ([`Relabelling`]) is compact: plan ids with their
 //! returns and per-step rewards, or (transition, goal step) pairs for HER.
 //! `l2e relabel` scores given candidates with [`Relabeler::candidate_returns`]
-//! and picks with [`select_biased`]; `l2e bench` times [`bench::bench_bias_ms`].
+//! and picks with [`select_biased`]; `l2e bench` times them (l2e-bench's `relabel`).
 
-pub mod bench;
 mod bias;
 mod her;
 pub mod kernel;

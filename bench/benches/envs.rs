@@ -1,8 +1,8 @@
 //! Environment throughput on one thread: push-basic, push-obstacle and maze steps with uniform random actions, and push-basic under a scripted pusher (contact-heavy).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use l2e_actor::bench::{pusher_rollout_steps_per_s, rollout_steps_per_s};
 use l2e_actor::{Env, MazeEnv, PushEnv};
+use l2e_bench::envs::{pusher_rollout_steps_per_s, rollout_steps_per_s};
 use l2e_core::Scenario;
 use std::time::Duration;
 

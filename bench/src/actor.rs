@@ -1,9 +1,8 @@
 //! Actor benchmarks: environment steps per second one actor process collects with the paper's policy size, against a real planner and replay shard served in process on loopback, and where an episode's time goes.
 
-use crate::error::{Error, Result};
-use crate::policy::synthetic_export;
-use crate::runtime::Actor;
-use crate::runtime::config::{ActorConfig, WeightsSource};
+use crate::{Error, Result};
+use l2e_actor::policy::synthetic_export;
+use l2e_actor::runtime::{Actor, ActorConfig, Stop, WeightsSource};
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
 use std::sync::Arc;
@@ -69,7 +68,7 @@ pub fn actor_bench(
             .local_addr()
             .map_err(|e| Error::io("planner", &e))?;
         let replay_addr = replay_l.local_addr().map_err(|e| Error::io("replay", &e))?;
-        let stop = crate::runtime::Stop::new();
+        let stop = Stop::new();
         let (s1, s2) = (stop.clone(), stop.clone());
         let planner = tokio::spawn(l2e_planner::run(
             l2e_planner::PlannerConfig::new(run.clone()),
@@ -140,4 +139,21 @@ pub fn actor_push_steps_per_s(min_env_steps: u64) -> Result<f64> {
 /// over at least `min_env_steps` steps.
 pub fn actor_maze_steps_per_s(min_env_steps: u64) -> Result<f64> {
     Ok(actor_bench(Scenario::Maze, None, min_env_steps, 0)?.steps_per_s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn actor_bench_reports_rates_and_shares() {
+        for scenario in [Scenario::Maze, Scenario::PushBasic] {
+            let b = actor_bench(scenario, Some(2), 1, 3).unwrap();
+            assert_eq!(b.env_steps, 2 * scenario.episode_len() as u64, "{b:?}");
+            assert_eq!(b.episodes_acked, 2, "{b:?}");
+            assert!(b.steps_per_s > 0.0 && b.steps_per_s.is_finite(), "{b:?}");
+            let shares = b.planner_wait_share + b.shard_wait_share + b.step_share;
+            assert!(shares > 0.5 && shares <= 1.0 + 1e-6, "{b:?}");
+        }
+    }
 }

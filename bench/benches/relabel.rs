@@ -1,13 +1,13 @@
 //! Criterion benches of the replay strategies on the numpy anchor's setup
 //! (T = 250, L = 50, D = 6, pool of 10,000 plans, all uniform in [-1.3, 1.3]).
 //!
-//! `L2E_QUICK=N cargo bench -p l2e-core --bench relabel` skips criterion and
+//! `L2E_QUICK=N cargo bench -p l2e-bench --bench relabel` skips criterion and
 //! times S^bias_{100,1000} with every available kernel instead, the kernels
 //! taking turns episode by episode (N rounds), and prints the minimum and the
 //! median per kernel: on a shared machine that compares kernels fairly.
 
 use criterion::{Criterion, criterion_group};
-use l2e_core::relabel::bench::BenchSetup;
+use l2e_bench::relabel::BenchSetup;
 use l2e_core::relabel::{KernelKind, Relabeler, Strategy};
 use std::hint::black_box;
 use std::time::Instant;

@@ -1,8 +1,8 @@
-//! Prints the planner's `l2e bench` figures: `cargo run --release -p l2e-planner --example bench [-- SEED]`.
+//! Prints the planner's `l2e bench` figures: `cargo run --release -p l2e-bench --example planner_bench [-- SEED]`.
 
 fn main() -> anyhow::Result<()> {
     let seed = std::env::args().nth(1).map_or(Ok(0), |s| s.parse())?;
-    use l2e_planner::bench::{grpc_plans_per_s, manhattan_plans_per_s, rrt_bench};
+    use l2e_bench::planner::{grpc_plans_per_s, manhattan_plans_per_s, rrt_bench};
     let m = manhattan_plans_per_s(200_000, seed);
     println!("manhattan_plans_per_s {m:.0} (basic pushing, L = 50, one thread)");
     let r = rrt_bench(2_000, seed);

@@ -4,13 +4,10 @@
 //! basic pushing, a pool of 10,000 plans of L = 50 states and one episode of
 //! T = 250 achieved goals, every number uniform in [-1.3, 1.3].
 
-use crate::error::{Error, Result};
-use crate::relabel::kernel::KernelKind;
-use crate::relabel::pool::PlanPool;
-use crate::relabel::relabeler::Relabeler;
-use crate::relabel::strategy::{Relabelling, Strategy};
-use crate::reward::RewardFn;
-use crate::scenario::Scenario;
+use crate::{Error, Result};
+use l2e_core::Scenario;
+use l2e_core::relabel::{KernelKind, PlanPool, Relabeler, Relabelling, Strategy};
+use l2e_core::reward::RewardFn;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -61,8 +58,9 @@ impl BenchSetup {
 
     /// Relabels the episode once.
     pub fn run(&mut self, strategy: Strategy) -> Result<Relabelling> {
-        self.relabeler
-            .relabel(strategy, &self.achieved, &self.pool, &mut self.rng)
+        Ok(self
+            .relabeler
+            .relabel(strategy, &self.achieved, &self.pool, &mut self.rng)?)
     }
 }
 

@@ -3,11 +3,11 @@
 //! Problems are drawn as the environments draw them (reference 4.1 to 4.3),
 //! from a ChaCha8 stream seeded with `seed`, before the clock starts.
 
-use crate::config::PlannerConfig;
-use crate::error::{Error, Result};
-use crate::server::run;
+use crate::{Error, Result};
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
+use l2e_planner::PlannerConfig;
+use l2e_planner::run;
 use l2e_planning::manhattan::{self, PushProblem};
 use l2e_planning::rrt::{self, MazeProblem};
 use l2e_planning::sample::{random_maze_problem, random_push_problem};

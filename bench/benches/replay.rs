@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the shard: S^bias_{100,1000} inserts on one core and in-process sampling of 256-row batches.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use l2e_replay::bench::bench_shard;
+use l2e_bench::replay::bench_shard;
 use l2e_replay::load::synthetic_episode;
 use l2e_replay::store::Batch;
 use rand::SeedableRng;

@@ -1,13 +1,12 @@
 //! The replay keys of `l2e bench`: insert throughput with S^bias_{100,1000} on one core, bytes per stored transition, sampling throughput over gRPC.
 
-use crate::config::ShardConfig;
-use crate::error::{Error, Result};
-use crate::load::{connect, run_load_with, synthetic_episode};
-use crate::shard::{Outcome, Shard};
+use crate::relabel::POOL_PLANS;
+use crate::{Error, Result};
 use l2e_core::Scenario;
 use l2e_core::config::{ConfigSource, RunConfig};
-use l2e_core::relabel::bench::POOL_PLANS;
 use l2e_proto::v1 as pb;
+use l2e_replay::load::{connect, run_load_with, synthetic_episode};
+use l2e_replay::{Outcome, Shard, ShardConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -158,7 +157,7 @@ pub async fn grpc_sample_transitions_per_s(
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let addr = listener.local_addr()?.to_string();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(crate::serve(shard, listener, async {
+    let server = tokio::spawn(l2e_replay::serve(shard, listener, async {
         let _ = stop_rx.await;
     }));
     run_load_with(&addr, episodes, 2, &run, seed).await?;
