@@ -46,17 +46,7 @@ pub struct Task {
 }
 
 fn scenario_of(p: &pb::PlanProblem) -> Result<Scenario> {
-    let expected = "expected push-basic, push-obstacle or maze";
-    let s = pb::Scenario::try_from(p.scenario).map_err(|_| {
-        Error::invalid(
-            "scenario",
-            format!("unknown value {} ({expected})", p.scenario),
-        )
-    })?;
-    let name = s
-        .name()
-        .ok_or_else(|| Error::invalid("scenario", format!("unspecified ({expected})")))?;
-    name.parse::<Scenario>()
+    l2e_proto::conv::core_scenario(p.scenario)
         .map_err(|e| Error::invalid("scenario", e.to_string()))
 }
 

@@ -1,5 +1,4 @@
-//! Conversions between protocol values and their everyday forms: scenario and
-//! role names, and f32 columns as little-endian bytes.
+//! Conversions between protocol values and their everyday forms, owned here once: scenarios to and from l2e-core's, scenario and role names, and f32 columns as little-endian bytes.
 
 use std::str::FromStr;
 
@@ -39,6 +38,48 @@ impl Scenario {
     /// for [`Scenario::Unspecified`].
     pub fn name(self) -> Option<&'static str> {
         scenario_name(self)
+    }
+}
+
+impl From<l2e_core::Scenario> for Scenario {
+    fn from(s: l2e_core::Scenario) -> Self {
+        match s {
+            l2e_core::Scenario::PushBasic => Scenario::PushBasic,
+            l2e_core::Scenario::PushObstacle => Scenario::PushObstacle,
+            l2e_core::Scenario::Maze => Scenario::Maze,
+        }
+    }
+}
+
+/// The core plan of a protocol plan: its states (`length` x `dim`) and its
+/// intermediate box keyframes (the message lists every keyframe: start,
+/// intermediate ones, corner, goal; the core plan keeps the intermediate ones).
+pub fn core_plan(
+    scenario: l2e_core::Scenario,
+    message: &crate::v1::Plan,
+) -> std::result::Result<l2e_core::Plan, l2e_core::Error> {
+    let all: Vec<[f32; 2]> = message
+        .keyframes
+        .chunks_exact(2)
+        .map(|c| [c[0], c[1]])
+        .collect();
+    let keyframes = if all.len() >= 3 {
+        all[1..all.len() - 2].to_vec()
+    } else {
+        Vec::new()
+    };
+    l2e_core::Plan::new(scenario, message.states.clone(), message.dim as usize)?
+        .with_keyframes(keyframes)
+}
+
+/// The core scenario of protocol value `value` (a message's `scenario`
+/// field); unknown and unspecified values are [`Error::ScenarioValue`].
+pub fn core_scenario(value: i32) -> Result<l2e_core::Scenario> {
+    match Scenario::try_from(value) {
+        Ok(Scenario::PushBasic) => Ok(l2e_core::Scenario::PushBasic),
+        Ok(Scenario::PushObstacle) => Ok(l2e_core::Scenario::PushObstacle),
+        Ok(Scenario::Maze) => Ok(l2e_core::Scenario::Maze),
+        Ok(Scenario::Unspecified) | Err(_) => Err(Error::ScenarioValue { value }),
     }
 }
 
@@ -126,6 +167,41 @@ pub fn le_bytes_to_f32s(bytes: &[u8]) -> Result<Vec<f32>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn core_scenarios_round_trip_and_bad_values_are_named() {
+        for s in l2e_core::Scenario::ALL {
+            let wire = Scenario::from(s);
+            assert_eq!(core_scenario(wire as i32).unwrap(), s);
+            assert_eq!(wire.name(), Some(s.name()));
+        }
+        let e = core_scenario(0).unwrap_err().to_string();
+        assert!(e.starts_with("unspecified (expected push-basic"), "{e}");
+        let e = core_scenario(9).unwrap_err().to_string();
+        assert!(e.starts_with("unknown value 9 ("), "{e}");
+    }
+
+    #[test]
+    fn core_plans_keep_the_intermediate_keyframes() {
+        let states: Vec<f32> = (0..4 * 6).map(|i| i as f32 * 0.01).collect();
+        let mut message = crate::v1::Plan {
+            length: 4,
+            dim: 6,
+            states: states.clone(),
+            ..Default::default()
+        };
+        let plan = core_plan(l2e_core::Scenario::PushBasic, &message).unwrap();
+        assert_eq!(
+            (plan.len(), plan.dim(), plan.as_slice()),
+            (4, 6, &states[..])
+        );
+        // start, one intermediate keyframe, corner, goal
+        message.keyframes = vec![0.0, 0.0, 0.5, -0.5, 0.5, 0.5, 1.0, 0.5];
+        let plan = core_plan(l2e_core::Scenario::PushObstacle, &message).unwrap();
+        assert_eq!(plan.keyframes(), &[[0.5, -0.5]]);
+        message.dim = 5;
+        assert!(core_plan(l2e_core::Scenario::PushBasic, &message).is_err());
+    }
 
     #[test]
     fn scenario_names_round_trip() {

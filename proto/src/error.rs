@@ -1,5 +1,15 @@
 //! The error type of the protocol helpers.
 
+/// Why protocol scenario `value` has no core scenario.
+fn scenario_value_reason(value: i32) -> String {
+    let expected = "expected push-basic, push-obstacle or maze";
+    if value == 0 {
+        format!("unspecified ({expected})")
+    } else {
+        format!("unknown value {value} ({expected})")
+    }
+}
+
 /// A protocol helper failed: a bad name, a bad byte length, a message whose
 /// shapes disagree, a security option that cannot be used or a metrics
 /// endpoint that cannot be served.
@@ -10,6 +20,12 @@ pub enum Error {
     UnknownScenario {
         /// The name given.
         name: String,
+    },
+    /// A protocol scenario value with no core scenario (unknown, or 0: unspecified).
+    #[error("{}", scenario_value_reason(*value))]
+    ScenarioValue {
+        /// The value on the wire.
+        value: i32,
     },
     /// A role name that is none of the known ones.
     #[error("unknown role {name:?} (expected planner, replay, learner, actor or evaluator)")]

@@ -1,7 +1,6 @@
 //! `l2e load`: K concurrent clients insert N synthetic episodes (random plans and trajectories of a scenario's shapes) into a shard.
 
 use crate::error::{Error, Result};
-use crate::validate::proto_scenario;
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
 use l2e_proto::security::{AuthChannel, ClientSecurity};
@@ -97,7 +96,7 @@ pub fn synthetic_episode(
     Ok(pb::Episode {
         actor_id: actor_id.to_owned(),
         sequence,
-        scenario: proto_scenario(scenario) as i32,
+        scenario: pb::Scenario::from(scenario) as i32,
         plan: Some(pb::Plan {
             length: l as u32,
             dim: d as u32,

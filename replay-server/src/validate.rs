@@ -35,23 +35,8 @@ pub struct Validated {
 
 /// The core scenario of a protocol scenario value; unknown values are an error.
 pub fn core_scenario(value: i32) -> Result<l2e_core::Scenario> {
-    let s = pb::Scenario::try_from(value).map_err(|_| {
-        Error::invalid(
-            "Episode.scenario",
-            format!("unknown scenario value {value}"),
-        )
-    })?;
-    let name = s
-        .name()
-        .ok_or_else(|| Error::invalid("Episode.scenario", "is missing"))?;
-    Ok(name.parse()?)
-}
-
-/// The protocol value of a core scenario.
-pub fn proto_scenario(s: l2e_core::Scenario) -> pb::Scenario {
-    s.name()
-        .parse()
-        .expect("the protocol knows every core scenario")
+    l2e_proto::conv::core_scenario(value)
+        .map_err(|e| Error::invalid("Episode.scenario", e.to_string()))
 }
 
 fn dim(field: &str, got: u32, want: usize) -> Result<()> {
@@ -126,7 +111,7 @@ pub fn validate(
     finite("Episode.actions", &ep.actions)?;
     finite("Episode.achieved_goals", &ep.achieved_goals)?;
     let encoding = if plan.encoding.is_empty() {
-        let core = l2e_core::Plan::new(scenario, plan.states.clone(), layout.goal_dim)
+        let core = l2e_proto::conv::core_plan(scenario, &plan)
             .map_err(|e| Error::invalid("Episode.plan", e.to_string()))?;
         let mut out = Vec::with_capacity(layout.enc_dim);
         encoder.encode(&core, &mut out).map_err(|e| {

@@ -29,15 +29,6 @@ pub struct PlannedEpisode {
     pub plan: Plan,
 }
 
-/// The protocol value of a core scenario.
-pub fn proto_scenario(s: Scenario) -> pb::Scenario {
-    match s {
-        Scenario::PushBasic => pb::Scenario::PushBasic,
-        Scenario::PushObstacle => pb::Scenario::PushObstacle,
-        Scenario::Maze => pb::Scenario::Maze,
-    }
-}
-
 /// The planning problem of an episode start.
 pub fn problem(
     scenario: Scenario,
@@ -82,7 +73,7 @@ pub fn problem(
         }),
     };
     pb::PlanProblem {
-        scenario: proto_scenario(scenario) as i32,
+        scenario: pb::Scenario::from(scenario) as i32,
         problem: Some(problem),
         length: length as u32,
         intermediate_keyframes: keyframes as u32,
@@ -100,21 +91,7 @@ pub fn decode(
         episode: 0,
         message: format!("the planner's plan is invalid: {e}"),
     };
-    // The message lists every box keyframe (start, intermediate ones, corner,
-    // goal); the core plan keeps the intermediate ones.
-    let all: Vec<[f32; 2]> = message
-        .keyframes
-        .chunks_exact(2)
-        .map(|c| [c[0], c[1]])
-        .collect();
-    let keyframes = if all.len() >= 3 {
-        all[1..all.len() - 2].to_vec()
-    } else {
-        Vec::new()
-    };
-    let plan = Plan::new(scenario, message.states.clone(), message.dim as usize)
-        .and_then(|p| p.with_keyframes(keyframes))
-        .map_err(bad)?;
+    let plan = l2e_proto::conv::core_plan(scenario, &message).map_err(bad)?;
     message.encoding.clear();
     encoder.encode(&plan, &mut message.encoding).map_err(bad)?;
     Ok(PlannedEpisode { message, plan })

@@ -24,7 +24,7 @@ use crate::policy::{ExplorationMatrix, Policy, normal_pair};
 use crate::runtime::condition::Condition;
 use crate::runtime::config::{ActorConfig, Mode};
 use crate::runtime::keys::{Seeds, Stream};
-use crate::runtime::planner::{PlannedEpisode, PlannerClient, decode, problem, proto_scenario};
+use crate::runtime::planner::{PlannedEpisode, PlannerClient, decode, problem};
 use crate::runtime::shards::ShardCounter;
 use crate::runtime::spool::Spool;
 use crate::runtime::status::Counters;
@@ -520,7 +520,7 @@ impl<E: Env> Rollout<E> {
         pb::Episode {
             actor_id: self.ctx.config.actor_id.clone(),
             sequence,
-            scenario: proto_scenario(s) as i32,
+            scenario: pb::Scenario::from(s) as i32,
             plan: Some(plan.message),
             steps: (rec.actions.len() / s.action_dim()) as u32,
             obs_dim: s.obs_dim() as u32,

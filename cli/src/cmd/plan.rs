@@ -242,13 +242,8 @@ fn to_proto(p: &ProblemJson) -> Result<pb::PlanProblem, l2e_core::Error> {
                 .collect(),
         })
     };
-    let scenario_pb = match scenario {
-        l2e_core::Scenario::PushBasic => pb::Scenario::PushBasic,
-        l2e_core::Scenario::PushObstacle => pb::Scenario::PushObstacle,
-        l2e_core::Scenario::Maze => pb::Scenario::Maze,
-    };
     Ok(pb::PlanProblem {
-        scenario: scenario_pb as i32,
+        scenario: pb::Scenario::from(scenario) as i32,
         problem: Some(problem),
         length: p.length.unwrap_or(0),
         intermediate_keyframes: p.keyframes.unwrap_or(0),

@@ -395,7 +395,7 @@ impl Shard {
             episode: Some(pb::Episode {
                 actor_id: v.actor_id,
                 sequence: v.sequence,
-                scenario: crate::validate::proto_scenario(self.layout.scenario) as i32,
+                scenario: pb::Scenario::from(self.layout.scenario) as i32,
                 plan: Some(pb::Plan {
                     length: self.layout.plan_len as u32,
                     dim: self.layout.goal_dim as u32,

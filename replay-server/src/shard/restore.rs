@@ -311,7 +311,7 @@ impl Shard {
             episode: Some(pb::Episode {
                 actor_id: ep.actor_id.to_string(),
                 sequence: ep.sequence,
-                scenario: crate::validate::proto_scenario(self.layout.scenario) as i32,
+                scenario: pb::Scenario::from(self.layout.scenario) as i32,
                 steps: ep.steps as u32,
                 obs_dim: self.layout.obs_dim as u32,
                 observations: ep.observations.to_vec(),
