@@ -76,9 +76,6 @@ impl LearnerConfig {
         if let Some(e) = self.replay.iter().find(|e| e.trim().is_empty()) {
             return bad("--replay", &format!("empty endpoint in the list ({e:?})"));
         }
-        if self.run.sac().publish_every == 0 {
-            return bad("sac.publish_every", "must be at least 1");
-        }
         if self.prefetch == 0 {
             return bad("prefetch", "must be at least 1");
         }

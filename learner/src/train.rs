@@ -17,8 +17,8 @@ use crate::{Error, Result};
 /// What the compute thread does besides gradient steps.
 #[derive(Debug, Clone)]
 pub struct TrainSettings {
-    /// Publish the policy every this many gradient steps.
-    pub publish_every: u64,
+    /// Publish the policy every this many gradient steps (`sac.publish_every`).
+    pub publish_every: std::num::NonZeroU64,
     /// Checkpoint every this many gradient steps (0: only at the end).
     pub checkpoint_every: u64,
     /// Where checkpoints go; none: no checkpoints.
@@ -291,12 +291,6 @@ pub fn train_loop(
     settings: TrainSettings,
     shared: Arc<Shared>,
 ) -> Result<Sac> {
-    if settings.publish_every == 0 {
-        return Err(Error::Invalid {
-            name: "sac.publish_every",
-            reason: "must be at least 1".into(),
-        });
-    }
     if rx.len() != sac.agents() || shared.weights.len() != sac.agents() {
         return Err(Error::Invalid {
             name: "run.agents",
@@ -344,7 +338,7 @@ pub fn train_loop(
             }
             s.rate.record(steps);
         }
-        if steps - published_at >= settings.publish_every {
+        if steps - published_at >= settings.publish_every.get() {
             publish(&sac, &mut publisher, &shared)?;
             published_at = steps;
         }

@@ -401,7 +401,7 @@ fn plan_conditioned_policy_learns_the_maze() -> Result<()> {
                     device,
                 )?;
                 last_losses = Some(sac.update(&batch)?);
-                if sac.steps() % sac_cfg.publish_every.max(1) == 0 {
+                if sac.steps() % sac_cfg.publish_every.get() == 0 {
                     policy = Policy::from_safetensors(&sac.policy_safetensors()?)?;
                 }
             }

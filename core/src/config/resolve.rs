@@ -170,7 +170,8 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         sde_sample_freq: sac.sde_sample_freq.unwrap_or(-1),
         action_noise_sigma: sac.action_noise_sigma.unwrap_or(0.1),
         device: sac.device.unwrap_or(Device::Auto),
-        publish_every: sac.publish_every.unwrap_or(100),
+        publish_every: std::num::NonZeroU64::new(sac.publish_every.unwrap_or(100))
+            .ok_or_else(|| Error::invalid("sac.publish_every", "must be >= 1"))?,
         checkpoint_every: sac.checkpoint_every.unwrap_or(100_000),
     };
 
@@ -317,7 +318,7 @@ pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
             sde_sample_freq: Some(c.sac.sde_sample_freq),
             action_noise_sigma: Some(c.sac.action_noise_sigma),
             device: Some(c.sac.device),
-            publish_every: Some(c.sac.publish_every),
+            publish_every: Some(c.sac.publish_every.get()),
             checkpoint_every: Some(c.sac.checkpoint_every),
         },
         cluster: RawCluster {

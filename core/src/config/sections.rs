@@ -226,8 +226,9 @@ pub struct SacConfig {
     pub action_noise_sigma: f64,
     /// Compute device (auto).
     pub device: Device,
-    /// Gradient steps between weight publications to the actors (100).
-    pub publish_every: u64,
+    /// Gradient steps between weight publications to the actors (100; at
+    /// least 1, which the type keeps so no consumer checks it again).
+    pub publish_every: std::num::NonZeroU64,
     /// Gradient steps between checkpoints; 0 disables them (100,000).
     pub checkpoint_every: u64,
 }

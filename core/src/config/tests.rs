@@ -282,6 +282,12 @@ fn overrides_edit_single_keys() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("sac.batch_size"), "{e}");
+    // publish_every >= 1 is checked once, where the config is built (its type keeps it).
+    let e = c
+        .apply_override("sac.publish_every", "0")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("sac.publish_every") && e.contains(">= 1"), "{e}");
     let e = c
         .apply_override("sac.batch_size", "many")
         .unwrap_err()

@@ -231,8 +231,7 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
         ));
     }
     non_negative("sac.action_noise_sigma", s.action_noise_sigma)?;
-    at_least("sac.publish_every", s.publish_every, 1)?;
-    fits_toml("sac.publish_every", s.publish_every)?;
+    fits_toml("sac.publish_every", s.publish_every.get())?;
     fits_toml("sac.checkpoint_every", s.checkpoint_every)?;
 
     // [cluster]
