@@ -62,133 +62,111 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Reward { input } => cmd::reward::run(&input).map(|o| print_json(&o)),
-        Command::Relabel { input } => cmd::relabel::run(&input).map(|o| print_json(&o)),
-        Command::Plan(args) => {
-            return match cmd::plan::run(&args) {
-                Ok(v) => {
-                    print_json(&v);
-                    ExitCode::SUCCESS
-                }
-                Err(cmd::plan::PlanFailure::Input(e)) => {
-                    eprintln!("l2e: {e}");
-                    ExitCode::from(2)
-                }
-                Err(cmd::plan::PlanFailure::Other(e)) => {
-                    eprintln!("l2e plan: {e:#}");
-                    ExitCode::FAILURE
-                }
-            };
-        }
-        Command::Eval(args) => {
-            return match cmd::eval::run(&args) {
-                Ok(report) => {
-                    print_json(&report);
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("l2e eval: {e:#}");
-                    ExitCode::from(2)
-                }
-            };
-        }
-        Command::Load(args) => {
-            return match cmd::load::run(&args) {
-                Ok(report) => {
-                    print_json(&report);
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("l2e load: {e:#}");
-                    ExitCode::FAILURE
-                }
-            };
-        }
-        Command::Status(args) => {
-            return match cmd::status::run(&args) {
-                Ok(true) => ExitCode::SUCCESS,
-                Ok(false) => ExitCode::FAILURE,
-                Err(e) => {
-                    eprintln!("l2e status: {e:#}");
-                    ExitCode::FAILURE
-                }
-            };
-        }
-        Command::Up(args) => {
-            return match cmd::up::run(&args) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("l2e up: {e:#}");
-                    // a service given up on is a failure; anything else, bad input
-                    let failed = e.downcast_ref::<cmd::up::restart::GaveUp>().is_some();
-                    ExitCode::from(if failed { 1 } else { 2 })
-                }
-            };
-        }
+    match cli.command {
+        Command::Reward { input } => input_json(cmd::reward::run(&input)),
+        Command::Relabel { input } => input_json(cmd::relabel::run(&input)),
+        Command::Plan(args) => plan(&args),
+        Command::Eval(args) => json_or("l2e eval", cmd::eval::run(&args), |_| 2),
+        Command::Load(args) => json_or("l2e load", cmd::load::run(&args), |_| 1),
+        Command::Status(args) => verdict_or("l2e status", cmd::status::run(&args), |_| 1),
+        Command::Up(args) => verdict_or("l2e up", cmd::up::run(&args).map(|()| true), |e| {
+            // a service given up on is a failure; anything else, bad input
+            if e.downcast_ref::<cmd::up::restart::GaveUp>().is_some() {
+                1
+            } else {
+                2
+            }
+        }),
         Command::Bench(args) => {
-            return match cmd::bench::run(&args) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("l2e bench: {e:#}");
-                    ExitCode::FAILURE
-                }
-            };
+            verdict_or("l2e bench", cmd::bench::run(&args).map(|()| true), |_| 1)
         }
-        Command::CollectIdm(args) => {
-            return match cmd::collect::run(&args) {
-                Ok(report) => {
-                    print_json(&report);
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("l2e collect-idm: {e:#}");
-                    ExitCode::FAILURE
-                }
-            };
+        Command::CollectIdm(args) => json_or("l2e collect-idm", cmd::collect::run(&args), |_| 1),
+        Command::Certs(args) => json_or("l2e certs", cmd::certs::run(&args), |e| {
+            input_code(e.downcast_ref::<cmd::certs::InputError>().is_some())
+        }),
+        Command::Experiment(c) => verdict_or("l2e experiment", cmd::experiment::run(&c), |e| {
+            input_code(e.downcast_ref::<cmd::experiment::InputError>().is_some())
+        }),
+        Command::Plot(args) => match cmd::plot::run(&args) {
+            Ok(out) => {
+                println!("{}", out.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("l2e plot: {e}");
+                ExitCode::from(input_code(e.is_input()))
+            }
+        },
+    }
+}
+
+/// 2 for bad input, 1 for a failure.
+fn input_code(input: bool) -> u8 {
+    if input { 2 } else { 1 }
+}
+
+/// The JSON answer of a tool whose every error is bad input (exit 2).
+fn input_json<T: serde::Serialize, E: std::fmt::Display>(r: Result<T, E>) -> ExitCode {
+    match r {
+        Ok(v) => {
+            print_json(&v);
+            ExitCode::SUCCESS
         }
-        Command::Certs(args) => {
-            return match cmd::certs::run(&args) {
-                Ok(report) => {
-                    print_json(&report);
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("l2e certs: {e:#}");
-                    let input = e.downcast_ref::<cmd::certs::InputError>().is_some();
-                    ExitCode::from(if input { 2 } else { 1 })
-                }
-            };
-        }
-        Command::Experiment(cmd) => {
-            return match cmd::experiment::run(&cmd) {
-                Ok(true) => ExitCode::SUCCESS,
-                Ok(false) => ExitCode::FAILURE,
-                Err(e) => {
-                    eprintln!("l2e experiment: {e:#}");
-                    let input = e.downcast_ref::<cmd::experiment::InputError>().is_some();
-                    ExitCode::from(if input { 2 } else { 1 })
-                }
-            };
-        }
-        Command::Plot(args) => {
-            return match cmd::plot::run(&args) {
-                Ok(out) => {
-                    println!("{}", out.display());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("l2e plot: {e}");
-                    ExitCode::from(if e.is_input() { 2 } else { 1 })
-                }
-            };
-        }
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("l2e: {e}");
             ExitCode::from(2)
+        }
+    }
+}
+
+/// The JSON answer of `name`, or its error with the exit code `code` gives it.
+fn json_or<T: serde::Serialize>(
+    name: &str,
+    r: anyhow::Result<T>,
+    code: impl FnOnce(&anyhow::Error) -> u8,
+) -> ExitCode {
+    match r {
+        Ok(v) => {
+            print_json(&v);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{name}: {e:#}");
+            ExitCode::from(code(&e))
+        }
+    }
+}
+
+/// Success or failure as `name` judged it, or its error with the exit code `code` gives it.
+fn verdict_or(
+    name: &str,
+    r: anyhow::Result<bool>,
+    code: impl FnOnce(&anyhow::Error) -> u8,
+) -> ExitCode {
+    match r {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("{name}: {e:#}");
+            ExitCode::from(code(&e))
+        }
+    }
+}
+
+/// `l2e plan`: bad problems exit 2, a planner that cannot be reached 1.
+fn plan(args: &cmd::plan::PlanArgs) -> ExitCode {
+    match cmd::plan::run(args) {
+        Ok(v) => {
+            print_json(&v);
+            ExitCode::SUCCESS
+        }
+        Err(cmd::plan::PlanFailure::Input(e)) => {
+            eprintln!("l2e: {e}");
+            ExitCode::from(2)
+        }
+        Err(cmd::plan::PlanFailure::Other(e)) => {
+            eprintln!("l2e plan: {e:#}");
+            ExitCode::FAILURE
         }
     }
 }

@@ -58,38 +58,60 @@ fn parse_kernel(name: &str) -> std::result::Result<KernelKind, String> {
     Ok(kind)
 }
 
+/// How much work each benchmark does (`--quick` or the full run).
+struct Sizes {
+    reps: usize,
+    push_steps: usize,
+    maze_steps: usize,
+    plans: usize,
+    memory_episodes: usize,
+}
+
+impl Sizes {
+    fn of(args: &BenchArgs) -> Self {
+        if args.quick {
+            Sizes {
+                reps: 2,
+                push_steps: 500,
+                maze_steps: 200_000,
+                plans: 20,
+                memory_episodes: 4,
+            }
+        } else {
+            Sizes {
+                reps: 20,
+                push_steps: 20_000,
+                maze_steps: 20_000_000,
+                plans: 500,
+                memory_episodes: 40,
+            }
+        }
+    }
+}
+
 /// Runs the benchmarks and prints them.
 pub fn run(args: &BenchArgs) -> Result<()> {
     let kernel = args.relabel_kernel.unwrap_or_else(KernelKind::detect);
-    let (reps, push_steps, maze_steps, plans) = if args.quick {
-        (2, 500, 200_000, 20)
-    } else {
-        (20, 20_000, 20_000_000, 500)
-    };
+    let sizes = Sizes::of(args);
+    let mut rows = relabel_rows(args, &sizes, kernel)?;
+    rows.extend(env_rows(args, &sizes));
+    rows.extend(planner_rows(args, &sizes)?);
+    rows.extend(replay_rows(args, &sizes)?);
+    numpy_rows(args, &mut rows)?;
+    actor_rows(args, &mut rows)?;
+    learner_rows(args, &mut rows)?;
+    print_rows(args, &rows, kernel);
+    Ok(())
+}
+
+/// The relabelling strategies' time per episode.
+fn relabel_rows(args: &BenchArgs, sizes: &Sizes, kernel: KernelKind) -> Result<Vec<Row>> {
+    let reps = sizes.reps;
     let bias_ms = |n, m, reps| {
         bench_strategy_ms_with(Strategy::Biased { n, m }, reps, args.seed, kernel)
             .context("relabel bench")
     };
-    let rrt = l2e_bench::planner::rrt_bench(plans, args.seed);
-    let memory_episodes = if args.quick { 4 } else { 40 };
-    let memory = (
-        l2e_bench::replay::bytes_per_relabelled_transition(memory_episodes, args.seed)
-            .context("replay memory bench")?,
-        l2e_bench::replay::bytes_per_real_transition(memory_episodes, args.seed)
-            .context("replay memory bench")?,
-    );
-    let sample_rate = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?
-        .block_on(l2e_bench::replay::grpc_sample_transitions_per_s(
-            memory_episodes,
-            (plans / 5) as u64 + 4,
-            256,
-            args.seed,
-        ))
-        .context("replay sampling bench")?;
-    let mut rows = vec![
+    Ok(vec![
         Row {
             key: "relabel_bias_100_1000_ms",
             value: bias_ms(100, 1000, reps)?,
@@ -109,6 +131,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             unit: "ms/episode",
             what: "S^uni_1000 (rewards of 1000 plans), same episode",
         },
+    ])
+}
+
+/// Environment steps per second on one core.
+fn env_rows(args: &BenchArgs, sizes: &Sizes) -> Vec<Row> {
+    let (push_steps, maze_steps) = (sizes.push_steps, sizes.maze_steps);
+    vec![
         Row {
             key: "push_env_steps_per_s",
             value: l2e_bench::envs::push_steps_per_s(Scenario::PushBasic, push_steps, args.seed),
@@ -137,6 +166,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             unit: "steps/s",
             what: "2D maze, 3 obstacles, random actions, one core",
         },
+    ]
+}
+
+/// The planners, in process and over gRPC.
+fn planner_rows(args: &BenchArgs, sizes: &Sizes) -> Result<Vec<Row>> {
+    let plans = sizes.plans;
+    let rrt = l2e_bench::planner::rrt_bench(plans, args.seed);
+    Ok(vec![
         Row {
             key: "manhattan_plans_per_s",
             value: l2e_bench::planner::manhattan_plans_per_s(plans * 20, args.seed),
@@ -162,6 +199,30 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             unit: "plans/s",
             what: "PlanBatch of 64 basic-pushing problems from one client, 1 planner worker, loopback",
         },
+    ])
+}
+
+/// Replay inserts, memory per transition and gRPC sampling.
+fn replay_rows(args: &BenchArgs, sizes: &Sizes) -> Result<Vec<Row>> {
+    let (plans, memory_episodes) = (sizes.plans, sizes.memory_episodes);
+    let memory = (
+        l2e_bench::replay::bytes_per_relabelled_transition(memory_episodes, args.seed)
+            .context("replay memory bench")?,
+        l2e_bench::replay::bytes_per_real_transition(memory_episodes, args.seed)
+            .context("replay memory bench")?,
+    );
+    let sample_rate = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?
+        .block_on(l2e_bench::replay::grpc_sample_transitions_per_s(
+            memory_episodes,
+            (plans / 5) as u64 + 4,
+            256,
+            args.seed,
+        ))
+        .context("replay sampling bench")?;
+    Ok(vec![
         Row {
             key: "replay_insert_bias_episodes_per_s",
             value: l2e_bench::replay::insert_bias_episodes_per_s(
@@ -192,7 +253,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             unit: "transitions/s",
             what: "Sample stream, batches of 256, one client, loopback",
         },
-    ];
+    ])
+}
+
+/// With `--numpy-python`: the numpy anchor's time in this run and the ratio to ours.
+fn numpy_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
     if let Some(python) = &args.numpy_python {
         let numpy_ms = numpy_anchor_ms(python, &args.anchors_dir)?;
         let ours = rows[0].value;
@@ -209,12 +274,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             what: "numpy ms / l2e ms, S^bias_{100,1000}",
         });
     }
-    actor_rows(args, &mut rows)?;
-    learner_rows(args, &mut rows)?;
+    Ok(())
+}
+
+/// The rows as one JSON object (`--json`) or a table.
+fn print_rows(args: &BenchArgs, rows: &[Row], kernel: KernelKind) {
     let kernel = kernel.name();
     if args.json {
         let mut obj = serde_json::Map::new();
-        for r in &rows {
+        for r in rows {
             obj.insert(r.key.into(), serde_json::json!(r.value));
         }
         obj.insert("relabel_kernel".into(), serde_json::json!(kernel));
@@ -222,12 +290,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         println!("{}", serde_json::Value::Object(obj));
     } else {
         println!("{:<32} {:>14}  {:<11} what", "benchmark", "value", "unit");
-        for r in &rows {
+        for r in rows {
             println!("{:<32} {:>14.3}  {:<11} {}", r.key, r.value, r.unit, r.what);
         }
         println!("relabel kernel: {kernel}");
     }
-    Ok(())
 }
 
 /// Runs the numpy anchor once and parses its "N ms/episode" line.

@@ -100,7 +100,23 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         cluster,
         ..
     } = raw;
+    let scenario = resolve_scenario(&run)?;
+    let sac = resolve_sac(sac, scenario)?;
+    let cfg = RunConfig {
+        run: resolve_run(run, scenario),
+        env: resolve_env(env, scenario)?,
+        plan: resolve_plan(plan, scenario),
+        reward: resolve_reward(reward, scenario, &sac)?,
+        replay: resolve_replay(replay, &sac)?,
+        sac,
+        cluster: resolve_cluster(cluster),
+    };
+    super::validate::validate(&cfg)?;
+    Ok(cfg)
+}
 
+/// `run.scenario` (push-basic when unset): every other default follows from it.
+fn resolve_scenario(run: &RawRun) -> Result<Scenario> {
     let scenario = match &run.scenario {
         None => Scenario::PushBasic,
         Some(s) => s.parse::<Scenario>().map_err(|_| {
@@ -110,7 +126,12 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
             )
         })?,
     };
-    let run = RunSettings {
+    Ok(scenario)
+}
+
+/// `[run]` with its defaults.
+fn resolve_run(run: RawRun, scenario: Scenario) -> RunSettings {
+    RunSettings {
         seed: run.seed.unwrap_or(0),
         scenario,
         name: run.name.unwrap_or_else(|| scenario.name().to_owned()),
@@ -120,8 +141,12 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
             .unwrap_or(scenario.default_eval_interval()),
         eval_episodes: run.eval_episodes.unwrap_or(30),
         agents: run.agents.unwrap_or(1),
-    };
-    let env = EnvConfig {
+    }
+}
+
+/// `[env]` with the scenario's published noise and episode length.
+fn resolve_env(env: RawEnv, scenario: Scenario) -> Result<EnvConfig> {
+    Ok(EnvConfig {
         action_noise: match env.action_noise {
             Some(v) => to_f32("env.action_noise", v)?,
             None => scenario.default_action_noise(),
@@ -132,14 +157,21 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         maze_obstacles: env
             .maze_obstacles
             .unwrap_or(crate::geometry::MAZE_OBSTACLES),
-    };
-    let plan = PlanConfig {
+    })
+}
+
+/// `[plan]` with the scenario's published length, keyframes and encoding.
+fn resolve_plan(plan: RawPlan, scenario: Scenario) -> PlanConfig {
+    PlanConfig {
         length: plan.length.unwrap_or(scenario.default_plan_len()),
         keyframes: plan.keyframes.unwrap_or(scenario.default_keyframes()),
         encoding: plan.encoding.unwrap_or(Encoding::default_for(scenario)),
         subgoals: plan.subgoals.unwrap_or(false),
-    };
+    }
+}
 
+/// `[sac]` with the published settings (the scenario's discount and networks).
+fn resolve_sac(sac: RawSac, scenario: Scenario) -> Result<SacConfig> {
     let ent_coef = match (sac.ent_coef, sac.ent_coef_init) {
         (None | Some(AutoOr::Auto), init) => EntCoef::Auto {
             init: init.unwrap_or(1.0),
@@ -152,7 +184,7 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
             ));
         }
     };
-    let sac = SacConfig {
+    Ok(SacConfig {
         learning_rate: sac.learning_rate.unwrap_or(3e-4),
         batch_size: sac.batch_size.unwrap_or(256),
         gamma: sac.gamma.unwrap_or(scenario.default_gamma()),
@@ -173,11 +205,14 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         publish_every: std::num::NonZeroU64::new(sac.publish_every.unwrap_or(100))
             .ok_or_else(|| Error::invalid("sac.publish_every", "must be >= 1"))?,
         checkpoint_every: sac.checkpoint_every.unwrap_or(100_000),
-    };
+    })
+}
 
+/// `[reward]`: the scenario's published FV-RS parameters, the discount the RL one.
+fn resolve_reward(reward: RawReward, scenario: Scenario, sac: &SacConfig) -> Result<RewardParams> {
     let published = RewardParams::published(scenario);
     let f = |field: &str, v: Option<f64>, default: f32| v.map_or(Ok(default), |v| to_f32(field, v));
-    let reward = RewardParams {
+    Ok(RewardParams {
         shaping: reward.shaping.unwrap_or(published.shaping),
         scale: f("reward.scale", reward.scale, published.scale)?,
         width: f("reward.width", reward.width, published.width)?,
@@ -185,9 +220,12 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         cutoff: f("reward.cutoff", reward.cutoff, published.cutoff)?,
         // Potential-based shaping keeps the optimal policy only with the RL discount.
         gamma: f("reward.gamma", reward.gamma, sac.gamma as f32)?,
-    };
+    })
+}
 
-    let replay = ReplayConfig {
+/// `[replay]`: the strategy and sizes, warm-up and batch following `[sac]`.
+fn resolve_replay(replay: RawReplay, sac: &SacConfig) -> Result<ReplayConfig> {
+    Ok(ReplayConfig {
         strategy: strategy(&replay)?,
         capacity: replay.capacity.unwrap_or(1_000_000),
         capacity_counts: replay.capacity_counts.unwrap_or(CapacityCounts::All),
@@ -205,27 +243,19 @@ pub(crate) fn resolve(raw: RawConfig) -> Result<RunConfig> {
         fsync: replay.fsync.unwrap_or(Fsync::Interval),
         fsync_interval_ms: replay.fsync_interval_ms.unwrap_or(1000),
         snapshot_interval_s: replay.snapshot_interval_s.unwrap_or(600),
-    };
-    let cluster = ClusterConfig {
+    })
+}
+
+/// `[cluster]` with its defaults.
+fn resolve_cluster(cluster: RawCluster) -> ClusterConfig {
+    ClusterConfig {
         replay_shards: cluster.replay_shards.unwrap_or(1),
         actors: cluster.actors.unwrap_or(2),
         envs_per_actor: cluster.envs_per_actor.unwrap_or(8),
         planner_workers: cluster.planner_workers.unwrap_or(2),
         evaluator: cluster.evaluator.unwrap_or(true),
         host: cluster.host.unwrap_or_else(|| "127.0.0.1".to_owned()),
-    };
-
-    let cfg = RunConfig {
-        run,
-        env,
-        plan,
-        reward,
-        replay,
-        sac,
-        cluster,
-    };
-    super::validate::validate(&cfg)?;
-    Ok(cfg)
+    }
 }
 
 /// The file form with every key written out.

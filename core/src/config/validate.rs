@@ -53,10 +53,21 @@ fn fits_toml(field: &str, v: u64) -> Result<()> {
     }
 }
 
-/// Every cross-field and range check, each naming the full key.
+/// Every cross-field and range check, each naming the full key: one step per
+/// section, in the order the file lists them.
 pub(crate) fn validate(c: &RunConfig) -> Result<()> {
-    let scenario = c.run.scenario;
-    // [run]
+    validate_run(c)?;
+    validate_env(c)?;
+    validate_plan(c)?;
+    // [reward]
+    RewardFn::new(c.run.scenario, c.reward)?;
+    validate_replay(c)?;
+    validate_sac(c)?;
+    validate_cluster(c)
+}
+
+/// `[run]`: seed, name, budgets and the agent group.
+fn validate_run(c: &RunConfig) -> Result<()> {
     fits_toml("run.seed", c.run.seed)?;
     let name_ok = !c.run.name.is_empty()
         && !c.run.name.starts_with('.')
@@ -88,15 +99,22 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
             format!("the last agent's seed, run.seed + run.agents - 1, must be <= {TOML_MAX}"),
         ));
     }
+    Ok(())
+}
 
-    // [env]
+/// `[env]`: noise, episode length, maze obstacles.
+fn validate_env(c: &RunConfig) -> Result<()> {
     non_negative("env.action_noise", c.env.action_noise as f64)?;
     at_least("env.episode_len", c.env.episode_len as u64, 1)?;
     if c.env.maze_obstacles > 64 {
         return Err(Error::invalid("env.maze_obstacles", "must be <= 64"));
     }
+    Ok(())
+}
 
-    // [plan]
+/// `[plan]`: length, keyframes and an encoding that fits them.
+fn validate_plan(c: &RunConfig) -> Result<()> {
+    let scenario = c.run.scenario;
     at_least("plan.length", c.plan.length as u64, 2)?;
     if !scenario.is_push() && c.plan.keyframes != 0 {
         return Err(Error::invalid(
@@ -114,11 +132,11 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
         c.plan.keyframes,
         c.env.random_finger_start,
     )?;
+    Ok(())
+}
 
-    // [reward]
-    RewardFn::new(scenario, c.reward)?;
-
-    // [replay]
+/// `[replay]`: the strategy's parameters, sizes and the capacity an episode with its copies needs.
+fn validate_replay(c: &RunConfig) -> Result<()> {
     let r = &c.replay;
     match r.strategy {
         Strategy::None => {}
@@ -192,8 +210,11 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
     ] {
         fits_toml(field, v)?;
     }
+    Ok(())
+}
 
-    // [sac]
+/// `[sac]`: optimiser, discount, entropy, networks and exploration.
+fn validate_sac(c: &RunConfig) -> Result<()> {
     let s = &c.sac;
     positive("sac.learning_rate", s.learning_rate)?;
     at_least("sac.batch_size", s.batch_size as u64, 1)?;
@@ -233,8 +254,11 @@ pub(crate) fn validate(c: &RunConfig) -> Result<()> {
     non_negative("sac.action_noise_sigma", s.action_noise_sigma)?;
     fits_toml("sac.publish_every", s.publish_every.get())?;
     fits_toml("sac.checkpoint_every", s.checkpoint_every)?;
+    Ok(())
+}
 
-    // [cluster]
+/// `[cluster]`: process counts and the host.
+fn validate_cluster(c: &RunConfig) -> Result<()> {
     let k = &c.cluster;
     at_least("cluster.replay_shards", k.replay_shards as u64, 1)?;
     at_least("cluster.actors", k.actors as u64, 1)?;
