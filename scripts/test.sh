@@ -9,5 +9,5 @@ cargo test --workspace --locked --no-fail-fast
 # AVX-512 machine, and the portable ones): their limits must hold on every CPU.
 for capability in avx2 default; do
     ATEN_CPU_CAPABILITY="$capability" cargo test -p l2e-tests --locked \
-        --test policy_parity --test idm_baseline --test agent_group
+        --test it -- policy_parity:: idm_baseline:: agent_group::
 done

@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use l2e_actor::runtime::{Actor, ActorConfig, Mode, WeightsSource};
 use l2e_core::config::{ConfigSource, RunConfig};
-use l2e_core::telemetry::LogFormat;
+use l2e_runtime::telemetry::LogFormat;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -73,9 +73,9 @@ struct Args {
     #[arg(long)]
     metrics_listen: Option<String>,
     #[command(flatten)]
-    security: l2e_proto::security::SecurityArgs,
+    security: l2e_runtime::security::SecurityArgs,
     #[command(flatten)]
-    tensorboard: l2e_proto::tensorboard::TensorboardArgs,
+    tensorboard: l2e_runtime::tensorboard::TensorboardArgs,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
@@ -92,7 +92,7 @@ fn load_config(args: &Args) -> Result<RunConfig> {
 #[tokio::main]
 async fn main() -> Result<()> {
     let args = Args::parse();
-    l2e_core::telemetry::init(args.log_format);
+    l2e_runtime::telemetry::init(args.log_format);
     let run = load_config(&args)?;
     let mut config = ActorConfig::new(
         run,
@@ -140,9 +140,9 @@ async fn main() -> Result<()> {
     stdout.flush()?;
     drop(stdout);
     if let Some(m) = &args.metrics_listen {
-        l2e_proto::metrics::serve(m, role, addr, &security).await?;
+        l2e_runtime::metrics::serve(m, role, addr, &security).await?;
     }
     args.tensorboard.start(role, addr, &security)?;
-    actor.run(listener, l2e_core::shutdown::signal()).await?;
+    actor.run(listener, l2e_runtime::shutdown::signal()).await?;
     Ok(())
 }

@@ -32,16 +32,6 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
-    /// The shared-memory weights channel (iceoryx2) failed; `service` names the iceoryx2 service.
-    #[error("weights service {service:?}: {op} failed: {reason}")]
-    WeightsBus {
-        /// The iceoryx2 service name (for example `l2e/run-1/weights`).
-        service: String,
-        /// What was being done (for example `open service`, `publish`, `receive`).
-        op: &'static str,
-        /// iceoryx2's error, with a hint where one helps.
-        reason: String,
-    },
     /// A file could not be opened, read or written; `op` says which.
     #[error("{path}: {op} failed: {reason}")]
     File {

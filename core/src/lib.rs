@@ -1,4 +1,4 @@
-//! l2e-core: plans, FV-RS reward shaping, plan encoders, replay strategies, scenario geometry, run configuration, telemetry and shutdown helpers (no tch, no rapier).
+//! l2e-core: plans, FV-RS reward shaping, plan encoders, replay strategies, scenario geometry, run configuration, file formats and a dense network: pure computation (no tch, no rapier, no async runtime, no I/O services).
 
 pub mod config;
 pub mod curve;
@@ -12,11 +12,7 @@ pub mod plan;
 pub mod relabel;
 pub mod reward;
 pub mod scenario;
-pub mod shutdown;
-pub mod telemetry;
 pub mod vae;
-#[cfg(feature = "shm")]
-pub mod weights_bus;
 
 pub use error::{Error, Result};
 pub use plan::Plan;

@@ -167,7 +167,7 @@ pub fn grpc_weights_latency_ms(data: &[u8], iters: usize) -> crate::Result<f64> 
                     pb::learner_server::LearnerServer::new(service)
                         .max_encoding_message_size(crate::server::MAX_MESSAGE_BYTES),
                 )
-                .serve_with_incoming(l2e_proto::serve::incoming(listener)),
+                .serve_with_incoming(l2e_runtime::serve::incoming(listener)),
         );
         let channel = tonic::transport::Endpoint::from_shared(format!("http://{addr}"))
             .map_err(|e| grpc(e.to_string()))?

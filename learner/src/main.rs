@@ -3,8 +3,8 @@
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use l2e_core::config::{ConfigSource, RunConfig};
-use l2e_core::telemetry::LogFormat;
 use l2e_learner::server::LearnerConfig;
+use l2e_runtime::telemetry::LogFormat;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -72,9 +72,9 @@ struct Args {
     #[arg(long, value_name = "ADDR")]
     metrics_listen: Option<String>,
     #[command(flatten)]
-    security: l2e_proto::security::SecurityArgs,
+    security: l2e_runtime::security::SecurityArgs,
     #[command(flatten)]
-    tensorboard: l2e_proto::tensorboard::TensorboardArgs,
+    tensorboard: l2e_runtime::tensorboard::TensorboardArgs,
 }
 
 fn load_config(args: &Args) -> Result<RunConfig> {
@@ -87,7 +87,7 @@ fn load_config(args: &Args) -> Result<RunConfig> {
 
 fn main() -> Result<()> {
     let args = Args::parse();
-    l2e_core::telemetry::init(args.log_format);
+    l2e_runtime::telemetry::init(args.log_format);
     if args.bench {
         return bench(args.bench_steps, &args.bench_device, &args.bench_agents);
     }
@@ -124,7 +124,8 @@ async fn serve(args: Args) -> Result<()> {
         .with_context(|| format!("binding {}", args.listen))?;
     let addr = listener.local_addr()?;
     if let Some(m) = &args.metrics_listen {
-        l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Learner, addr, &config.security).await?;
+        l2e_runtime::metrics::serve(m, l2e_proto::v1::Role::Learner, addr, &config.security)
+            .await?;
     }
     args.tensorboard
         .start(l2e_proto::v1::Role::Learner, addr, &config.security)?;
@@ -133,7 +134,7 @@ async fn serve(args: Args) -> Result<()> {
     writeln!(stdout, "listening on {addr}")?;
     stdout.flush()?;
     drop(stdout);
-    l2e_learner::server::run(config, listener, l2e_core::shutdown::signal()).await?;
+    l2e_learner::server::run(config, listener, l2e_runtime::shutdown::signal()).await?;
     Ok(())
 }
 
@@ -186,7 +187,7 @@ fn bench(steps: usize, device: &str, agents: &[usize]) -> Result<()> {
         2,
     );
     let policy = paper_policy_bytes();
-    let shm_us = l2e_core::weights_bus::shm_latency_us(policy.len(), 20);
+    let shm_us = l2e_runtime::weights_bus::shm_latency_us(policy.len(), 20);
     let grpc_ms = grpc_weights_latency_ms(&policy, 20)?;
     // JSON numbers; a figure that could not be measured is null
     let num = |x: f64| {

@@ -38,7 +38,7 @@ pub struct PipelineSettings {
     /// Learner step the pipeline starts at (a resumed run's step).
     pub start_step: u64,
     /// TLS and token of the connections to the shards.
-    pub security: l2e_proto::security::ClientSecurity,
+    pub security: l2e_runtime::client::ClientSecurity,
 }
 
 /// Per-shard counters the status reports.
@@ -152,15 +152,18 @@ async fn feed_shard(
     tx: mpsc::Sender<pb::SampleBatch>,
     feeds: Feeds,
 ) {
-    let mut backoff = l2e_proto::backoff::Backoff::new(
+    let mut backoff = l2e_runtime::client::backoff::Backoff::new(
         Duration::from_millis(100),
         Duration::from_secs(5),
-        l2e_proto::backoff::seed_of(settings.seed, &format!("learner-shard-{shard}-{agent}")),
+        l2e_runtime::client::backoff::seed_of(
+            settings.seed,
+            &format!("learner-shard-{shard}-{agent}"),
+        ),
     );
     let mut attempt = 0u64;
     loop {
         let result = async {
-            let channel = l2e_proto::security::connect(&endpoint, &settings.security).await?;
+            let channel = l2e_runtime::client::connect(&endpoint, &settings.security).await?;
             let mut client =
                 ReplayClient::with_interceptor(channel, settings.security.interceptor())
                     .max_decoding_message_size(crate::server::MAX_MESSAGE_BYTES);

@@ -15,7 +15,7 @@ use crate::service::{Identity, LearnerService};
 use crate::train::{Shared, TrainSettings, train_loop};
 use crate::{Error, Result};
 
-pub use l2e_proto::serve::MAX_MESSAGE_BYTES;
+pub use l2e_runtime::serve::MAX_MESSAGE_BYTES;
 
 /// The fully-qualified name of the learner service (`l2e.v1.Learner`).
 pub const SERVICE_NAME: &str = <LearnerServer<LearnerService> as NamedService>::NAME;
@@ -41,14 +41,14 @@ pub struct LearnerConfig {
     pub instance: String,
     /// TLS and the token check of the server; its token and CA bundle are
     /// also what the sample streams to the replay shards use.
-    pub security: l2e_proto::security::ServerSecurity,
+    pub security: l2e_runtime::security::ServerSecurity,
 }
 
 impl LearnerConfig {
     /// Defaults for a run: shared memory on the run's weights service, 8
     /// batches of prefetch, no checkpoints, no step limit.
     pub fn new(run: RunConfig, replay: Vec<String>) -> Self {
-        let shm_service = Some(l2e_core::weights_bus::service_name(&run.run().name));
+        let shm_service = Some(l2e_runtime::weights_bus::service_name(&run.run().name));
         LearnerConfig {
             run,
             replay,
@@ -58,7 +58,7 @@ impl LearnerConfig {
             max_steps: None,
             prefetch: 8,
             instance: "learner-0".to_owned(),
-            security: l2e_proto::security::ServerSecurity::plain(),
+            security: l2e_runtime::security::ServerSecurity::plain(),
         }
     }
 
@@ -191,7 +191,7 @@ pub async fn serve(
     // are then available at once) or has ended
     let _ = shared.ready.subscribe().wait_for(|r| *r).await;
     let (reporter, health, reflection, reflection_v1alpha) =
-        l2e_proto::serve::health_and_reflection(SERVICE_NAME)
+        l2e_runtime::serve::health_and_reflection(SERVICE_NAME)
             .await
             .map_err(|e| Error::Grpc(e.to_string()))?;
     let drain_shared = shared.clone();
@@ -200,7 +200,7 @@ pub async fn serve(
             _ = shutdown => info!("shutting down"),
             _ = done_rx => info!("training ended"),
         }
-        l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
+        l2e_runtime::serve::set_not_serving(&reporter, SERVICE_NAME).await;
         pipeline.stop();
         drop(pipeline);
         // the compute thread sees the queue end, publishes and checkpoints
@@ -235,7 +235,7 @@ pub async fn serve(
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
         )
-        .serve_with_incoming_shutdown(l2e_proto::serve::incoming(listener), shutdown)
+        .serve_with_incoming_shutdown(l2e_runtime::serve::incoming(listener), shutdown)
         .await;
     let trained = match joined_rx.await {
         Ok(Ok(Ok(result))) => result,

@@ -144,10 +144,13 @@ impl LearnerService {
         field: &str,
     ) -> Result<&tokio::sync::watch::Sender<Option<pb::Weights>>, Status> {
         self.shared.weights.get(agent as usize).ok_or_else(|| {
-            Status::invalid_argument(format!(
-                "{field}: agent {agent} does not exist: the learner trains {} (run.agents)",
-                self.shared.weights.len()
-            ))
+            l2e_proto::status::invalid_argument(
+                field,
+                format!(
+                    "agent {agent} does not exist: the learner trains {} (run.agents)",
+                    self.shared.weights.len()
+                ),
+            )
         })
     }
 }

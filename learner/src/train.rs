@@ -26,7 +26,7 @@ pub struct TrainSettings {
     /// Stop after this many gradient steps in all (a resumed run's included).
     pub max_steps: Option<u64>,
     /// The iceoryx2 weights service to publish on (agent `g > 0` of a group
-    /// on [`l2e_core::weights_bus::agent_service`] of it); none: gRPC only.
+    /// on [`l2e_runtime::weights_bus::agent_service`] of it); none: gRPC only.
     pub shm_service: Option<String>,
 }
 
@@ -133,7 +133,7 @@ impl Shared {
 
 /// Every agent's shared-memory publisher (none without a service).
 struct Publisher {
-    shm: Vec<(l2e_core::weights_bus::WeightsPublisher, String)>,
+    shm: Vec<(l2e_runtime::weights_bus::WeightsPublisher, String)>,
 }
 
 impl Publisher {
@@ -143,8 +143,8 @@ impl Publisher {
         };
         let shm = (0..agents)
             .map(|g| {
-                let s = l2e_core::weights_bus::agent_service(base, g);
-                l2e_core::weights_bus::WeightsPublisher::open(&s, bytes)
+                let s = l2e_runtime::weights_bus::agent_service(base, g);
+                l2e_runtime::weights_bus::WeightsPublisher::open(&s, bytes)
                     .map(|p| (p, s.clone()))
                     .map_err(|e| Error::Publish {
                         transport: "shm",

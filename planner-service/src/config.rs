@@ -36,7 +36,7 @@ pub struct PlannerConfig {
     /// otherwise hold the shutdown up).
     pub drain_timeout: Duration,
     /// TLS and the token check of the server (default: plain).
-    pub security: l2e_proto::security::ServerSecurity,
+    pub security: l2e_runtime::security::ServerSecurity,
 }
 
 impl PlannerConfig {
@@ -49,7 +49,7 @@ impl PlannerConfig {
             max_plan_len: DEFAULT_MAX_PLAN_LEN,
             max_response_bytes: DEFAULT_MAX_RESPONSE_BYTES,
             drain_timeout: DEFAULT_DRAIN_TIMEOUT,
-            security: l2e_proto::security::ServerSecurity::plain(),
+            security: l2e_runtime::security::ServerSecurity::plain(),
         }
     }
 

@@ -1,5 +1,6 @@
 //! The one error type of l2e-planner, with structured fields and its mapping to gRPC status codes.
 
+use l2e_proto::status::ServiceError;
 use tonic::Code;
 
 /// Everything that can go wrong in l2e-planner.
@@ -54,12 +55,14 @@ impl Error {
     pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::Planning(l2e_planning::Error::invalid(field, reason))
     }
+}
 
-    /// The gRPC status code of this error: INVALID_ARGUMENT for bad input,
-    /// RESOURCE_EXHAUSTED for a request past a bound,
-    /// FAILED_PRECONDITION for a problem that has no plan (draw a new
-    /// episode), INTERNAL for the rest.
-    pub fn code(&self) -> Code {
+impl ServiceError for Error {
+    /// The gRPC status code of this error (the one place this crate chooses
+    /// codes): INVALID_ARGUMENT for bad input, RESOURCE_EXHAUSTED for a
+    /// request past a bound, FAILED_PRECONDITION for a problem that has no
+    /// plan (draw a new episode), INTERNAL for the rest.
+    fn code(&self) -> Code {
         match self {
             Error::Planning(e) => match e {
                 l2e_planning::Error::InvalidArgument { .. } => Code::InvalidArgument,
@@ -81,7 +84,7 @@ impl Error {
 
 impl From<Error> for tonic::Status {
     fn from(e: Error) -> Self {
-        tonic::Status::new(e.code(), e.to_string())
+        l2e_proto::status::status(&e)
     }
 }
 

@@ -35,13 +35,13 @@ pub async fn run(
     let service = PlannerService::new(config.clone())?;
     let drain_timeout = config.drain_timeout;
     let (reporter, health, reflection, reflection_v1alpha) =
-        l2e_proto::serve::health_and_reflection(SERVICE_NAME).await?;
+        l2e_runtime::serve::health_and_reflection(SERVICE_NAME).await?;
     let (began, shutdown_began) = oneshot::channel::<()>();
     let shutdown = async move {
         shutdown.await;
         info!("shutting down");
         let _ = began.send(());
-        l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
+        l2e_runtime::serve::set_not_serving(&reporter, SERVICE_NAME).await;
     };
     info!(
         %addr,
@@ -51,7 +51,7 @@ pub async fn run(
         token = config.security.token.is_some(),
         "planner serving"
     );
-    let incoming = l2e_proto::serve::incoming(listener);
+    let incoming = l2e_runtime::serve::incoming(listener);
     let serve = config
         .security
         .server_builder()?

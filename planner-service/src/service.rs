@@ -156,7 +156,7 @@ impl PlannerService {
             labels,
             instance: "planner".to_owned(),
             latency_histograms: HashMap::from([(
-                l2e_proto::latency::PLAN.to_owned(),
+                l2e_runtime::latency::PLAN.to_owned(),
                 s.latency.snapshot(),
             )]),
             detail: Some(pb::status::Detail::Planner(planner)),

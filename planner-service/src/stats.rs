@@ -1,6 +1,6 @@
 //! Lock-free service counters and the histogram of per-problem planning time ([`Latency`]), for Status.
 
-use l2e_proto::latency::Latency;
+use l2e_runtime::latency::Latency;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::time::Duration;
 

@@ -422,7 +422,7 @@ async fn bad_requests_are_rejected_naming_the_field() {
         p.plan_p50_ms > 0.0 && p.plan_p99_ms >= p.plan_p50_ms,
         "{p:?}"
     );
-    let h = &status.latency_histograms[l2e_proto::latency::PLAN];
+    let h = &status.latency_histograms[l2e_runtime::latency::PLAN];
     assert_eq!(h.count, p.plans_served + p.failures, "{h:?}");
     assert_eq!(h.cumulative_counts.last(), Some(&h.count));
 
@@ -430,13 +430,13 @@ async fn bad_requests_are_rejected_naming_the_field() {
     // in a text that Prometheus' promtool passes
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let metrics = listener.local_addr().unwrap();
-    let source = l2e_proto::metrics::GrpcStatus::new(
+    let source = l2e_runtime::metrics::GrpcStatus::new(
         pb::Role::Planner,
         &server.addr,
-        &l2e_proto::security::ClientSecurity::default(),
+        &l2e_runtime::client::ClientSecurity::default(),
     )
     .unwrap();
-    l2e_proto::metrics::spawn(listener, source, None);
+    l2e_runtime::metrics::spawn(listener, source, None);
     let body = scrape(metrics).await;
     let base = r#"role="planner",instance="planner""#;
     let series = format!("l2e_planner_plan_seconds_count{{{base}}} ");

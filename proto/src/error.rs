@@ -10,9 +10,8 @@ fn scenario_value_reason(value: i32) -> String {
     }
 }
 
-/// A protocol helper failed: a bad name, a bad byte length, a message whose
-/// shapes disagree, a security option that cannot be used or a metrics
-/// endpoint that cannot be served.
+/// A protocol helper failed: a bad name, a bad byte length or a message whose
+/// shapes disagree.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum Error {
     /// A scenario name that is none of the known ones.
@@ -59,41 +58,6 @@ pub enum Error {
         /// The field, for example `plan`.
         field: &'static str,
     },
-    /// A security option (a flag and its file, or the token's environment
-    /// variable) that cannot be used.
-    #[error("{option}: {reason}")]
-    Security {
-        /// The option and its value, for example `--tls-cert /etc/l2e/cert.pem`.
-        option: String,
-        /// What is wrong with it.
-        reason: String,
-    },
-    /// A balanced endpoint whose name cannot be used or resolved.
-    #[error("{endpoint}: {reason}")]
-    Resolve {
-        /// The endpoint given, for example `planner:50051`.
-        endpoint: String,
-        /// What is wrong with it, or why it resolved to no address.
-        reason: String,
-    },
-    /// The metrics endpoint could not be set up.
-    #[error("--metrics-listen {addr}: {reason}")]
-    Metrics {
-        /// The address given.
-        addr: String,
-        /// What went wrong.
-        reason: String,
-    },
-}
-
-impl Error {
-    /// Shorthand for [`Error::Security`].
-    pub fn security(option: impl Into<String>, reason: impl ToString) -> Self {
-        Error::Security {
-            option: option.into(),
-            reason: reason.to_string(),
-        }
-    }
 }
 
 /// The result of a protocol helper.

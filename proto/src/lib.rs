@@ -1,21 +1,16 @@
 //! The `l2e.v1` gRPC protocol: generated prost messages, tonic clients and
-//! servers, the encoded descriptor set for reflection, and small helpers.
+//! servers, the encoded descriptor set for reflection, the conversions to and from
+//! l2e-core's types and the shape checks of messages (the runtime that serves
+//! and reaches them is l2e-runtime).
 //!
 //! Services: [`v1::planner_server::Planner`], [`v1::replay_server::Replay`],
 //! [`v1::learner_server::Learner`] and [`v1::agent_server::Agent`] (actors and
 //! evaluators); every one of them answers `Status` with a [`v1::Status`].
 
-pub mod backoff;
-pub mod balance;
 pub mod conv;
 pub mod error;
-mod idle;
-pub mod latency;
-pub mod metrics;
-pub mod security;
-pub mod serve;
 pub mod shape;
-pub mod tensorboard;
+pub mod status;
 
 /// The `Status.counters` key under which a replay shard of a run of several
 /// agents reports agent `agent`'s environment steps (its table's `env_steps`).

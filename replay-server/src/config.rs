@@ -24,7 +24,7 @@ pub struct ShardConfig {
     /// The bounds on what clients can make the shard hold.
     pub limits: Limits,
     /// TLS and the token check of the server (default: plain).
-    pub security: l2e_proto::security::ServerSecurity,
+    pub security: l2e_runtime::security::ServerSecurity,
 }
 
 impl ShardConfig {
@@ -37,7 +37,7 @@ impl ShardConfig {
             data_dir: None,
             workers: DEFAULT_WORKERS,
             limits: Limits::default(),
-            security: l2e_proto::security::ServerSecurity::plain(),
+            security: l2e_runtime::security::ServerSecurity::plain(),
         }
     }
 

@@ -1,5 +1,6 @@
 //! The one error type of l2e-replay, with structured fields and its single mapping to gRPC status codes.
 
+use l2e_proto::status::ServiceError;
 use tonic::Code;
 
 /// Everything that can go wrong in l2e-replay.
@@ -100,19 +101,15 @@ impl Error {
     /// The text of a REJECTED ack: the canonical code name, then the message
     /// (`INVALID_ARGUMENT: Episode.observations[3]: not a finite number`).
     pub fn ack_message(&self) -> String {
-        let name = match self.code() {
-            Code::InvalidArgument => "INVALID_ARGUMENT",
-            Code::ResourceExhausted => "RESOURCE_EXHAUSTED",
-            Code::Unavailable => "UNAVAILABLE",
-            _ => "INTERNAL",
-        };
-        format!("{name}: {self}")
+        l2e_proto::status::refusal_text(self)
     }
+}
 
-    /// The gRPC status code of this error (the one place codes are chosen):
-    /// INVALID_ARGUMENT for bad input, the code of a failed call for client
-    /// errors, INTERNAL for the rest.
-    pub fn code(&self) -> Code {
+impl ServiceError for Error {
+    /// The gRPC status code of this error (the one place this crate chooses
+    /// codes): INVALID_ARGUMENT for bad input, RESOURCE_EXHAUSTED past a
+    /// bound, the code of a failed call for client errors, INTERNAL for the rest.
+    fn code(&self) -> Code {
         match self {
             Error::InvalidArgument { .. } => Code::InvalidArgument,
             Error::Exhausted { .. } => Code::ResourceExhausted,
@@ -130,7 +127,7 @@ impl Error {
 
 impl From<Error> for tonic::Status {
     fn from(e: Error) -> Self {
-        tonic::Status::new(e.code(), e.to_string())
+        l2e_proto::status::status(&e)
     }
 }
 
@@ -152,10 +149,16 @@ impl From<l2e_proto::Error> for Error {
                 Error::InvalidArgument { field, reason }
             }
             P::UnknownScenario { .. } => Error::invalid("scenario", e.to_string()),
-            P::Security { .. } | P::Metrics { .. } => Error::Config {
-                reason: e.to_string(),
-            },
             _ => Error::invalid("message", e.to_string()),
+        }
+    }
+}
+
+impl From<l2e_runtime::Error> for Error {
+    /// A security option or the metrics endpoint that cannot be used.
+    fn from(e: l2e_runtime::Error) -> Self {
+        Error::Config {
+            reason: e.to_string(),
         }
     }
 }

@@ -23,7 +23,7 @@ pub const DEFAULT_MAX_SAMPLE_BUFFER_BYTES: usize = 64 << 20;
 /// Default most actors listed in an unfiltered Status.
 pub const DEFAULT_STATUS_MAX_ACTORS: usize = 64;
 /// Default longest time a connection may send nothing (not even the answer to a keep-alive ping).
-pub const DEFAULT_CONNECTION_IDLE: Duration = l2e_proto::serve::CONNECTION_IDLE;
+pub const DEFAULT_CONNECTION_IDLE: Duration = l2e_runtime::serve::CONNECTION_IDLE;
 /// Default longest wait for the next message of an insert stream.
 pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(120);
 /// Batches a sample stream prepares ahead of the client at most.
@@ -172,6 +172,7 @@ pub fn batch_bytes(rows: usize, row_width: usize, action_dim: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use l2e_proto::status::ServiceError as _;
 
     #[test]
     fn arrival_checks_name_the_field_and_the_limit() {

@@ -3,9 +3,9 @@
 use crate::error::{Error, Result};
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
-use l2e_proto::security::{AuthChannel, ClientSecurity};
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
+use l2e_runtime::client::{AuthChannel, ClientSecurity};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -24,14 +24,11 @@ pub struct LoadReport {
     pub episodes_per_s: f64,
 }
 
-pub use l2e_proto::serve::endpoint_url;
+pub use l2e_runtime::serve::endpoint_url;
 
 /// Connects a Replay client to `endpoint` (`host:port` or a URL).
 pub async fn connect(endpoint: &str) -> Result<ReplayClient<Channel>> {
-    let channel = tonic::transport::Endpoint::from_shared(endpoint_url(endpoint))
-        .map_err(|e| Error::invalid("endpoint", e.to_string()))?
-        .connect()
-        .await?;
+    let channel = l2e_runtime::client::connect(endpoint, &ClientSecurity::plain()).await?;
     Ok(ReplayClient::new(channel)
         .max_decoding_message_size(crate::MAX_MESSAGE_BYTES)
         .max_encoding_message_size(crate::MAX_MESSAGE_BYTES))
@@ -42,7 +39,7 @@ pub async fn connect_with(
     endpoint: &str,
     security: &ClientSecurity,
 ) -> Result<ReplayClient<AuthChannel>> {
-    let channel = l2e_proto::security::connect_authed(endpoint, security).await?;
+    let channel = l2e_runtime::client::connect_authed(endpoint, security).await?;
     Ok(ReplayClient::new(channel)
         .max_decoding_message_size(crate::MAX_MESSAGE_BYTES)
         .max_encoding_message_size(crate::MAX_MESSAGE_BYTES))

@@ -3,8 +3,8 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use l2e_core::config::{ConfigSource, RunConfig};
-use l2e_core::telemetry::LogFormat;
 use l2e_replay::{ShardConfig, limits};
+use l2e_runtime::telemetry::LogFormat;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -39,9 +39,9 @@ struct Args {
     #[arg(long, value_name = "ADDR")]
     metrics_listen: Option<String>,
     #[command(flatten)]
-    security: l2e_proto::security::SecurityArgs,
+    security: l2e_runtime::security::SecurityArgs,
     #[command(flatten)]
-    tensorboard: l2e_proto::tensorboard::TensorboardArgs,
+    tensorboard: l2e_runtime::tensorboard::TensorboardArgs,
     #[command(flatten)]
     limits: LimitArgs,
 }
@@ -106,7 +106,7 @@ fn load_config(args: &Args) -> Result<RunConfig> {
 #[tokio::main]
 async fn main() -> Result<()> {
     let args = Args::parse();
-    l2e_core::telemetry::init(args.log_format);
+    l2e_runtime::telemetry::init(args.log_format);
     let run = load_config(&args)?;
     let mut config = ShardConfig::new(run, args.shard);
     config.workers = args.workers;
@@ -123,7 +123,7 @@ async fn main() -> Result<()> {
         .with_context(|| format!("binding {}", args.listen))?;
     let addr = listener.local_addr()?;
     if let Some(m) = &args.metrics_listen {
-        l2e_proto::metrics::serve(m, l2e_proto::v1::Role::Replay, addr, &config.security).await?;
+        l2e_runtime::metrics::serve(m, l2e_proto::v1::Role::Replay, addr, &config.security).await?;
     }
     args.tensorboard
         .start(l2e_proto::v1::Role::Replay, addr, &config.security)?;
@@ -132,6 +132,6 @@ async fn main() -> Result<()> {
     writeln!(stdout, "listening on {addr}")?;
     stdout.flush()?;
     drop(stdout);
-    l2e_replay::run(config, listener, l2e_core::shutdown::signal()).await?;
+    l2e_replay::run(config, listener, l2e_runtime::shutdown::signal()).await?;
     Ok(())
 }

@@ -15,7 +15,7 @@ use tokio::net::TcpListener;
 use tonic::server::NamedService;
 use tracing::{info, warn};
 
-pub use l2e_proto::serve::MAX_MESSAGE_BYTES;
+pub use l2e_runtime::serve::MAX_MESSAGE_BYTES;
 
 /// The fully-qualified name of the replay service (`l2e.v1.Replay`).
 pub const SERVICE_NAME: &str = <ReplayServer<ReplayService> as NamedService>::NAME;
@@ -91,7 +91,7 @@ pub async fn serve_tables(
     let interval = Duration::from_millis(shard.config().run.replay().fsync_interval_ms.max(1));
     let service = ReplayService::with_tables(tables.clone(), workers);
     let (reporter, health, reflection, reflection_v1alpha) =
-        l2e_proto::serve::health_and_reflection(SERVICE_NAME).await?;
+        l2e_runtime::serve::health_and_reflection(SERVICE_NAME).await?;
     let durable = shard.is_durable();
     let syncer = (durable && fsync == Fsync::Interval)
         .then(|| every(&tables, interval, "fsync of the log", Shard::sync));
@@ -104,7 +104,7 @@ pub async fn serve_tables(
     let shutdown = async move {
         shutdown.await;
         info!("shutting down");
-        l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
+        l2e_runtime::serve::set_not_serving(&reporter, SERVICE_NAME).await;
     };
     let (shard_id, strategy) = (shard.config().shard_id, shard.strategy().to_string());
     let security = &shard.config().security;
@@ -119,7 +119,8 @@ pub async fn serve_tables(
         "replay shard serving"
     );
     let idle = shard.config().limits.connection_idle;
-    let mut builder = l2e_proto::serve::keepalive(shard.config().security.server_builder()?, idle);
+    let mut builder =
+        l2e_runtime::serve::keepalive(shard.config().security.server_builder()?, idle);
     let served = builder
         .add_service(health)
         .add_service(reflection)
@@ -129,7 +130,7 @@ pub async fn serve_tables(
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
         )
-        .serve_with_incoming_shutdown(l2e_proto::serve::incoming_idle(listener, idle), shutdown)
+        .serve_with_incoming_shutdown(l2e_runtime::serve::incoming_idle(listener, idle), shutdown)
         .await;
     for task in [syncer, snapshotter].into_iter().flatten() {
         task.abort();

@@ -227,7 +227,10 @@ async fn sample_stream(
         (rng, buf, result) = match job.await {
             Ok(v) => v,
             Err(e) => {
-                place.send(Err(Status::internal(format!("sampler failed: {e}"))));
+                place.send(Err(Error::WorkerPool {
+                    reason: format!("sampler failed: {e}"),
+                }
+                .into()));
                 break;
             }
         };
@@ -307,7 +310,10 @@ impl Replay for ReplayService {
         tokio::spawn(async move {
             while let Some(rx) = job_rx.recv().await {
                 let ack = rx.await.unwrap_or_else(|_| {
-                    Err(Status::internal("relabelling worker dropped the episode"))
+                    Err(Error::WorkerPool {
+                        reason: "relabelling worker dropped the episode".into(),
+                    }
+                    .into())
                 });
                 let failed = ack.is_err();
                 if ack_tx.send(ack).await.is_err() || failed {
@@ -372,7 +378,7 @@ impl Replay for ReplayService {
             .check_id("StatusRequest.actor_id", &actor)?;
         let status = tokio::task::spawn_blocking(move || tables.status(uptime, &actor))
             .await
-            .map_err(|e| Status::internal(e.to_string()))?;
+            .map_err(|e| Error::internal(e.to_string()))?;
         Ok(Response::new(status))
     }
 }

@@ -5,8 +5,8 @@ use crate::rate::RateLimiter;
 use crate::store::Store;
 use l2e_core::config::RunConfig;
 use l2e_core::relabel::Strategy;
-use l2e_proto::latency::Latency;
 use l2e_proto::v1 as pb;
+use l2e_runtime::latency::Latency;
 use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
@@ -289,7 +289,7 @@ impl Stats {
             labels,
             instance: format!("replay-{}", self.shard_id),
             latency_histograms: HashMap::from([(
-                l2e_proto::latency::RELABEL.to_owned(),
+                l2e_runtime::latency::RELABEL.to_owned(),
                 self.relabel_latency.snapshot(),
             )]),
             detail: Some(pb::status::Detail::Replay(replay)),

@@ -84,7 +84,7 @@ impl Tables {
         let mut details = Vec::with_capacity(each.len());
         for (g, s) in each.iter_mut().enumerate() {
             for (k, h) in &s.latency_histograms {
-                l2e_proto::latency::merge(histograms.entry(k.clone()).or_default(), h);
+                l2e_runtime::latency::merge(histograms.entry(k.clone()).or_default(), h);
             }
             for (k, v) in &s.counters {
                 *counters.entry(k.clone()).or_default() += v;

@@ -19,7 +19,7 @@ pub const DEFAULT_EVAL_POLL: Duration = Duration::from_millis(500);
 /// Where the policy weights come from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum WeightsSource {
-    /// The learner's iceoryx2 service on this host (`l2e_core::weights_bus`), named after `run.name`.
+    /// The learner's iceoryx2 service on this host (`l2e_runtime::weights_bus`), named after `run.name`.
     Shm,
     /// The learner's `SubscribeWeights` stream at this endpoint (other hosts).
     Grpc(String),
@@ -107,7 +107,7 @@ pub struct ActorConfig {
     pub parallel_envs: bool,
     /// TLS and token of the Agent status server, and (its client side) of
     /// the calls to the planner, the shards and the learner.
-    pub security: l2e_proto::security::ServerSecurity,
+    pub security: l2e_runtime::security::ServerSecurity,
 }
 
 impl ActorConfig {
@@ -133,7 +133,7 @@ impl ActorConfig {
             drain_timeout: DEFAULT_DRAIN_TIMEOUT,
             eval_poll: DEFAULT_EVAL_POLL,
             parallel_envs: false,
-            security: l2e_proto::security::ServerSecurity::plain(),
+            security: l2e_runtime::security::ServerSecurity::plain(),
         }
     }
 

@@ -121,7 +121,7 @@ impl Actor {
         };
         let agent = AgentService::new(counters.clone(), identity);
         let (reporter, health, reflection, reflection_v1alpha) =
-            l2e_proto::serve::health_and_reflection(SERVICE_NAME)
+            l2e_runtime::serve::health_and_reflection(SERVICE_NAME)
                 .await
                 .map_err(|e| Error::internal(format!("reflection: {e}")))?;
         let (server_stop_tx, server_stop_rx) = tokio::sync::oneshot::channel::<()>();
@@ -134,9 +134,9 @@ impl Actor {
                 .add_service(reflection)
                 .add_service(reflection_v1alpha)
                 .add_service(AgentServer::new(agent))
-                .serve_with_incoming_shutdown(l2e_proto::serve::incoming(listener), async move {
+                .serve_with_incoming_shutdown(l2e_runtime::serve::incoming(listener), async move {
                     let _ = server_stop_rx.await;
-                    l2e_proto::serve::set_not_serving(&reporter, SERVICE_NAME).await;
+                    l2e_runtime::serve::set_not_serving(&reporter, SERVICE_NAME).await;
                 }),
         );
         info!(
@@ -150,7 +150,7 @@ impl Actor {
         );
 
         // Retries of this actor's clients wait apart from other actors'.
-        let jitter_seed = l2e_proto::backoff::seed_of(config.seed(), &config.instance());
+        let jitter_seed = l2e_runtime::client::backoff::seed_of(config.seed(), &config.instance());
         // Episode streaming (training actors only).
         let spool = (!config.is_evaluator())
             .then(|| Arc::new(Spool::new(config.spool_episodes, counters.clone())));

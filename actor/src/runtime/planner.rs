@@ -7,11 +7,11 @@ use crate::runtime::stop::Stop;
 use l2e_core::Plan;
 use l2e_core::Scenario;
 use l2e_core::encoder::PlanEncoder;
-use l2e_proto::backoff::Backoff;
-use l2e_proto::balance::{self, Resolver};
-use l2e_proto::security::ClientSecurity;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::planner_client::PlannerClient as Client;
+use l2e_runtime::client::ClientSecurity;
+use l2e_runtime::client::backoff::Backoff;
+use l2e_runtime::client::balance::{self, Resolver};
 use std::time::Duration;
 use tonic::{Code, Status};
 use tracing::warn;
@@ -148,7 +148,7 @@ impl PlannerClient {
         self
     }
 
-    /// The seed of the retry jitter ([`l2e_proto::backoff::seed_of`] of the
+    /// The seed of the retry jitter ([`l2e_runtime::client::backoff::seed_of`] of the
     /// actor's identity), so that actors retry apart.
     pub fn with_jitter_seed(mut self, seed: u64) -> Self {
         self.jitter_seed = seed;

@@ -130,7 +130,7 @@ impl<E: Env> Rollout<E> {
         let ad = scenario.action_dim();
         Ok(Rollout {
             planner: PlannerClient::new(config.planner.clone(), config.rpc_timeout)
-                .with_jitter_seed(l2e_proto::backoff::seed_of(
+                .with_jitter_seed(l2e_runtime::client::backoff::seed_of(
                     config.run.run().seed,
                     &config.instance(),
                 ))

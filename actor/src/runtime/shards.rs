@@ -1,9 +1,9 @@
 //! The evaluator's view of training progress: environment steps as the replay shards count them, from their Status.
 
 use crate::runtime::spool::connect_channel;
-use l2e_proto::security::ClientSecurity;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
+use l2e_runtime::client::ClientSecurity;
 use std::time::Duration;
 use tracing::warn;
 
@@ -116,10 +116,10 @@ pub async fn next_sequence(
     security: &ClientSecurity,
 ) -> crate::error::Result<u64> {
     let mut client = None;
-    let mut wait = l2e_proto::backoff::Backoff::new(
+    let mut wait = l2e_runtime::client::backoff::Backoff::new(
         Duration::from_millis(100),
         Duration::from_secs(2),
-        l2e_proto::backoff::seed_of(0, actor_id),
+        l2e_runtime::client::backoff::seed_of(0, actor_id),
     );
     for attempt in 1u64.. {
         match ask(&mut client, endpoint, timeout, actor_id, security).await {

@@ -17,22 +17,21 @@
 use crate::error::{Error, Result};
 use crate::runtime::status::Counters;
 use crate::runtime::stop::Stop;
-use l2e_proto::backoff::Backoff;
-use l2e_proto::security::ClientSecurity;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
+use l2e_runtime::client::backoff::Backoff;
+use l2e_runtime::client::{self, ClientSecurity};
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering::Relaxed;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{Notify, mpsc};
 use tokio_stream::wrappers::ReceiverStream;
-use tonic::transport::{Channel, Endpoint};
 use tracing::{debug, error, info, warn};
 
 /// Episodes sent on a stream ahead of their acknowledgements (HTTP/2 flow control bounds it too).
 const IN_FLIGHT: usize = 64;
-pub use l2e_proto::serve::MAX_MESSAGE_BYTES;
+pub use l2e_runtime::serve::MAX_MESSAGE_BYTES;
 
 struct Entry {
     sequence: u64,
@@ -291,55 +290,41 @@ impl Spool {
 
 /// The channel type of every client of the actor: the token (when one is
 /// configured) is added to each call.
-pub type Chan = l2e_proto::security::AuthChannel;
+pub type Chan = l2e_runtime::client::AuthChannel;
 
-/// The connection settings of every channel the actor opens: a connect
-/// deadline, TCP_NODELAY and HTTP/2 keepalive.
-fn settings(endpoint: Endpoint, timeout: Duration) -> Endpoint {
-    endpoint
-        .connect_timeout(timeout.min(Duration::from_secs(5)))
-        .tcp_nodelay(true)
-        .http2_keep_alive_interval(Duration::from_secs(5))
-        .keep_alive_timeout(Duration::from_secs(10))
-        .keep_alive_while_idle(true)
-}
-
-/// A channel to `endpoint` with [`settings`] and the TLS and token of `security`.
+/// A channel to `endpoint` with the TLS and token of `security`, connecting
+/// within `timeout` (at most the client's default deadline), TCP_NODELAY and
+/// HTTP/2 keep-alive ([`l2e_runtime::client::Settings`]).
 pub async fn connect_channel(
     endpoint: &str,
     timeout: Duration,
     security: &ClientSecurity,
 ) -> Result<Chan> {
-    let transport = |e: &dyn std::fmt::Display| Error::Transport {
-        endpoint: endpoint.to_owned(),
-        message: e.to_string(),
-    };
-    let channel: Channel = settings(
-        security.endpoint(endpoint).map_err(|e| transport(&e))?,
-        timeout,
-    )
-    .connect()
-    .await
-    .map_err(|e| transport(&e))?;
-    Ok(security.wrap(channel))
+    let settings = client::Settings::connecting_within(timeout);
+    client::connect_authed_with(endpoint, security, &settings)
+        .await
+        .map_err(|e| Error::Transport {
+            endpoint: endpoint.to_owned(),
+            message: e.to_string(),
+        })
 }
 
 /// A channel balanced over every address `endpoint` resolves to (replicas
-/// behind a headless Service; see [`l2e_proto::balance`]), each with
+/// behind a headless Service; see [`l2e_runtime::client::balance`]), each with
 /// [`settings`] and the TLS and token of `security`. Fails only when the
 /// name resolves to nothing; connections are made on first use.
 pub async fn balanced_channel(
     endpoint: &str,
     timeout: Duration,
-    resolver: l2e_proto::balance::Resolver,
+    resolver: l2e_runtime::client::balance::Resolver,
     security: &ClientSecurity,
 ) -> Result<Chan> {
-    let channel = l2e_proto::balance::balanced_channel(
+    let channel = l2e_runtime::client::balance::balanced_channel(
         endpoint,
         security,
         resolver,
-        l2e_proto::balance::REFRESH,
-        move |e| settings(e, timeout),
+        l2e_runtime::client::balance::REFRESH,
+        move |e| client::Settings::connecting_within(timeout).apply(e),
     )
     .await
     .map_err(|e| Error::Transport {

@@ -5,10 +5,10 @@ use crate::policy::Policy;
 use crate::runtime::config::WeightsSource;
 use crate::runtime::spool::{MAX_MESSAGE_BYTES, connect_channel};
 use crate::runtime::stop::Stop;
-use l2e_core::weights_bus::{WeightsSubscriber, agent_service, service_name};
-use l2e_proto::backoff::Backoff;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::learner_client::LearnerClient;
+use l2e_runtime::client::backoff::Backoff;
+use l2e_runtime::weights_bus::{WeightsSubscriber, agent_service, service_name};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tracing::{info, warn};
@@ -101,7 +101,7 @@ pub async fn run_grpc_subscription(
     timeout: Duration,
     stop: Stop,
     jitter_seed: u64,
-    security: l2e_proto::security::ClientSecurity,
+    security: l2e_runtime::client::ClientSecurity,
 ) {
     let mut backoff = Backoff::actor(jitter_seed);
     let mut failures = 0u64;

@@ -122,7 +122,7 @@ fn plan_remote(
     endpoint: &str,
     problems: Vec<pb::PlanProblem>,
 ) -> Result<Vec<serde_json::Value>, PlanFailure> {
-    let url = l2e_proto::serve::endpoint_url(endpoint);
+    let url = l2e_runtime::serve::endpoint_url(endpoint);
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()

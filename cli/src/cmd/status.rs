@@ -1,8 +1,8 @@
 //! `l2e status`: one row per service (role, address, health, version, key counters), as a table or JSON.
 
 use anyhow::Result;
-use l2e_proto::security::{AuthChannel, ClientSecurity};
 use l2e_proto::v1 as pb;
+use l2e_runtime::client::{self, AuthChannel, ClientSecurity};
 use std::time::Duration;
 
 /// Flags of `l2e status`.
@@ -78,12 +78,14 @@ pub(crate) async fn query_with(
     security: &ClientSecurity,
 ) -> serde_json::Value {
     let unreachable = |why: String| serde_json::json!({"role": "unknown", "address": endpoint, "health": "UNREACHABLE", "error": why});
-    let channel = match security.endpoint(endpoint) {
-        Ok(e) => match e.connect_timeout(timeout).timeout(timeout).connect().await {
-            Ok(c) => security.wrap(c),
-            Err(e) => return unreachable(l2e_proto::security::error_chain(&e)),
-        },
-        Err(e) => return unreachable(e.to_string()),
+    let settings = client::Settings {
+        connect_timeout: timeout,
+        call_timeout: Some(timeout),
+        ..client::Settings::default()
+    };
+    let channel = match client::connect_authed_with(endpoint, security, &settings).await {
+        Ok(c) => c,
+        Err(e) => return unreachable(l2e_runtime::security::error_chain(&e)),
     };
     let status = match fetch_status(channel.clone()).await {
         Ok(s) => s,

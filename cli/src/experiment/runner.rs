@@ -470,7 +470,7 @@ impl Jobs {
 fn signal_receiver(rt: &tokio::runtime::Runtime) -> tokio::sync::oneshot::Receiver<()> {
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
     rt.spawn(async move {
-        l2e_core::shutdown::signal().await;
+        l2e_runtime::shutdown::signal().await;
         let _ = tx.send(());
     });
     rx

@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use l2e_core::config::{ConfigSource, RunConfig};
-use l2e_core::telemetry::{self, LogFormat};
 use l2e_learner::supervised::{
     IdmData, IdmSettings, VaeSettings, train_idm, train_vae, training_plans,
 };
+use l2e_runtime::telemetry::{self, LogFormat};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

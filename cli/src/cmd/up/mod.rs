@@ -425,7 +425,7 @@ pub fn run(args: &UpArgs) -> Result<()> {
     let mut rate_window: std::collections::VecDeque<(Instant, u64)> = Default::default();
     let (sig_tx, mut sig_rx) = tokio::sync::oneshot::channel::<()>();
     rt.spawn(async move {
-        l2e_core::shutdown::signal().await;
+        l2e_runtime::shutdown::signal().await;
         let _ = sig_tx.send(());
     });
     let mut reached = false;

@@ -1,5 +1,5 @@
 //! When `l2e up` starts a crashed service again: after a backoff with jitter
-//! (the one backoff of `l2e_proto::backoff`), counting the failures in a row
+//! (the one backoff of `l2e_runtime::client::backoff`), counting the failures in a row
 //! (a service that ran [`HEALTHY_AFTER`] starts counting afresh), and giving
 //! up after [`MAX_FAILURES`] so that a service that cannot start is named
 //! instead of being restarted once a second forever.
@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use l2e_proto::backoff::{Backoff, seed_of};
+use l2e_runtime::client::backoff::{Backoff, seed_of};
 
 /// Failures in a row after which the service is given up on.
 pub const MAX_FAILURES: u32 = 5;

@@ -1,6 +1,6 @@
 //! Batches: seeds per environment, flat buffers, determinism sequential and parallel.
 
-mod common;
+use crate::common;
 
 use l2e_actor::env::seed::env_seed;
 use l2e_actor::{Env, EnvBatch, MazeEnv, PushEnv};

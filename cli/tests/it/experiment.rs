@@ -1,6 +1,6 @@
 //! `l2e experiment` end to end: a tiny manifest (a learning arm and plan execution, 2 seeds each, two clusters at once) through `run`, interrupted by a signal and resumed, then `report`'s table, summary and figure checked against the runs' own curves and results.
 
-mod common;
+use crate::common;
 
 use common::{bin_dir, l2e, repo};
 use std::path::Path;

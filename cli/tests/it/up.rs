@@ -1,6 +1,6 @@
 //! `l2e up` end to end: the maze smoke run on loopback stops by itself at `--max-env-steps` with exit 0 and leaves a learning curve and its plot; `l2e status --run-dir` answers for every role while it runs; `--resume` continues the run.
 
-mod common;
+use crate::common;
 
 use common::{bin_dir, l2e, py_tools, repo};
 use std::path::Path;

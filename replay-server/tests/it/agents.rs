@@ -1,6 +1,6 @@
 //! A shard of a run of several agents (the real `l2e-replay` binary, `run.agents = 2`): each agent's episodes land in its own table and are sampled only from it, Status reports every table and the sums, a bad agent is refused naming the field with nothing stored, and every table is restored after a restart.
 
-mod common;
+use crate::common;
 
 use common::{Inserter, Server, check_batch, episodes};
 use l2e_core::config::RunConfig;

@@ -1,4 +1,4 @@
-//! Transport security of the l2e services: TLS (rustls with ring) and a shared bearer token checked on every RPC but gRPC health, and the client side (channels with TLS, an interceptor that adds the token).
+//! Transport security of the l2e services: TLS (rustls with ring) and a shared bearer token checked on every RPC but gRPC health; the token and PEM files that clients use too ([`crate::client`] is the client side).
 //!
 //! Servers build their `tonic` server with [`ServerSecurity::server_builder`]:
 //! TLS when a certificate and key are configured and, always, the
@@ -8,10 +8,9 @@
 //! and the method). `grpc.health.v1.Health` stays open so that orchestrators'
 //! probes work without the token.
 //!
-//! Clients describe what they need with [`ClientSecurity`] (token, CA bundle,
-//! TLS server name) and connect with [`connect`] (a plain [`Channel`]; add
-//! [`ClientSecurity::interceptor`] to the client) or [`connect_authed`] (an
-//! [`AuthChannel`] that adds the token to every call).
+//! Clients describe what they need with [`crate::client::ClientSecurity`]
+//! (token, CA bundle, TLS server name) and connect with
+//! [`crate::client::connect`].
 //!
 //! The default everywhere is plain: no TLS, no token, as `l2e up` runs on
 //! loopback.
@@ -23,17 +22,12 @@ use std::path::{Path, PathBuf};
 use std::pin::Pin;
 use std::sync::Arc;
 use std::task::{Context, Poll};
-use std::time::Duration;
 
-use tonic::metadata::AsciiMetadataValue;
-use tonic::service::Interceptor;
-use tonic::service::interceptor::InterceptedService;
 use tonic::transport::server::{TcpConnectInfo, TlsConnectInfo};
-use tonic::transport::{
-    Certificate, Channel, ClientTlsConfig, Endpoint, Identity, Server, ServerTlsConfig,
-};
+use tonic::transport::{Identity, Server, ServerTlsConfig};
 use tracing::warn;
 
+use crate::client::ClientSecurity;
 use crate::error::{Error, Result};
 
 /// The environment variable holding the shared token when no token file is given.
@@ -45,9 +39,6 @@ pub const AUTHORIZATION: &str = "authorization";
 /// Paths the token check lets through without a token: gRPC health, for
 /// orchestrators' readiness and liveness probes.
 pub const OPEN_PATH_PREFIXES: &[&str] = &["/grpc.health.v1.Health/"];
-
-/// How long [`connect`] waits for the TCP (and TLS) connection.
-pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// A shared token: visible ASCII without spaces. Its `Debug` does not show it.
 #[derive(Clone, PartialEq, Eq)]
@@ -130,7 +121,10 @@ impl Pem {
         }
     }
 
-    fn certificates(&self, flag: &str) -> Result<Vec<rustls_pki_types::CertificateDer<'static>>> {
+    pub(crate) fn certificates(
+        &self,
+        flag: &str,
+    ) -> Result<Vec<rustls_pki_types::CertificateDer<'static>>> {
         use rustls_pki_types::pem::PemObject as _;
         let source = format!("{flag} {}", self.path.display());
         let certs = rustls_pki_types::CertificateDer::pem_slice_iter(&self.pem)
@@ -305,7 +299,10 @@ impl ServerSecurity {
 }
 
 /// The token from the file, or else from the environment value (empty is unset).
-fn load_token(token_file: Option<&Path>, env_token: Option<&str>) -> Result<Option<Token>> {
+pub(crate) fn load_token(
+    token_file: Option<&Path>,
+    env_token: Option<&str>,
+) -> Result<Option<Token>> {
     match (token_file, env_token) {
         (Some(path), _) => Token::from_file(path).map(Some),
         (None, Some(text)) if !text.trim().is_empty() => Token::new(text, TOKEN_ENV).map(Some),
@@ -337,187 +334,6 @@ pub fn error_chain(e: &dyn std::error::Error) -> String {
         source = s.source();
     }
     out
-}
-
-/// What a client needs to reach a secured l2e service.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct ClientSecurity {
-    /// Sent as `authorization: Bearer <token>` on every call.
-    pub token: Option<Token>,
-    /// TLS on, trusting this PEM CA bundle (or self-signed certificate).
-    pub ca: Option<Pem>,
-    /// The name the server's certificate must be valid for; default: the
-    /// endpoint's host.
-    pub domain: Option<String>,
-}
-
-impl ClientSecurity {
-    /// No TLS, no token.
-    pub fn plain() -> Self {
-        ClientSecurity::default()
-    }
-
-    /// Reads the client options: the token from `--token-file` or else the
-    /// [`TOKEN_ENV`] environment variable, the CA bundle of `--tls-ca` (TLS
-    /// on), and the TLS server name.
-    pub fn load(
-        token_file: Option<&Path>,
-        tls_ca: Option<&Path>,
-        domain: Option<String>,
-    ) -> Result<Self> {
-        let env = std::env::var(TOKEN_ENV).ok();
-        ClientSecurity::load_with_env(token_file, tls_ca, domain, env.as_deref())
-    }
-
-    /// [`ClientSecurity::load`] with the environment's token given.
-    pub fn load_with_env(
-        token_file: Option<&Path>,
-        tls_ca: Option<&Path>,
-        domain: Option<String>,
-        env_token: Option<&str>,
-    ) -> Result<Self> {
-        let ca = match tls_ca {
-            Some(path) => {
-                let pem = Pem::read("--tls-ca", path)?;
-                pem.certificates("--tls-ca")?;
-                Some(pem)
-            }
-            None => None,
-        };
-        if let Some(d) = &domain {
-            rustls_pki_types::ServerName::try_from(d.as_str())
-                .map_err(|e| Error::security("--tls-domain", format!("{d:?}: {e}")))?;
-        }
-        Ok(ClientSecurity {
-            token: load_token(token_file, env_token)?,
-            ca,
-            domain,
-        })
-    }
-
-    /// Whether connections use TLS.
-    pub fn is_tls(&self) -> bool {
-        self.ca.is_some()
-    }
-
-    /// The URL of `endpoint` (`host:port` or a URL): `https://` with TLS
-    /// (an `http://` URL is upgraded), `http://` without.
-    pub fn url(&self, endpoint: &str) -> String {
-        let url = crate::serve::endpoint_url(endpoint);
-        match url.strip_prefix("http://") {
-            Some(rest) if self.is_tls() => format!("https://{rest}"),
-            _ => url,
-        }
-    }
-
-    /// An endpoint for `endpoint` with TLS configured (when on); set
-    /// timeouts on it and connect. An `https://` URL without a CA bundle
-    /// fails when connecting.
-    pub fn endpoint(&self, endpoint: &str) -> Result<Endpoint, tonic::transport::Error> {
-        let mut e = Endpoint::from_shared(self.url(endpoint))?;
-        if let Some(ca) = &self.ca {
-            let mut tls = ClientTlsConfig::new().ca_certificate(Certificate::from_pem(&*ca.pem));
-            if let Some(domain) = &self.domain {
-                tls = tls.domain_name(domain.clone());
-            }
-            e = e.tls_config(tls)?;
-        }
-        Ok(e)
-    }
-
-    /// [`ClientSecurity::endpoint`] for one address `addr` of `endpoint`
-    /// (whose host is `host`): the connection goes to `addr`, while TLS checks
-    /// the certificate against the name (`--tls-domain` when given, else
-    /// `host`) and requests carry the name as their authority.
-    pub fn endpoint_at(
-        &self,
-        endpoint: &str,
-        host: &str,
-        addr: SocketAddr,
-    ) -> Result<Endpoint, tonic::transport::Error> {
-        let named = Endpoint::from_shared(self.url(endpoint))?;
-        let origin = named.uri().clone();
-        let scheme = origin.scheme_str().unwrap_or("http");
-        let mut e = Endpoint::from_shared(format!("{scheme}://{addr}"))?.origin(origin.clone());
-        if let Some(ca) = &self.ca {
-            let domain = self.domain.clone().unwrap_or_else(|| host.to_owned());
-            let tls = ClientTlsConfig::new()
-                .ca_certificate(Certificate::from_pem(&*ca.pem))
-                .domain_name(domain);
-            e = e.tls_config(tls)?;
-        }
-        Ok(e)
-    }
-
-    /// The interceptor that adds the token to every call (nothing without one).
-    pub fn interceptor(&self) -> TokenInterceptor {
-        TokenInterceptor {
-            header: self.token.as_ref().map(|t| {
-                format!("Bearer {}", t.expose())
-                    .parse()
-                    .expect("a token is visible ASCII")
-            }),
-        }
-    }
-
-    /// `channel` with the token added to every call.
-    pub fn wrap(&self, channel: Channel) -> AuthChannel {
-        InterceptedService::new(channel, self.interceptor())
-    }
-}
-
-/// Connects to `endpoint` (`host:port` or a URL) with TLS when `security`
-/// has a CA bundle, TCP_NODELAY and a 5 s connect timeout. Add
-/// [`ClientSecurity::interceptor`] to the client built on it (for example
-/// `ReplayClient::with_interceptor(channel, security.interceptor())`), or use
-/// [`connect_authed`].
-pub async fn connect(
-    endpoint: &str,
-    security: &ClientSecurity,
-) -> Result<Channel, tonic::transport::Error> {
-    security
-        .endpoint(endpoint)?
-        .tcp_nodelay(true)
-        .connect_timeout(CONNECT_TIMEOUT)
-        .connect()
-        .await
-}
-
-/// [`connect`], with the token added to every call of the channel.
-pub async fn connect_authed(
-    endpoint: &str,
-    security: &ClientSecurity,
-) -> Result<AuthChannel, tonic::transport::Error> {
-    Ok(security.wrap(connect(endpoint, security).await?))
-}
-
-/// A channel that adds the token to every call.
-pub type AuthChannel = InterceptedService<Channel, TokenInterceptor>;
-
-/// Adds `authorization: Bearer <token>` to every request (nothing without a token).
-#[derive(Clone, Default)]
-pub struct TokenInterceptor {
-    header: Option<AsciiMetadataValue>,
-}
-
-impl fmt::Debug for TokenInterceptor {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("TokenInterceptor")
-            .field("token", &self.header.as_ref().map(|_| "<redacted>"))
-            .finish()
-    }
-}
-
-impl Interceptor for TokenInterceptor {
-    fn call(
-        &mut self,
-        mut request: tonic::Request<()>,
-    ) -> Result<tonic::Request<()>, tonic::Status> {
-        if let Some(h) = &self.header {
-            request.metadata_mut().insert(AUTHORIZATION, h.clone());
-        }
-        Ok(request)
-    }
 }
 
 /// The server-side token check as a tower layer (see [`ServerSecurity::layer`]).
@@ -674,19 +490,6 @@ mod tests {
         let missing = dir.path().join("nope");
         let e = load_token(Some(&missing), None).unwrap_err().to_string();
         assert!(e.contains("--token-file") && e.contains("nope"), "{e}");
-    }
-
-    #[test]
-    fn urls_follow_tls() {
-        let plain = ClientSecurity::plain();
-        assert_eq!(plain.url("h:1"), "http://h:1");
-        let tls = ClientSecurity {
-            ca: Some(Pem::from_bytes("ca.pem", b"x".to_vec())),
-            ..ClientSecurity::default()
-        };
-        assert_eq!(tls.url("h:1"), "https://h:1");
-        assert_eq!(tls.url("http://h:1"), "https://h:1");
-        assert_eq!(tls.url("https://h:1"), "https://h:1");
     }
 
     #[test]

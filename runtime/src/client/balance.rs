@@ -17,7 +17,7 @@ use tonic::transport::channel::Change;
 use tonic::transport::{Channel, Endpoint};
 use tracing::{debug, warn};
 
-use crate::security::ClientSecurity;
+use crate::client::ClientSecurity;
 use crate::{Error, Result};
 
 /// How often a balanced channel resolves its name again.

@@ -2,7 +2,7 @@
 
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
-use l2e_proto::security::ServerSecurity;
+use l2e_runtime::security::ServerSecurity;
 use serde_json::Value;
 use std::net::SocketAddr;
 use std::path::Path;

@@ -7,10 +7,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 
-use l2e_proto::security::{self, ClientSecurity, ServerSecurity};
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::agent_client::AgentClient;
 use l2e_proto::v1::agent_server::{Agent, AgentServer};
+use l2e_runtime::client::{self, ClientSecurity};
+use l2e_runtime::security::ServerSecurity;
 use l2e_tests::metric_value as value;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpListener;
@@ -89,7 +90,7 @@ async fn serve(security: &ServerSecurity, steps: Arc<AtomicU64>) -> SocketAddr {
         .add_service(AgentServer::new(FakeAgent { steps }));
     tokio::spawn(async move {
         router
-            .serve_with_incoming(l2e_proto::serve::incoming(listener))
+            .serve_with_incoming(l2e_runtime::serve::incoming(listener))
             .await
             .expect("serve");
     });
@@ -97,7 +98,7 @@ async fn serve(security: &ServerSecurity, steps: Arc<AtomicU64>) -> SocketAddr {
 }
 
 async fn status(addr: SocketAddr, client: &ClientSecurity) -> Result<pb::Status, tonic::Status> {
-    let channel = security::connect(&addr.to_string(), client)
+    let channel = client::connect(&addr.to_string(), client)
         .await
         .map_err(|e| tonic::Status::unavailable(format!("{e:?}")))?;
     let mut c = AgentClient::with_interceptor(channel, client.interceptor());
@@ -108,7 +109,7 @@ async fn status(addr: SocketAddr, client: &ClientSecurity) -> Result<pb::Status,
 
 async fn health(addr: SocketAddr, client: &ClientSecurity) -> Result<i32, tonic::Status> {
     use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
-    let channel = security::connect(&addr.to_string(), client)
+    let channel = client::connect(&addr.to_string(), client)
         .await
         .map_err(|e| tonic::Status::unavailable(format!("{e:?}")))?;
     // deliberately without the token
@@ -120,8 +121,8 @@ async fn health(addr: SocketAddr, client: &ClientSecurity) -> Result<i32, tonic:
     Ok(r.into_inner().status)
 }
 
-fn token(text: &str) -> security::Token {
-    security::Token::new(text, "test").unwrap()
+fn token(text: &str) -> l2e_runtime::security::Token {
+    l2e_runtime::security::Token::new(text, "test").unwrap()
 }
 
 /// A self-signed certificate and key for `names`, written to `dir`.
@@ -186,7 +187,7 @@ async fn a_client_without_the_token_is_refused_and_logged() {
     assert_eq!(s.instance, "actor-7");
     // the authed channel helper too
     let mut c = AgentClient::new(
-        security::connect_authed(&addr.to_string(), &good)
+        client::connect_authed(&addr.to_string(), &good)
             .await
             .unwrap(),
     );
@@ -292,7 +293,7 @@ async fn metrics_follow_the_status_of_a_tls_and_token_server() {
     };
     let steps = Arc::new(AtomicU64::new(100));
     let addr = serve(&server, steps.clone()).await;
-    let metrics = l2e_proto::metrics::serve("127.0.0.1:0", pb::Role::Actor, addr, &server)
+    let metrics = l2e_runtime::metrics::serve("127.0.0.1:0", pb::Role::Actor, addr, &server)
         .await
         .unwrap();
 
@@ -347,7 +348,7 @@ async fn metrics_follow_the_status_of_a_tls_and_token_server() {
 /// certificate names only `replicas.test`, the connections go to 127.0.0.1).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_balanced_channel_follows_the_name_and_checks_tls_against_it() {
-    use l2e_proto::balance::{self, Resolver};
+    use l2e_runtime::client::balance::{self, Resolver};
     let dir = tempfile::tempdir().unwrap();
     let (cert, key) = self_signed(dir.path(), &["replicas.test"]);
     let server = ServerSecurity::load(Some(&cert), Some(&key), None, None, None).unwrap();

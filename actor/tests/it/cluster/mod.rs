@@ -137,7 +137,7 @@ pub fn spawn_replay(config: &Path, shard: u32, dir: &Path, listen: &str) -> Resu
     let mut cmd = Command::new(std::env::current_exe()?);
     cmd.args([
         "--exact",
-        "replay_child",
+        "runtime::replay_child",
         "--ignored",
         "--nocapture",
         "--test-threads=1",
@@ -155,7 +155,7 @@ pub fn replay_child_main() {
     let Ok(config) = std::env::var(ENV_CONFIG) else {
         return;
     };
-    l2e_core::telemetry::init(l2e_core::telemetry::LogFormat::Text);
+    l2e_runtime::telemetry::init(l2e_runtime::telemetry::LogFormat::Text);
     // The parent holds our stdin: when it dies, so do we.
     std::thread::spawn(|| {
         let mut buf = String::new();

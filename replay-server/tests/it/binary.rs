@@ -1,6 +1,6 @@
 //! Integration tests with the real `l2e-replay` binary: concurrent inserters and a sampler, SIGKILL and restart, the rate limiter's ratio.
 
-mod common;
+use crate::common;
 
 use common::{Inserter, Server, check_batch, episodes};
 use l2e_core::config::RunConfig;

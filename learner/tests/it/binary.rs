@@ -5,9 +5,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use l2e_core::config::{ConfigSource, RunConfig};
-use l2e_core::weights_bus::WeightsSubscriber;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::learner_client::LearnerClient;
+use l2e_runtime::weights_bus::WeightsSubscriber;
 use tokio::net::TcpListener;
 
 const SETTINGS: [(&str, &str); 11] = [
@@ -89,7 +89,7 @@ async fn weights_reach_another_process_over_shm_and_grpc_and_sigterm_checkpoints
     let run = run_config(&name);
     let replay = shard(&run).await;
     let dir = tempfile::tempdir().unwrap();
-    let service = l2e_core::weights_bus::service_name(&name);
+    let service = l2e_runtime::weights_bus::service_name(&name);
     // subscribed before the learner exists: the service is opened with the same settings
     let mut sub = WeightsSubscriber::open(&service).expect("open subscriber");
     let learner = start_learner(

@@ -7,9 +7,10 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use l2e_core::config::RunConfig;
-use l2e_proto::security::{ClientSecurity, ServerSecurity, Token};
 use l2e_proto::v1 as pb;
 use l2e_replay::ShardConfig;
+use l2e_runtime::client::ClientSecurity;
+use l2e_runtime::security::{ServerSecurity, Token};
 use l2e_tests::metric_value as value;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
@@ -66,7 +67,7 @@ async fn metrics_of_a_tls_token_shard_move_with_inserts_and_samples() {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     tokio::spawn(l2e_replay::run(config, listener, std::future::pending()));
-    let metrics = l2e_proto::metrics::serve("127.0.0.1:0", pb::Role::Replay, addr, &security)
+    let metrics = l2e_runtime::metrics::serve("127.0.0.1:0", pb::Role::Replay, addr, &security)
         .await
         .unwrap();
 

@@ -37,8 +37,9 @@ use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 use tracing::{debug, info, warn};
 
+use crate::client::{AuthChannel, ClientSecurity};
 use crate::error::{Error, Result};
-use crate::security::{AUTHORIZATION, AuthChannel, ClientSecurity, ServerSecurity, Token};
+use crate::security::{AUTHORIZATION, ServerSecurity, Token};
 use crate::v1 as pb;
 
 /// How long one scrape waits for the Status, and a client for its request head.

@@ -1,6 +1,6 @@
 //! Fault tests on a running `l2e up` cluster: SIGKILL an actor, the replay shard, the learner and the planner in turn while training runs; each is restarted on its address, training goes on (environment steps and updates keep rising), the shard keeps every acknowledged episode (restored from its log), and the learner resumes from its checkpoint.
 
-mod common;
+use crate::common;
 
 use common::{bin_dir, l2e};
 use serde_json::Value;

@@ -1,6 +1,6 @@
 //! The actor runtime across processes: the real `l2e-actor` binary, replay shards in child processes with their logs, a planner in process, real iceoryx2 weights.
 
-mod cluster;
+use crate::cluster;
 
 use anyhow::Result;
 use cluster::*;
@@ -257,7 +257,7 @@ async fn a_subgoal_agent_takes_goal_conditioned_weights_only() -> Result<()> {
     let data = dir.path().join("s0");
     std::fs::create_dir_all(&data)?;
     let mut shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
-    let service = l2e_core::weights_bus::service_name(&name);
+    let service = l2e_runtime::weights_bus::service_name(&name);
     let goal_width = run.scenario().obs_dim() + run.scenario().goal_dim();
     assert_eq!(run.policy_input_dim(), goal_width);
     // a plan-conditioned policy (the L2E input: observation + 20 x 2 plan) does not fit
@@ -266,7 +266,7 @@ async fn a_subgoal_agent_takes_goal_conditioned_weights_only() -> Result<()> {
     let size = weights(plan_width, 1)
         .len()
         .max(weights(goal_width, 1).len());
-    let mut publisher = l2e_core::weights_bus::WeightsPublisher::open(&service, size)?;
+    let mut publisher = l2e_runtime::weights_bus::WeightsPublisher::open(&service, size)?;
     let id = "subgoal-0";
     let mut actor = spawn_actor(
         &[
@@ -328,10 +328,11 @@ async fn new_weights_on_shared_memory_reach_the_actor_and_its_episodes() -> Resu
     let data = dir.path().join("s0");
     std::fs::create_dir_all(&data)?;
     let mut shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
-    let service = l2e_core::weights_bus::service_name(&name);
+    let service = l2e_runtime::weights_bus::service_name(&name);
     let input = run.policy_input_dim();
     let weights = |v: u64| synthetic_export(input, 2, &[32, 16], -3.0, v, v).unwrap();
-    let mut publisher = l2e_core::weights_bus::WeightsPublisher::open(&service, weights(1).len())?;
+    let mut publisher =
+        l2e_runtime::weights_bus::WeightsPublisher::open(&service, weights(1).len())?;
     let id = "shm-0";
     let mut actor = spawn_actor(
         &[
@@ -513,7 +514,7 @@ async fn planner_calls_spread_over_every_replica_the_name_resolves_to() -> Resul
     let (a, stop_a) = start_planner(&run).await?;
     let (b, _stop_b) = start_planner(&run).await?;
     let replicas: Arc<Mutex<Vec<SocketAddr>>> = Arc::new(Mutex::new(vec![a.parse()?, b.parse()?]));
-    let resolver: l2e_proto::balance::Resolver = {
+    let resolver: l2e_runtime::client::balance::Resolver = {
         let replicas = replicas.clone();
         Arc::new(move |_name| {
             let addrs = replicas.lock().unwrap().clone();

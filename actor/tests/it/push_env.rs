@@ -1,6 +1,6 @@
 //! Pushing environment rules: determinism, reset draws, finger limits, the bar, the exact shortcut.
 
-mod common;
+use crate::common;
 
 use common::{chase_action, chase_episode};
 use l2e_actor::{Env, EpisodeStart, PushConfig, PushEnv};

@@ -5,9 +5,10 @@ use std::time::Duration;
 
 use l2e_core::config::{ConfigSource, RunConfig};
 use l2e_learner::server::{LearnerConfig, run};
-use l2e_proto::security::{ClientSecurity, ServerSecurity};
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::learner_client::LearnerClient;
+use l2e_runtime::client::ClientSecurity;
+use l2e_runtime::security::ServerSecurity;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpListener;
 
@@ -116,7 +117,7 @@ async fn a_tls_token_learner_trains_from_a_tls_token_shard_and_exports_metrics()
     tokio::spawn(run(cfg, listener, async {
         let _ = stop_rx.await;
     }));
-    let metrics = l2e_proto::metrics::serve("127.0.0.1:0", pb::Role::Learner, addr, &security)
+    let metrics = l2e_runtime::metrics::serve("127.0.0.1:0", pb::Role::Learner, addr, &security)
         .await
         .unwrap();
 
@@ -153,7 +154,7 @@ async fn a_tls_token_learner_trains_from_a_tls_token_shard_and_exports_metrics()
         token: None,
         ..client.clone()
     };
-    let channel = l2e_proto::security::connect(&format!("localhost:{}", addr.port()), &plain_token)
+    let channel = l2e_runtime::client::connect(&format!("localhost:{}", addr.port()), &plain_token)
         .await
         .unwrap();
     let e = LearnerClient::new(channel.clone())

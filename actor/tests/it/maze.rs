@@ -1,6 +1,6 @@
 //! Maze rules: determinism, reset draws, walls and obstacles block moves, noise and clipping.
 
-mod common;
+use crate::common;
 
 use l2e_actor::{Env, EpisodeStart, MazeConfig, MazeEnv};
 use l2e_core::geometry::{Rect, maze_point_free};

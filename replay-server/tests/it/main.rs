@@ -1,0 +1,8 @@
+//! The integration tests of l2e-replay, one test binary with a module per area (and shared helpers), so that the workspace is linked once per crate.
+
+mod agents;
+mod binary;
+mod bounds;
+mod common;
+mod load;
+mod observability;
