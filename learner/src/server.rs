@@ -2,10 +2,13 @@
 
 use std::future::Future;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use l2e_core::config::RunConfig;
+use l2e_proto::v1 as pb;
 use l2e_proto::v1::learner_server::LearnerServer;
 use tokio::net::TcpListener;
+use tokio::sync::mpsc::Receiver;
 use tonic::server::NamedService;
 use tracing::{error, info};
 
@@ -121,72 +124,21 @@ pub async fn serve(
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<()> {
     config.validate()?;
+    check_agents(&config, sac.agents())?;
     let addr = listener.local_addr().map_err(|e| Error::Io {
         path: "listener".into(),
         source: e,
     })?;
-    let sac_cfg = config.run.sac();
     let start_step = sac.steps();
     let device = format!("{:?}", sac.settings().device).to_lowercase();
-    let shards = config.replay.len() as u64;
-    let agents = sac.agents();
-    if agents != config.run.run().agents {
-        return Err(Error::Invalid {
-            name: "run.agents",
-            reason: format!(
-                "the learner trains {agents} agents, the configuration has {}",
-                config.run.run().agents
-            ),
-        });
-    }
-    let (pipeline, rx) = Pipeline::start(PipelineSettings {
-        shards: config.replay.clone(),
-        agents,
-        batch_size: sac_cfg.batch_size as u32,
-        min_size: sac_cfg.learning_starts.div_ceil(shards),
-        prefetch: config.prefetch,
-        seed: config.run.run().seed,
-        start_step,
-        security: config.security.client(),
-    });
-    let shared = Shared::with_agents(agents);
+    let (pipeline, rx) = Pipeline::start(pipeline_settings(&config, sac.agents(), start_step));
+    let shared = Shared::with_agents(sac.agents());
     let service = LearnerService::new(
         shared.clone(),
         pipeline.feeds.clone(),
-        Identity {
-            instance: config.instance.clone(),
-            config_digest: config.run.digest(),
-            device: device.clone(),
-            batch_size: sac_cfg.batch_size as u32,
-            shards: config.replay.clone(),
-            shm_service: config.shm_service.clone(),
-        },
+        identity(&config, &device),
     );
-    let train_settings = TrainSettings {
-        publish_every: sac_cfg.publish_every,
-        checkpoint_every: sac_cfg.checkpoint_every,
-        checkpoint_dir: config.checkpoint_dir.clone().or(config.resume.clone()),
-        max_steps: config.max_steps,
-        shm_service: config.shm_service.clone(),
-    };
-    let (done_tx, done_rx) = tokio::sync::oneshot::channel();
-    let thread_shared = shared.clone();
-    let compute = std::thread::Builder::new()
-        .name("l2e-learner-sac".into())
-        .spawn(move || {
-            let result = train_loop(sac, rx, train_settings, thread_shared.clone()).map(|_| ());
-            if let Err(e) = &result {
-                error!(error = %e, "training failed");
-            }
-            // a thread that failed before it was ready must not hold the server back
-            thread_shared.ready.send_replace(true);
-            let _ = done_tx.send(());
-            result
-        })
-        .map_err(|e| Error::Io {
-            path: "compute thread".into(),
-            source: e,
-        })?;
+    let (compute, done_rx) = spawn_compute(sac, rx, train_settings(&config), shared.clone())?;
     // serve once the compute thread is ready (a resumed learner's weights
     // are then available at once) or has ended
     let _ = shared.ready.subscribe().wait_for(|r| *r).await;
@@ -194,8 +146,8 @@ pub async fn serve(
         l2e_runtime::serve::health_and_reflection(SERVICE_NAME)
             .await
             .map_err(|e| Error::Grpc(e.to_string()))?;
-    let drain_shared = shared.clone();
-    let stopped = async move {
+    let (joined_tx, joined_rx) = tokio::sync::oneshot::channel();
+    let drain = async move {
         tokio::select! {
             _ = shutdown => info!("shutting down"),
             _ = done_rx => info!("training ended"),
@@ -205,28 +157,22 @@ pub async fn serve(
         drop(pipeline);
         // the compute thread sees the queue end, publishes and checkpoints
         let joined = tokio::task::spawn_blocking(move || compute.join()).await;
-        drain_shared.stopping.send_replace(true);
-        joined
-    };
-    let (joined_tx, joined_rx) = tokio::sync::oneshot::channel();
-    let shutdown = async move {
-        let joined = stopped.await;
+        shared.stopping.send_replace(true);
         let _ = joined_tx.send(joined);
     };
     info!(
         %addr,
         %device,
-        shards,
+        shards = config.replay.len(),
         start_step,
         tls = config.security.tls.is_some(),
         token = config.security.token.is_some(),
         "learner serving"
     );
-    let mut builder = config
+    let served = config
         .security
         .server_builder()
-        .map_err(|e| Error::Grpc(format!("TLS setup: {e}")))?;
-    let served = builder
+        .map_err(|e| Error::Grpc(format!("TLS setup: {e}")))?
         .add_service(health)
         .add_service(reflection)
         .add_service(reflection_v1alpha)
@@ -235,16 +181,113 @@ pub async fn serve(
                 .max_decoding_message_size(MAX_MESSAGE_BYTES)
                 .max_encoding_message_size(MAX_MESSAGE_BYTES),
         )
-        .serve_with_incoming_shutdown(l2e_runtime::serve::incoming(listener), shutdown)
+        .serve_with_incoming_shutdown(l2e_runtime::serve::incoming(listener), drain)
         .await;
-    let trained = match joined_rx.await {
-        Ok(Ok(Ok(result))) => result,
-        Ok(Ok(Err(_))) => Err(Error::Grpc("the compute thread panicked".into())),
-        Ok(Err(e)) => Err(Error::Grpc(format!("joining the compute thread: {e}"))),
-        Err(_) => Err(Error::Grpc("the server stopped before the drain".into())),
-    };
+    let trained = trained(joined_rx.await);
     served.map_err(|e| Error::Grpc(e.to_string()))?;
     trained?;
     info!("learner stopped");
     Ok(())
+}
+
+/// The learner's agents must be the configuration's.
+fn check_agents(config: &LearnerConfig, agents: usize) -> Result<()> {
+    if agents != config.run.run().agents {
+        return Err(Error::Invalid {
+            name: "run.agents",
+            reason: format!(
+                "the learner trains {agents} agents, the configuration has {}",
+                config.run.run().agents
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The input pipeline's settings: every shard, the batch size, each shard's
+/// share of `sac.learning_starts`.
+fn pipeline_settings(config: &LearnerConfig, agents: usize, start_step: u64) -> PipelineSettings {
+    let sac = config.run.sac();
+    PipelineSettings {
+        shards: config.replay.clone(),
+        agents,
+        batch_size: sac.batch_size as u32,
+        min_size: sac.learning_starts.div_ceil(config.replay.len() as u64),
+        prefetch: config.prefetch,
+        seed: config.run.run().seed,
+        start_step,
+        security: config.security.client(),
+    }
+}
+
+/// What Status says of this learner.
+fn identity(config: &LearnerConfig, device: &str) -> Identity {
+    Identity {
+        instance: config.instance.clone(),
+        config_digest: config.run.digest(),
+        device: device.to_owned(),
+        batch_size: config.run.sac().batch_size as u32,
+        shards: config.replay.clone(),
+        shm_service: config.shm_service.clone(),
+    }
+}
+
+/// The training loop's settings: publication, checkpoints, the step limit.
+fn train_settings(config: &LearnerConfig) -> TrainSettings {
+    let sac = config.run.sac();
+    TrainSettings {
+        publish_every: sac.publish_every,
+        checkpoint_every: sac.checkpoint_every,
+        checkpoint_dir: config.checkpoint_dir.clone().or(config.resume.clone()),
+        max_steps: config.max_steps,
+        shm_service: config.shm_service.clone(),
+    }
+}
+
+/// The compute thread running [`train_loop`], and a receiver that hears when it ends.
+type Compute = (
+    std::thread::JoinHandle<Result<()>>,
+    tokio::sync::oneshot::Receiver<()>,
+);
+
+/// Starts the compute thread on the batches of `rx`.
+fn spawn_compute(
+    sac: Sac,
+    rx: Vec<Receiver<pb::SampleBatch>>,
+    settings: TrainSettings,
+    shared: Arc<Shared>,
+) -> Result<Compute> {
+    let (done_tx, done_rx) = tokio::sync::oneshot::channel();
+    let compute = std::thread::Builder::new()
+        .name("l2e-learner-sac".into())
+        .spawn(move || {
+            let result = train_loop(sac, rx, settings, shared.clone()).map(|_| ());
+            if let Err(e) = &result {
+                error!(error = %e, "training failed");
+            }
+            // a thread that failed before it was ready must not hold the server back
+            shared.ready.send_replace(true);
+            let _ = done_tx.send(());
+            result
+        })
+        .map_err(|e| Error::Io {
+            path: "compute thread".into(),
+            source: e,
+        })?;
+    Ok((compute, done_rx))
+}
+
+/// The training's result from the drain's join of the compute thread.
+fn trained(
+    joined: std::result::Result<
+        std::result::Result<std::thread::Result<Result<()>>, tokio::task::JoinError>,
+        tokio::sync::oneshot::error::RecvError,
+    >,
+) -> Result<()> {
+    match joined {
+        Ok(Ok(Ok(result))) => result,
+        Ok(Ok(Err(_))) => Err(Error::Grpc("the compute thread panicked".into())),
+        Ok(Err(e)) => Err(Error::Grpc(format!("joining the compute thread: {e}"))),
+        Err(_) => Err(Error::Grpc("the server stopped before the drain".into())),
+    }
 }

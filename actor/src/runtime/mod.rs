@@ -101,14 +101,46 @@ impl Actor {
         shutdown: impl Future<Output = ()> + Send,
     ) -> Result<()> {
         let config = self.config.clone();
+        let stop = Stop::new();
+        let server = StatusServer::start(&config, self.counters.clone(), listener).await?;
+        let streams = Streams::start(&config, &self.counters, &stop);
+        let ctx = Ctx {
+            config: config.clone(),
+            encoder: self.encoder.clone(),
+            counters: self.counters.clone(),
+            stop: stop.clone(),
+            handle: tokio::runtime::Handle::current(),
+            spool: streams.spool.clone(),
+            slot: streams.slot.clone(),
+        };
+        let result = roll_out(ctx, &stop, shutdown).await;
+        if let Err(e) = &result {
+            error!(error = %e, "the actor failed");
+        }
+        streams.drain(&config, &self.counters).await;
+        server.stop().await;
+        info!(instance = %config.instance(), "actor stopped");
+        result
+    }
+}
+
+/// The actor's `l2e.v1.Agent` server (with health and reflection), running
+/// until [`StatusServer::stop`].
+struct StatusServer {
+    stop: tokio::sync::oneshot::Sender<()>,
+    task: tokio::task::JoinHandle<std::result::Result<(), tonic::transport::Error>>,
+}
+
+impl StatusServer {
+    /// Serves `counters` as Status on `listener`.
+    async fn start(
+        config: &ActorConfig,
+        counters: Arc<Counters>,
+        listener: TcpListener,
+    ) -> Result<Self> {
         let addr = listener
             .local_addr()
             .map_err(|e| Error::io("status listener", &e))?;
-        let shard = config.shard();
-        let stop = Stop::new();
-        let counters = self.counters.clone();
-
-        // Status server.
         let identity = Identity {
             actor_id: config.actor_id.clone(),
             instance: config.instance(),
@@ -116,42 +148,68 @@ impl Actor {
             envs: config.run.cluster().envs_per_actor as u32,
             config_digest: config.run.digest(),
             scenario: config.run.scenario().name().to_owned(),
-            shard,
+            shard: config.shard(),
             agent: config.agent,
         };
-        let agent = AgentService::new(counters.clone(), identity);
+        let agent = AgentService::new(counters, identity);
         let (reporter, health, reflection, reflection_v1alpha) =
             l2e_runtime::serve::health_and_reflection(SERVICE_NAME)
                 .await
                 .map_err(|e| Error::internal(format!("reflection: {e}")))?;
-        let (server_stop_tx, server_stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let server = tokio::spawn(
-            config
-                .security
-                .server_builder()
-                .map_err(|e| Error::internal(format!("server security: {e}")))?
-                .add_service(health)
-                .add_service(reflection)
-                .add_service(reflection_v1alpha)
-                .add_service(AgentServer::new(agent))
-                .serve_with_incoming_shutdown(l2e_runtime::serve::incoming(listener), async move {
-                    let _ = server_stop_rx.await;
-                    l2e_runtime::serve::set_not_serving(&reporter, SERVICE_NAME).await;
-                }),
-        );
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let router = config
+            .security
+            .server_builder()
+            .map_err(|e| Error::internal(format!("server security: {e}")))?
+            .add_service(health)
+            .add_service(reflection)
+            .add_service(reflection_v1alpha)
+            .add_service(AgentServer::new(agent));
+        let task = tokio::spawn(router.serve_with_incoming_shutdown(
+            l2e_runtime::serve::incoming(listener),
+            async move {
+                let _ = stopped.await;
+                l2e_runtime::serve::set_not_serving(&reporter, SERVICE_NAME).await;
+            },
+        ));
         info!(
             %addr,
             instance = %config.instance(),
-            shard,
+            shard = config.shard(),
             envs = config.run.cluster().envs_per_actor,
             scenario = %config.run.scenario(),
             digest = %config.run.digest(),
             "actor status serving"
         );
+        Ok(StatusServer { stop, task })
+    }
 
+    /// Stops serving (health NOT_SERVING first) and waits for the server.
+    async fn stop(self) {
+        let _ = self.stop.send(());
+        match self.task.await {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => warn!(error = %e, "status server failed"),
+            Err(e) => warn!(error = %e, "status server task failed"),
+        }
+    }
+}
+
+/// The actor's network streams: episodes to its shard through the spool
+/// (training actors only) and weights over gRPC (when they come that way).
+struct Streams {
+    spool: Option<Arc<Spool>>,
+    sender: Option<tokio::task::JoinHandle<()>>,
+    subscription: Option<tokio::task::JoinHandle<()>>,
+    slot: weights::Slot,
+}
+
+impl Streams {
+    /// Starts the spool's sender and the weights subscription.
+    fn start(config: &ActorConfig, counters: &Arc<Counters>, stop: &Stop) -> Self {
+        let shard = config.shard();
         // Retries of this actor's clients wait apart from other actors'.
         let jitter_seed = l2e_runtime::client::backoff::seed_of(config.seed(), &config.instance());
-        // Episode streaming (training actors only).
         let spool = (!config.is_evaluator())
             .then(|| Arc::new(Spool::new(config.spool_episodes, counters.clone())));
         let sender = spool.clone().map(|s| {
@@ -164,8 +222,6 @@ impl Actor {
                 config.security.client(),
             ))
         });
-
-        // Weights over gRPC.
         let slot: weights::Slot = Arc::new(Mutex::new(None));
         let subscription = match &config.weights {
             WeightsSource::Grpc(endpoint) => Some(tokio::spawn(weights::run_grpc_subscription(
@@ -179,43 +235,18 @@ impl Actor {
             ))),
             _ => None,
         };
-
-        // The rollout thread.
-        let ctx = Ctx {
-            config: config.clone(),
-            encoder: self.encoder.clone(),
-            counters: counters.clone(),
-            stop: stop.clone(),
-            handle: tokio::runtime::Handle::current(),
-            spool: spool.clone(),
+        Streams {
+            spool,
+            sender,
+            subscription,
             slot,
-        };
-        let (done_tx, done_rx) = tokio::sync::oneshot::channel();
-        let thread = std::thread::Builder::new()
-            .name(format!("rollout-{}", config.actor_id))
-            .spawn(move || {
-                let r = rollout::run_thread(ctx);
-                let _ = done_tx.send(r);
-            })
-            .map_err(|e| Error::io("rollout thread", &e))?;
-
-        let mut done_rx = done_rx;
-        let result = tokio::select! {
-            r = &mut done_rx => r.unwrap_or_else(|_| Err(Error::internal("the rollout thread panicked"))),
-            () = shutdown => {
-                info!("shutting down: stepping stops");
-                stop.raise();
-                done_rx.await.unwrap_or_else(|_| Err(Error::internal("the rollout thread panicked")))
-            }
-        };
-        stop.raise();
-        let _ = tokio::task::spawn_blocking(move || thread.join()).await;
-        if let Err(e) = &result {
-            error!(error = %e, "the actor failed");
         }
+    }
 
-        // Drain the spool.
-        if let (Some(spool), Some(mut sender)) = (spool, sender) {
+    /// Gives the shard `drain_timeout` to acknowledge the spool, then stops
+    /// the weights subscription.
+    async fn drain(self, config: &ActorConfig, counters: &Counters) {
+        if let (Some(spool), Some(mut sender)) = (self.spool, self.sender) {
             spool.close();
             let depth = spool.depth();
             if depth > 0 {
@@ -239,18 +270,35 @@ impl Actor {
                 }
             }
         }
-        if let Some(s) = subscription {
+        if let Some(s) = self.subscription {
             s.abort();
         }
-        let _ = server_stop_tx.send(());
-        match server.await {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => warn!(error = %e, "status server failed"),
-            Err(e) => warn!(error = %e, "status server task failed"),
-        }
-        info!(instance = %config.instance(), "actor stopped");
-        result
     }
+}
+
+/// Steps the environments on their own thread until it ends (the step limit
+/// or an error) or `shutdown` (then it is stopped at its next step).
+async fn roll_out(ctx: Ctx, stop: &Stop, shutdown: impl Future<Output = ()> + Send) -> Result<()> {
+    let (done_tx, mut done_rx) = tokio::sync::oneshot::channel();
+    let thread = std::thread::Builder::new()
+        .name(format!("rollout-{}", ctx.config.actor_id))
+        .spawn(move || {
+            let r = rollout::run_thread(ctx);
+            let _ = done_tx.send(r);
+        })
+        .map_err(|e| Error::io("rollout thread", &e))?;
+    let panicked = || Err(Error::internal("the rollout thread panicked"));
+    let result = tokio::select! {
+        r = &mut done_rx => r.unwrap_or_else(|_| panicked()),
+        () = shutdown => {
+            info!("shutting down: stepping stops");
+            stop.raise();
+            done_rx.await.unwrap_or_else(|_| panicked())
+        }
+    };
+    stop.raise();
+    let _ = tokio::task::spawn_blocking(move || thread.join()).await;
+    result
 }
 
 /// Runs an actor or evaluator (see [`Actor::run`]).
