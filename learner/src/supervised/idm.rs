@@ -153,28 +153,55 @@ pub fn train_idm(data: &IdmData, settings: &IdmSettings) -> Result<(Idm, IdmRepo
             reason: "layer widths must be >= 1".into(),
         });
     }
-    let (o, a, n) = (data.obs_dim, data.action_dim, data.len());
-    let d = settings.device;
+    let (o, a, d) = (data.obs_dim, data.action_dim, settings.device);
     let mut rng = stream(settings.seed, 1);
-    let (train, held) = split(n, settings.holdout_fraction, &mut rng)?;
-    let inputs: Vec<f32> = data
-        .obs
+    let (train, held) = split(data.len(), settings.holdout_fraction, &mut rng)?;
+    let inputs = idm_inputs(data);
+    let x_all = matrix(&inputs, 2 * o, d);
+    let y_all = matrix(&data.action, a, d);
+    let idm = init_idm(data, &inputs, &train, settings);
+    let epoch_losses = fit_idm(&idm, &x_all, &y_all, &train, settings);
+    let report = IdmReport {
+        train_samples: train.len(),
+        heldout_samples: held.len(),
+        epochs: settings.epochs,
+        epoch_losses,
+        train_mse: idm_mse(&idm, &x_all, &y_all, &train),
+        heldout_mse: idm_mse(&idm, &x_all, &y_all, &held),
+        heldout_mean_baseline_mse: mean_baseline_mse(&idm, &y_all, &held),
+    };
+    info!(
+        train_mse = report.train_mse,
+        heldout_mse = report.heldout_mse,
+        baseline_mse = report.heldout_mean_baseline_mse,
+        "idm trained"
+    );
+    Ok((idm, report))
+}
+
+/// The model's input rows: each state and its change, `[s, s' - s]`.
+fn idm_inputs(data: &IdmData) -> Vec<f32> {
+    let o = data.obs_dim;
+    data.obs
         .chunks_exact(o)
         .zip(data.next_obs.chunks_exact(o))
         .flat_map(|(s, s2)| {
             let delta = s2.iter().zip(s).map(|(b, a)| b - a);
             s.iter().copied().chain(delta).collect::<Vec<_>>()
         })
-        .collect();
-    let (in_mean, in_std) = column_stats(&inputs, 2 * o, &train);
-    let (out_mean, out_std) = column_stats(&data.action, a, &train);
-    let x_all = matrix(&inputs, 2 * o, d);
-    let y_all = matrix(&data.action, a, d);
+        .collect()
+}
+
+/// An untrained model (seeded layers) standardising with the training rows' statistics.
+fn init_idm(data: &IdmData, inputs: &[f32], train: &[i64], settings: &IdmSettings) -> Idm {
+    let (o, a, d) = (data.obs_dim, data.action_dim, settings.device);
+    let (in_mean, in_std) = column_stats(inputs, 2 * o, train);
+    let (out_mean, out_std) = column_stats(&data.action, a, train);
     let mut sizes = vec![2 * o];
     sizes.extend_from_slice(&settings.hidden);
     sizes.push(a);
     let mut init = stream(settings.seed, 2);
-    let idm = Idm {
+    Idm {
         obs_dim: o,
         action_dim: a,
         hidden: settings.hidden.clone(),
@@ -185,8 +212,20 @@ pub fn train_idm(data: &IdmData, settings: &IdmSettings) -> Result<(Idm, IdmRepo
         layers: layers(&mut init, &sizes, d),
         epochs: settings.epochs,
         seed: settings.seed,
-    };
-    let y_norm = (&y_all - &idm.output_mean) / &idm.output_std;
+    }
+}
+
+/// Adam on shuffled minibatches of the training rows, on standardised
+/// actions; each epoch's mean loss.
+fn fit_idm(
+    idm: &Idm,
+    x_all: &Tensor,
+    y_all: &Tensor,
+    train: &[i64],
+    settings: &IdmSettings,
+) -> Vec<f64> {
+    let d = settings.device;
+    let y_norm = (y_all - &idm.output_mean) / &idm.output_std;
     let params: Vec<&Tensor> = idm
         .layers
         .iter()
@@ -197,7 +236,7 @@ pub fn train_idm(data: &IdmData, settings: &IdmSettings) -> Result<(Idm, IdmRepo
     let mut epoch_losses = Vec::with_capacity(settings.epochs);
     for epoch in 0..settings.epochs {
         let (mut sum, mut count) = (0.0, 0usize);
-        for idx in minibatches(&train, settings.batch_size, &mut shuffle) {
+        for idx in minibatches(train, settings.batch_size, &mut shuffle) {
             let idx = idx.to_device(d);
             let x = x_all.index_select(0, &idx);
             let y = y_norm.index_select(0, &idx);
@@ -211,39 +250,29 @@ pub fn train_idm(data: &IdmData, settings: &IdmSettings) -> Result<(Idm, IdmRepo
         info!(epoch, loss, "idm epoch");
         epoch_losses.push(loss);
     }
-    let mse = |rows: &[i64]| -> f64 {
-        if rows.is_empty() {
-            return f64::NAN;
-        }
-        let _guard = tch::no_grad_guard();
-        let idx = Tensor::from_slice(rows).to_device(d);
-        let x = x_all.index_select(0, &idx);
-        let y = y_all.index_select(0, &idx);
-        let pred = idm.raw(&x) * &idm.output_std + &idm.output_mean;
-        scalar(&pred.mse_loss(&y, Reduction::Mean))
-    };
-    let baseline = if held.is_empty() {
-        f64::NAN
-    } else {
-        let _guard = tch::no_grad_guard();
-        let idx = Tensor::from_slice(&held).to_device(d);
-        let y = y_all.index_select(0, &idx);
-        scalar(&(&y - &idm.output_mean).square().mean(Kind::Float))
-    };
-    let report = IdmReport {
-        train_samples: train.len(),
-        heldout_samples: held.len(),
-        epochs: settings.epochs,
-        epoch_losses,
-        train_mse: mse(&train),
-        heldout_mse: mse(&held),
-        heldout_mean_baseline_mse: baseline,
-    };
-    info!(
-        train_mse = report.train_mse,
-        heldout_mse = report.heldout_mse,
-        baseline_mse = report.heldout_mean_baseline_mse,
-        "idm trained"
-    );
-    Ok((idm, report))
+    epoch_losses
+}
+
+/// The model's mean squared error in action units on `rows` (NaN for none).
+fn idm_mse(idm: &Idm, x_all: &Tensor, y_all: &Tensor, rows: &[i64]) -> f64 {
+    if rows.is_empty() {
+        return f64::NAN;
+    }
+    let _guard = tch::no_grad_guard();
+    let idx = Tensor::from_slice(rows).to_device(x_all.device());
+    let x = x_all.index_select(0, &idx);
+    let y = y_all.index_select(0, &idx);
+    let pred = idm.raw(&x) * &idm.output_std + &idm.output_mean;
+    scalar(&pred.mse_loss(&y, Reduction::Mean))
+}
+
+/// The error of always answering the training rows' mean action, on `held` (NaN for none).
+fn mean_baseline_mse(idm: &Idm, y_all: &Tensor, held: &[i64]) -> f64 {
+    if held.is_empty() {
+        return f64::NAN;
+    }
+    let _guard = tch::no_grad_guard();
+    let idx = Tensor::from_slice(held).to_device(y_all.device());
+    let y = y_all.index_select(0, &idx);
+    scalar(&(&y - &idm.output_mean).square().mean(Kind::Float))
 }

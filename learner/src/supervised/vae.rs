@@ -245,87 +245,21 @@ fn flatten(plans: &[Plan]) -> Result<(Scenario, usize, Vec<f32>)> {
 
 /// Trains a plan VAE on `plans` (all of one scenario and length) and reports its losses.
 pub fn train_vae(plans: &[Plan], settings: &VaeSettings) -> Result<(Vae, VaeReport)> {
-    check_common(settings.epochs, settings.batch_size, settings.learning_rate)?;
-    if settings.latent_dim == 0 || settings.hidden.is_empty() || settings.hidden.contains(&0) {
-        return Err(Error::Invalid {
-            name: "hidden",
-            reason: "the latent and every layer need width >= 1".into(),
-        });
-    }
-    if !(settings.beta.is_finite() && settings.beta >= 0.0) {
-        return Err(Error::Invalid {
-            name: "beta",
-            reason: format!("must be >= 0, got {}", settings.beta),
-        });
-    }
+    check_vae_settings(settings)?;
     let (scenario, plan_len, values) = flatten(plans)?;
     let input = plan_len * scenario.state_dim();
     let d = settings.device;
     let mut rng = stream(settings.seed, 11);
     let (train, held) = split(plans.len(), settings.holdout_fraction, &mut rng)?;
     let (mean, std) = column_stats(&values, input, &train);
-    let mut init = stream(settings.seed, 12);
-    let mut enc_sizes = vec![input];
-    enc_sizes.extend_from_slice(&settings.hidden);
-    let last = *settings.hidden.last().expect("checked non-empty");
-    let mut dec_sizes = vec![settings.latent_dim];
-    dec_sizes.extend(settings.hidden.iter().rev());
-    dec_sizes.push(input);
-    let vae = Vae {
-        scenario,
-        plan_len,
-        latent_dim: settings.latent_dim,
-        hidden: settings.hidden.clone(),
-        beta: settings.beta,
-        input_mean: Tensor::from_slice(&mean).to_device(d),
-        input_std: Tensor::from_slice(&std).to_device(d),
-        encoder: layers(&mut init, &enc_sizes, d),
-        mean: linear(&mut init, last, settings.latent_dim, d),
-        logvar: linear(&mut init, last, settings.latent_dim, d),
-        decoder: layers(&mut init, &dec_sizes, d),
-    };
-    let x_all = vae.standardise(&matrix(&values, input, d));
-    let params = vae.params();
-    let mut adam = Adam::new(&params, settings.learning_rate);
-    let mut shuffle = stream(settings.seed, 13);
-    let mut noise = NoiseRng::new(settings.seed ^ 0x7ae5);
-    let mut epoch_losses = Vec::with_capacity(settings.epochs);
-    for epoch in 0..settings.epochs {
-        let (mut sum, mut count) = (0.0, 0usize);
-        for idx in minibatches(&train, settings.batch_size, &mut shuffle) {
-            let rows = idx.size()[0];
-            let x = x_all.index_select(0, &idx.to_device(d));
-            let eps = Tensor::from_slice(&noise.normals(rows as usize * settings.latent_dim))
-                .view([rows, settings.latent_dim as i64])
-                .to_device(d);
-            let (mse, kl) = vae.losses(&x, Some(&eps));
-            let loss = mse + kl * settings.beta;
-            let grads = Tensor::run_backward(&[&loss], &params, false, false);
-            adam.step(&params, &grads);
-            sum += scalar(&loss);
-            count += 1;
-        }
-        let loss = sum / count.max(1) as f64;
-        info!(epoch, loss, "vae epoch");
-        epoch_losses.push(loss);
-    }
+    let vae = init_vae(scenario, plan_len, &mean, &std, settings);
+    let raw_all = matrix(&values, input, d);
+    let x_all = vae.standardise(&raw_all);
+    let epoch_losses = fit_vae(&vae, &x_all, &train, settings);
     let _guard = tch::no_grad_guard();
-    let measure = |rows: &[i64]| -> (f64, f64, f64, f64) {
-        if rows.is_empty() {
-            return (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
-        }
-        let idx = Tensor::from_slice(rows).to_device(d);
-        let x = x_all.index_select(0, &idx);
-        let (mse, kl) = vae.losses(&x, None);
-        let raw = matrix(&values, input, d).index_select(0, &idx);
-        let recon = vae.decode(&vae.encode_std(&x).0);
-        let recon_mse = scalar(&recon.mse_loss(&raw, Reduction::Mean));
-        let variance = scalar(&(&raw - &vae.input_mean).square().mean(Kind::Float));
-        let kl = scalar(&kl);
-        (scalar(&mse) + settings.beta * kl, recon_mse, kl, variance)
-    };
-    let (train_loss, train_recon_mse, _, _) = measure(&train);
-    let (heldout_loss, heldout_recon_mse, heldout_kl, heldout_plan_variance) = measure(&held);
+    let measured = |rows: &[i64]| measure_vae(&vae, &x_all, &raw_all, rows, settings.beta);
+    let (train_loss, train_recon_mse, _, _) = measured(&train);
+    let (heldout_loss, heldout_recon_mse, heldout_kl, heldout_plan_variance) = measured(&held);
     let report = VaeReport {
         train_samples: train.len(),
         heldout_samples: held.len(),
@@ -346,4 +280,108 @@ pub fn train_vae(plans: &[Plan], settings: &VaeSettings) -> Result<(Vae, VaeRepo
         "vae trained"
     );
     Ok((vae, report))
+}
+
+/// The VAE's own settings: a latent and layers of width >= 1, beta >= 0.
+fn check_vae_settings(settings: &VaeSettings) -> Result<()> {
+    check_common(settings.epochs, settings.batch_size, settings.learning_rate)?;
+    if settings.latent_dim == 0 || settings.hidden.is_empty() || settings.hidden.contains(&0) {
+        return Err(Error::Invalid {
+            name: "hidden",
+            reason: "the latent and every layer need width >= 1".into(),
+        });
+    }
+    if !(settings.beta.is_finite() && settings.beta >= 0.0) {
+        return Err(Error::Invalid {
+            name: "beta",
+            reason: format!("must be >= 0, got {}", settings.beta),
+        });
+    }
+    Ok(())
+}
+
+/// An untrained VAE (seeded layers) standardising plans with `mean` and `std`.
+fn init_vae(
+    scenario: Scenario,
+    plan_len: usize,
+    mean: &[f32],
+    std: &[f32],
+    settings: &VaeSettings,
+) -> Vae {
+    let input = plan_len * scenario.state_dim();
+    let d = settings.device;
+    let mut init = stream(settings.seed, 12);
+    let mut enc_sizes = vec![input];
+    enc_sizes.extend_from_slice(&settings.hidden);
+    let last = *settings.hidden.last().expect("checked non-empty");
+    let mut dec_sizes = vec![settings.latent_dim];
+    dec_sizes.extend(settings.hidden.iter().rev());
+    dec_sizes.push(input);
+    Vae {
+        scenario,
+        plan_len,
+        latent_dim: settings.latent_dim,
+        hidden: settings.hidden.clone(),
+        beta: settings.beta,
+        input_mean: Tensor::from_slice(mean).to_device(d),
+        input_std: Tensor::from_slice(std).to_device(d),
+        encoder: layers(&mut init, &enc_sizes, d),
+        mean: linear(&mut init, last, settings.latent_dim, d),
+        logvar: linear(&mut init, last, settings.latent_dim, d),
+        decoder: layers(&mut init, &dec_sizes, d),
+    }
+}
+
+/// Adam on shuffled minibatches of the standardised training plans (the
+/// reparameterisation noise seeded); each epoch's mean loss.
+fn fit_vae(vae: &Vae, x_all: &Tensor, train: &[i64], settings: &VaeSettings) -> Vec<f64> {
+    let d = settings.device;
+    let params = vae.params();
+    let mut adam = Adam::new(&params, settings.learning_rate);
+    let mut shuffle = stream(settings.seed, 13);
+    let mut noise = NoiseRng::new(settings.seed ^ 0x7ae5);
+    let mut epoch_losses = Vec::with_capacity(settings.epochs);
+    for epoch in 0..settings.epochs {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for idx in minibatches(train, settings.batch_size, &mut shuffle) {
+            let rows = idx.size()[0];
+            let x = x_all.index_select(0, &idx.to_device(d));
+            let eps = Tensor::from_slice(&noise.normals(rows as usize * settings.latent_dim))
+                .view([rows, settings.latent_dim as i64])
+                .to_device(d);
+            let (mse, kl) = vae.losses(&x, Some(&eps));
+            let loss = mse + kl * settings.beta;
+            let grads = Tensor::run_backward(&[&loss], &params, false, false);
+            adam.step(&params, &grads);
+            sum += scalar(&loss);
+            count += 1;
+        }
+        let loss = sum / count.max(1) as f64;
+        info!(epoch, loss, "vae epoch");
+        epoch_losses.push(loss);
+    }
+    epoch_losses
+}
+
+/// (loss, reconstruction MSE in plan units, KL, the plans' variance) on
+/// `rows` (NaN for none); call under no_grad.
+fn measure_vae(
+    vae: &Vae,
+    x_all: &Tensor,
+    raw_all: &Tensor,
+    rows: &[i64],
+    beta: f64,
+) -> (f64, f64, f64, f64) {
+    if rows.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN, f64::NAN);
+    }
+    let idx = Tensor::from_slice(rows).to_device(x_all.device());
+    let x = x_all.index_select(0, &idx);
+    let (mse, kl) = vae.losses(&x, None);
+    let raw = raw_all.index_select(0, &idx);
+    let recon = vae.decode(&vae.encode_std(&x).0);
+    let recon_mse = scalar(&recon.mse_loss(&raw, Reduction::Mean));
+    let variance = scalar(&(&raw - &vae.input_mean).square().mean(Kind::Float));
+    let kl = scalar(&kl);
+    (scalar(&mse) + beta * kl, recon_mse, kl, variance)
 }
