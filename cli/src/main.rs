@@ -6,6 +6,7 @@ mod cmd;
 mod experiment;
 mod input;
 mod plot;
+mod supervisor;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

@@ -467,25 +467,8 @@ impl Jobs {
 }
 
 /// Completes on the first ctrl-c or SIGTERM (a second exits at once).
-fn signal_receiver(rt: &tokio::runtime::Runtime) -> tokio::sync::oneshot::Receiver<()> {
-    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-    rt.spawn(async move {
-        l2e_runtime::shutdown::signal().await;
-        let _ = tx.send(());
-    });
-    rx
-}
-
 fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
-    // a worker thread, not a current-thread runtime: the connections of the
-    // status polls close as soon as a poll ends, not at the next poll, so a
-    // draining service's graceful shutdown never waits on one
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()?;
-    let mut signal = signal_receiver(&rt);
-    let tty = std::io::stderr().is_terminal();
+    let (rt, mut signal) = crate::supervisor::runtime()?;
     let mut jobs = Jobs {
         queue: (0..exp.plans.len())
             .filter(|&i| exp.status[i] != RunStatus::Finished)
@@ -504,22 +487,56 @@ fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
         opts.jobs,
         exp.layout.root.display()
     );
+    let interrupted = supervise(exp, opts, &mut jobs, &rt, &mut signal)?;
+    let failed = jobs.failed;
+    if interrupted {
+        jobs.drain(exp)?;
+    }
+    let finished = total_finished(exp);
+    eprintln!(
+        "{}l2e experiment: {finished}/{} runs finished, {failed} failed; {}",
+        if std::io::stderr().is_terminal() {
+            "\n"
+        } else {
+            ""
+        },
+        exp.plans.len(),
+        next_step(exp, opts, finished)
+    );
+    Ok(Outcome {
+        finished,
+        left: exp.plans.len() - finished,
+        failed,
+        interrupted,
+    })
+}
+
+/// Starts runs as slots free up and shows progress until every run has
+/// ended (false) or a signal came (true).
+fn supervise(
+    exp: &mut Experiment,
+    opts: &RunOptions,
+    jobs: &mut Jobs,
+    rt: &tokio::runtime::Runtime,
+    signal: &mut tokio::sync::oneshot::Receiver<()>,
+) -> Result<bool> {
+    let tty = std::io::stderr().is_terminal();
     let started = Instant::now();
     let start_steps = steps_done(exp, &[]);
     let mut last_line = Instant::now() - Duration::from_secs(3600);
     let mut known = std::collections::HashMap::new();
     let every = if tty { 2.0 } else { opts.progress_every_s };
-    let interrupted = loop {
+    loop {
         if signal.try_recv().is_ok() {
             eprintln!(
                 "\nl2e experiment: signal received, draining every run (a second one exits at once)"
             );
-            break true;
+            return Ok(true);
         }
         jobs.fill(exp, opts)?;
         jobs.reap(exp)?;
         if jobs.running.is_empty() && jobs.queue.is_empty() {
-            break false;
+            return Ok(false);
         }
         if last_line.elapsed().as_secs_f64() >= every {
             let lives: Vec<(usize, Live)> = jobs
@@ -539,36 +556,24 @@ fn drive(exp: &mut Experiment, opts: &RunOptions) -> Result<Outcome> {
             last_line = Instant::now();
         }
         std::thread::sleep(Duration::from_millis(500));
-    };
-    let failed = jobs.failed;
-    if interrupted {
-        jobs.drain(exp)?;
     }
-    let finished = total_finished(exp);
-    eprintln!(
-        "{}l2e experiment: {finished}/{} runs finished, {failed} failed; {}",
-        if tty { "\n" } else { "" },
-        exp.plans.len(),
-        if finished == exp.plans.len() {
-            format!(
-                "report with: l2e experiment report {}",
-                exp.layout.root.display()
-            )
-        } else {
-            format!(
-                "resume with: l2e experiment run {} --scale {} --out {}",
-                opts.manifest.display(),
-                opts.scale,
-                exp.layout.root.display()
-            )
-        }
-    );
-    Ok(Outcome {
-        finished,
-        left: exp.plans.len() - finished,
-        failed,
-        interrupted,
-    })
+}
+
+/// What to do next: report a complete experiment, or resume it.
+fn next_step(exp: &Experiment, opts: &RunOptions, finished: usize) -> String {
+    if finished == exp.plans.len() {
+        format!(
+            "report with: l2e experiment report {}",
+            exp.layout.root.display()
+        )
+    } else {
+        format!(
+            "resume with: l2e experiment run {} --scale {} --out {}",
+            opts.manifest.display(),
+            opts.scale,
+            exp.layout.root.display()
+        )
+    }
 }
 
 fn total_finished(exp: &Experiment) -> usize {

@@ -114,7 +114,7 @@ pub fn run(args: &UpArgs) -> Result<()> {
     announce(&cluster);
     // the runtime lives until the drain is over: its signal task makes a
     // second signal during the drain exit at once
-    let (rt, sig_rx) = signal_runtime()?;
+    let (rt, sig_rx) = crate::supervisor::runtime()?;
     let outcome = supervise(&mut cluster, &run, args, &rt, sig_rx)?;
     drain(&mut cluster, outcome.reached);
     let _ = std::fs::remove_file(cluster.dir.services());
@@ -125,25 +125,6 @@ pub fn run(args: &UpArgs) -> Result<()> {
         return Err(e);
     }
     finish(&cluster, &run, outcome.reached, &outcome.progress)
-}
-
-/// The runtime of the status polls, with the signal task on it; the receiver
-/// hears the first signal.
-fn signal_runtime() -> Result<(tokio::runtime::Runtime, tokio::sync::oneshot::Receiver<()>)> {
-    // a worker thread, not a current-thread runtime: the connections of the
-    // status polls close as soon as a poll ends, not at the next poll, so a
-    // draining service's graceful shutdown never waits on one, and the signal
-    // task runs while the supervisor thread drains
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()?;
-    let (sig_tx, sig_rx) = tokio::sync::oneshot::channel::<()>();
-    rt.spawn(async move {
-        l2e_runtime::shutdown::signal().await;
-        let _ = sig_tx.send(());
-    });
-    Ok((rt, sig_rx))
 }
 
 /// Fails naming the first service binary missing in `bins`.
