@@ -289,47 +289,61 @@ impl Manifest {
             return Err(invalid("arm", "at least one arm"));
         }
         for (i, a) in self.arms.iter().enumerate() {
-            if !valid_key(&a.key) {
-                return Err(invalid(
-                    format!("arm[{i}].key"),
-                    "letters, digits, - and _ only, 1 to 40",
-                ));
-            }
-            if self.arms[..i].iter().any(|b| b.key == a.key) {
-                return Err(invalid(format!("arm[{i}].key"), "used twice"));
-            }
-            if let Some(k) = a.set.keys().find(|k| RUNNER_KEYS.contains(&k.as_str())) {
-                return Err(invalid(
-                    format!("arm[{i}].set.{k}"),
-                    "the runner sets it per run",
-                ));
-            }
-            let idm_fields = a.idm_episodes.is_some() || a.idm_epochs.is_some();
-            if idm_fields != (a.kind == ArmKind::Idm) {
-                return Err(invalid(
-                    format!("arm[{i}].idm_episodes"),
-                    "idm_episodes and idm_epochs belong to kind = \"idm\" arms (and they need both)",
-                ));
-            }
-            if a.vae.is_some() && a.kind != ArmKind::Train {
-                return Err(invalid(
-                    format!("arm[{i}].vae"),
-                    "only train arms use a VAE",
-                ));
-            }
-            if a.vae.is_some_and(|v| v.plans < 2 || v.epochs == 0) {
-                return Err(invalid(
-                    format!("arm[{i}].vae"),
-                    "plans >= 2 and epochs >= 1",
-                ));
-            }
-            if a.kind == ArmKind::Idm && (a.idm_episodes == Some(0) || a.idm_epochs == Some(0)) {
-                return Err(invalid(
-                    format!("arm[{i}].idm_episodes"),
-                    "must be at least 1",
-                ));
-            }
+            self.check_arm(i, a)?;
         }
+        self.check_scales()?;
+        self.check_checks()
+    }
+
+    /// Arm `i`: its key (valid, once), no runner key among its overrides, the
+    /// inverse model's and the VAE's fields only where its kind uses them.
+    fn check_arm(&self, i: usize, a: &Arm) -> Result<(), ManifestError> {
+        if !valid_key(&a.key) {
+            return Err(invalid(
+                format!("arm[{i}].key"),
+                "letters, digits, - and _ only, 1 to 40",
+            ));
+        }
+        if self.arms[..i].iter().any(|b| b.key == a.key) {
+            return Err(invalid(format!("arm[{i}].key"), "used twice"));
+        }
+        if let Some(k) = a.set.keys().find(|k| RUNNER_KEYS.contains(&k.as_str())) {
+            return Err(invalid(
+                format!("arm[{i}].set.{k}"),
+                "the runner sets it per run",
+            ));
+        }
+        let idm_fields = a.idm_episodes.is_some() || a.idm_epochs.is_some();
+        if idm_fields != (a.kind == ArmKind::Idm) {
+            return Err(invalid(
+                format!("arm[{i}].idm_episodes"),
+                "idm_episodes and idm_epochs belong to kind = \"idm\" arms (and they need both)",
+            ));
+        }
+        if a.vae.is_some() && a.kind != ArmKind::Train {
+            return Err(invalid(
+                format!("arm[{i}].vae"),
+                "only train arms use a VAE",
+            ));
+        }
+        if a.vae.is_some_and(|v| v.plans < 2 || v.epochs == 0) {
+            return Err(invalid(
+                format!("arm[{i}].vae"),
+                "plans >= 2 and epochs >= 1",
+            ));
+        }
+        if a.kind == ArmKind::Idm && (a.idm_episodes == Some(0) || a.idm_epochs == Some(0)) {
+            return Err(invalid(
+                format!("arm[{i}].idm_episodes"),
+                "must be at least 1",
+            ));
+        }
+
+        Ok(())
+    }
+
+    /// Both scales present, each valid, arms left out only with a reason.
+    fn check_scales(&self) -> Result<(), ManifestError> {
         for required in ["paper", "cpu"] {
             if !self.scale.contains_key(required) {
                 return Err(invalid(format!("scale.{required}"), "missing"));
@@ -352,6 +366,11 @@ impl Manifest {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Every check names arms that exist, at least one of them.
+    fn check_checks(&self) -> Result<(), ManifestError> {
         for (i, c) in self.checks.iter().enumerate() {
             for a in c.arms.iter().chain(std::iter::once(&c.other)) {
                 if self.arm_index(a).is_none() {

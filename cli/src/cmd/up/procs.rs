@@ -67,6 +67,26 @@ pub fn start(spec: &Spec, timeout: Duration) -> Result<Proc> {
         .append(true)
         .open(&spec.log)
         .with_context(|| format!("opening log {}", spec.log.display()))?;
+    let mut cmd = command(spec, &log)?;
+    let mut child = cmd
+        .spawn()
+        .with_context(|| format!("starting {} ({})", spec.instance, spec.bin.display()))?;
+    let stdout = child.stdout.take().context("child stdout")?;
+    let first_line = forward_stdout(stdout, log);
+    let addr = wait_for_address(spec, &mut child, &first_line, timeout)?;
+    Ok(Proc {
+        spec: spec.clone(),
+        addr,
+        child,
+        restarts: 0,
+        policy: super::restart::Restarts::new(&spec.instance, Instant::now()),
+    })
+}
+
+/// The command of `spec`: its binary on its address with its flags, stderr
+/// into `log`, without the `L2E_*` variables (the run's config.toml already
+/// holds them), ended with its parent.
+fn command(spec: &Spec, log: &File) -> Result<Command> {
     let mut cmd = Command::new(&spec.bin);
     cmd.arg("--listen")
         .arg(&spec.listen)
@@ -86,43 +106,53 @@ pub fn start(spec: &Spec, timeout: Duration) -> Result<Proc> {
         }
     }
     supervised(&mut cmd);
-    let mut child = cmd
-        .spawn()
-        .with_context(|| format!("starting {} ({})", spec.instance, spec.bin.display()))?;
-    let stdout = child.stdout.take().context("child stdout")?;
+    Ok(cmd)
+}
+
+/// Copies the child's stdout into its log from a thread of its own; the
+/// receiver gets the first line (the address line).
+fn forward_stdout(
+    stdout: std::process::ChildStdout,
+    mut log: File,
+) -> std::sync::mpsc::Receiver<String> {
     let (tx, rx) = std::sync::mpsc::channel();
-    let mut log_out = log;
     std::thread::spawn(move || {
         let mut reader = BufReader::new(stdout);
         let mut first = String::new();
         let _ = reader.read_line(&mut first);
         let _ = tx.send(first.clone());
-        let _ = log_out.write_all(first.as_bytes());
+        let _ = log.write_all(first.as_bytes());
         for line in reader.lines().map_while(|l| l.ok()) {
-            let _ = writeln!(log_out, "{line}");
+            let _ = writeln!(log, "{line}");
         }
     });
+    rx
+}
+
+/// The address of `listening on ADDR`, the child's first line; the child is
+/// killed (and the error names its log) when it says anything else, exits
+/// or stays silent past `timeout`.
+fn wait_for_address(
+    spec: &Spec,
+    child: &mut Child,
+    first_line: &std::sync::mpsc::Receiver<String>,
+    timeout: Duration,
+) -> Result<String> {
     let deadline = Instant::now() + timeout;
     loop {
-        match rx.recv_timeout(Duration::from_millis(100)) {
+        match first_line.recv_timeout(Duration::from_millis(100)) {
             Ok(line) => {
-                let Some(addr) = line.trim().strip_prefix("listening on ") else {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    bail!(
-                        "{} did not start (first line {:?}); see {}",
-                        spec.instance,
-                        line.trim(),
-                        spec.log.display()
-                    );
-                };
-                return Ok(Proc {
-                    spec: spec.clone(),
-                    addr: addr.to_owned(),
-                    child,
-                    restarts: 0,
-                    policy: super::restart::Restarts::new(&spec.instance, Instant::now()),
-                });
+                if let Some(addr) = line.trim().strip_prefix("listening on ") {
+                    return Ok(addr.to_owned());
+                }
+                let _ = child.kill();
+                let _ = child.wait();
+                bail!(
+                    "{} did not start (first line {:?}); see {}",
+                    spec.instance,
+                    line.trim(),
+                    spec.log.display()
+                );
             }
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
                 if let Some(status) = child.try_wait()? {
