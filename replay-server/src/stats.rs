@@ -210,6 +210,38 @@ impl Stats {
         run: &RunConfig,
         actors: ActorMaps,
     ) -> pb::Status {
+        let replay = self.replay_status(store, pool_len, strategy, actors);
+        let counters = self.counters(&replay, store, pool_len);
+        let labels = HashMap::from([
+            ("scenario".to_owned(), run.scenario().name().to_owned()),
+            ("strategy".to_owned(), strategy.to_string()),
+            ("shard".to_owned(), self.shard_id.to_string()),
+        ]);
+        pb::Status {
+            role: pb::Role::Replay as i32,
+            version: env!("CARGO_PKG_VERSION").to_owned(),
+            uptime_seconds,
+            config_digest: run.digest(),
+            counters,
+            labels,
+            instance: format!("replay-{}", self.shard_id),
+            latency_histograms: HashMap::from([(
+                l2e_runtime::latency::RELABEL.to_owned(),
+                self.relabel_latency.snapshot(),
+            )]),
+            detail: Some(pb::status::Detail::Replay(replay)),
+        }
+    }
+
+    /// The shard's own Status detail: the store, the counters, the rate
+    /// limiter, the recent success rate and the per-actor maps.
+    fn replay_status(
+        &self,
+        store: &Store,
+        pool_len: usize,
+        strategy: Strategy,
+        actors: ActorMaps,
+    ) -> pb::ReplayStatus {
         let recent = self.recent.lock().expect("stats lock");
         let success = if recent.is_empty() {
             0.0
@@ -217,7 +249,7 @@ impl Stats {
             recent.iter().filter(|&&s| s).count() as f64 / recent.len() as f64
         };
         drop(recent);
-        let replay = pb::ReplayStatus {
+        pb::ReplayStatus {
             shard_id: self.shard_id,
             episodes: store.episodes_len() as u64,
             real_transitions: store.real(),
@@ -241,11 +273,21 @@ impl Stats {
             actors_known: actors.known,
             agent: 0,
             tables: Vec::new(),
-        };
+        }
+    }
+
+    /// `Status.counters`: the detail's numbers and the memory, rate-limiter
+    /// and WAL-recovery figures.
+    fn counters(
+        &self,
+        replay: &pb::ReplayStatus,
+        store: &Store,
+        pool_len: usize,
+    ) -> HashMap<String, f64> {
         let mem = store.memory();
         let waits = self.limiter.waits();
         let recovery = *self.recovery.lock().expect("stats lock");
-        let counters: HashMap<String, f64> = [
+        [
             ("episodes", replay.episodes as f64),
             ("transitions", replay.real_transitions as f64),
             ("relabelled", replay.relabelled_transitions as f64),
@@ -274,25 +316,6 @@ impl Stats {
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))
-        .collect();
-        let labels = HashMap::from([
-            ("scenario".to_owned(), run.scenario().name().to_owned()),
-            ("strategy".to_owned(), strategy.to_string()),
-            ("shard".to_owned(), self.shard_id.to_string()),
-        ]);
-        pb::Status {
-            role: pb::Role::Replay as i32,
-            version: env!("CARGO_PKG_VERSION").to_owned(),
-            uptime_seconds,
-            config_digest: run.digest(),
-            counters,
-            labels,
-            instance: format!("replay-{}", self.shard_id),
-            latency_histograms: HashMap::from([(
-                l2e_runtime::latency::RELABEL.to_owned(),
-                self.relabel_latency.snapshot(),
-            )]),
-            detail: Some(pb::status::Detail::Replay(replay)),
-        }
+        .collect()
     }
 }
