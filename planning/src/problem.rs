@@ -50,85 +50,99 @@ fn scenario_of(p: &pb::PlanProblem) -> Result<Scenario> {
         .map_err(|e| Error::invalid("scenario", e.to_string()))
 }
 
+/// The plan length asked for: 0 for the scenario's default, else 2 up to the maximum.
+fn plan_len(p: &pb::PlanProblem, scenario: Scenario, config: &PlanDefaults<'_>) -> Result<usize> {
+    match p.length as usize {
+        0 => Ok(config.default_len(scenario)),
+        1 => Err(Error::invalid(
+            "length",
+            "must be >= 2 (0 asks for the default), got 1",
+        )),
+        l if l > config.max_plan_len => Err(Error::invalid(
+            "length",
+            format!("{l} exceeds the maximum of {}", config.max_plan_len),
+        )),
+        l => Ok(l),
+    }
+}
+
+/// A pushing problem with its keyframes (0 for the scenario's default).
+fn push_job(
+    p: &pb::PlanProblem,
+    q: &pb::PushProblem,
+    scenario: Scenario,
+    config: &PlanDefaults<'_>,
+) -> Result<Job> {
+    let keyframes = match p.intermediate_keyframes as usize {
+        0 => config.default_keyframes(scenario),
+        k if k > MAX_KEYFRAMES => {
+            return Err(Error::invalid(
+                "intermediate_keyframes",
+                format!("{k} exceeds the maximum of {MAX_KEYFRAMES}"),
+            ));
+        }
+        k => k,
+    };
+    let problem = PushProblem {
+        finger: [q.finger_x, q.finger_y, q.finger_z],
+        box_xy: [q.box_x, q.box_y],
+        box_z: if q.box_z == 0.0 { BOX_REST_Z } else { q.box_z },
+        goal: [q.goal_x, q.goal_y],
+    };
+    problem
+        .validate(scenario == Scenario::PushObstacle)
+        .map_err(|e| e.within("push"))?;
+    Ok(Job::Push { problem, keyframes })
+}
+
+/// A maze problem (no keyframes; obstacles' corners finite as given).
+fn maze_job(p: &pb::PlanProblem, q: &pb::MazeProblem) -> Result<Job> {
+    if p.intermediate_keyframes != 0 {
+        return Err(Error::invalid(
+            "intermediate_keyframes",
+            format!(
+                "must be 0 for the maze (RRT* plans have no keyframes), got {}",
+                p.intermediate_keyframes
+            ),
+        ));
+    }
+    // Name non-finite corners as the request gives them (from_corners
+    // reorders them, and min/max would drop a NaN).
+    for (i, r) in q.obstacles.iter().enumerate() {
+        for (name, v) in [("x0", r.x0), ("y0", r.y0), ("x1", r.x1), ("y1", r.y1)] {
+            if !v.is_finite() {
+                return Err(Error::invalid(
+                    format!("maze.obstacles[{i}].{name}"),
+                    "not a finite number",
+                ));
+            }
+        }
+    }
+    let problem = MazeProblem {
+        start: [q.start_x, q.start_y],
+        goal: [q.goal_x, q.goal_y],
+        obstacles: q
+            .obstacles
+            .iter()
+            .map(|r| Rect::from_corners([r.x0, r.y0], [r.x1, r.y1]))
+            .collect(),
+    };
+    problem.validate().map_err(|e| e.within("maze"))?;
+    Ok(Job::Maze(problem))
+}
+
 impl Task {
     /// Validates a protocol problem; length 0 and (for pushing) 0 keyframes
     /// ask for the defaults of [`PlanDefaults`].
     pub fn from_proto(p: &pb::PlanProblem, config: &PlanDefaults<'_>) -> Result<Self> {
         let scenario = scenario_of(p)?;
-        let len = match p.length as usize {
-            0 => config.default_len(scenario),
-            1 => {
-                return Err(Error::invalid(
-                    "length",
-                    "must be >= 2 (0 asks for the default), got 1",
-                ));
-            }
-            l if l > config.max_plan_len => {
-                return Err(Error::invalid(
-                    "length",
-                    format!("{l} exceeds the maximum of {}", config.max_plan_len),
-                ));
-            }
-            l => l,
-        };
+        let len = plan_len(p, scenario, config)?;
         let job = match (&p.problem, scenario) {
             (None, _) => return Err(Error::invalid("problem", "missing (set push or maze)")),
             (Some(Problem::Push(q)), Scenario::PushBasic | Scenario::PushObstacle) => {
-                let keyframes = match p.intermediate_keyframes as usize {
-                    0 => config.default_keyframes(scenario),
-                    k if k > MAX_KEYFRAMES => {
-                        return Err(Error::invalid(
-                            "intermediate_keyframes",
-                            format!("{k} exceeds the maximum of {MAX_KEYFRAMES}"),
-                        ));
-                    }
-                    k => k,
-                };
-                let problem = PushProblem {
-                    finger: [q.finger_x, q.finger_y, q.finger_z],
-                    box_xy: [q.box_x, q.box_y],
-                    box_z: if q.box_z == 0.0 { BOX_REST_Z } else { q.box_z },
-                    goal: [q.goal_x, q.goal_y],
-                };
-                problem
-                    .validate(scenario == Scenario::PushObstacle)
-                    .map_err(|e| e.within("push"))?;
-                Job::Push { problem, keyframes }
+                push_job(p, q, scenario, config)?
             }
-            (Some(Problem::Maze(q)), Scenario::Maze) => {
-                if p.intermediate_keyframes != 0 {
-                    return Err(Error::invalid(
-                        "intermediate_keyframes",
-                        format!(
-                            "must be 0 for the maze (RRT* plans have no keyframes), got {}",
-                            p.intermediate_keyframes
-                        ),
-                    ));
-                }
-                // Name non-finite corners as the request gives them (from_corners
-                // reorders them, and min/max would drop a NaN).
-                for (i, r) in q.obstacles.iter().enumerate() {
-                    for (name, v) in [("x0", r.x0), ("y0", r.y0), ("x1", r.x1), ("y1", r.y1)] {
-                        if !v.is_finite() {
-                            return Err(Error::invalid(
-                                format!("maze.obstacles[{i}].{name}"),
-                                "not a finite number",
-                            ));
-                        }
-                    }
-                }
-                let problem = MazeProblem {
-                    start: [q.start_x, q.start_y],
-                    goal: [q.goal_x, q.goal_y],
-                    obstacles: q
-                        .obstacles
-                        .iter()
-                        .map(|r| Rect::from_corners([r.x0, r.y0], [r.x1, r.y1]))
-                        .collect(),
-                };
-                problem.validate().map_err(|e| e.within("maze"))?;
-                Job::Maze(problem)
-            }
+            (Some(Problem::Maze(q)), Scenario::Maze) => maze_job(p, q)?,
             (Some(given), _) => {
                 let kind = match given {
                     Problem::Push(_) => "push",
