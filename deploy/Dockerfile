@@ -27,7 +27,7 @@ COPY .stage/rootfs/ /
 COPY entrypoint.sh /usr/local/bin/l2e-entrypoint
 RUN set -e; \
     chmod 0755 /usr/local/bin/l2e-entrypoint; \
-    for b in /usr/local/bin/l2e /usr/local/bin/l2e-planner /usr/local/bin/l2e-replay /usr/local/bin/l2e-learner /usr/local/bin/l2e-actor; do \
+    for b in /usr/local/bin/l2e /usr/local/bin/l2e-planner /usr/local/bin/l2e-replay /usr/local/bin/l2e-learner /usr/local/bin/l2e-bench-learner /usr/local/bin/l2e-actor; do \
         [ -e "$b" ] || { echo "note: $b is not in the stage" >&2; continue; }; \
         if ldd "$b" | grep 'not found'; then echo "$b: unresolved libraries" >&2; exit 1; fi; \
         "$b" --version; \

@@ -17,7 +17,7 @@
 #   health    ADDR     exit 0 when the service at ADDR answers Status and reports SERVING
 #                      (gRPC health), over TLS and with the token when they are on
 #   status    ARGS...  l2e status ARGS with the TLS and token flags (so does `l2e status`)
-#   anything else      run as given (l2e certs ..., l2e-learner --bench, bash)
+#   anything else      run as given (l2e certs ..., l2e bench, l2e-bench-learner, bash)
 set -euo pipefail
 
 host="${HOSTNAME:-$(cat /etc/hostname 2>/dev/null || echo l2e)}"

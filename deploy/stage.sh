@@ -38,7 +38,7 @@ while [ $# -gt 0 ]; do
 done
 
 # Required binaries, then optional ones (staged when built).
-required=(l2e l2e-planner l2e-replay l2e-learner)
+required=(l2e l2e-planner l2e-replay l2e-learner l2e-bench-learner)
 optional=(l2e-actor)
 
 start=$SECONDS
@@ -49,7 +49,7 @@ if [ "$build" = 1 ]; then
         source scripts/env.sh
         flag=(--release)
         [ "$profile" = release ] || flag=(--profile "$profile")
-        pkgs=(-p l2e -p l2e-planner -p l2e-replay -p l2e-learner)
+        pkgs=(-p l2e -p l2e-planner -p l2e-replay -p l2e-learner -p l2e-bench-learner)
         if cargo build "${flag[@]}" "${pkgs[@]}" -p l2e-actor --bins >&2; then
             :
         else

@@ -3,8 +3,8 @@
 # needs on a GPU host that has neither (only an installed PyTorch with CUDA):
 #
 #   .gpu/bundle.tar.xz  stripped release binaries (l2e, l2e-planner, l2e-replay,
-#                       l2e-actor) and the learner (l2e-learner) with its test
-#                       binaries, built against the GPU host's PyTorch version
+#                       l2e-actor), the learner (l2e-learner) with its test
+#                       binaries and its benchmark (l2e-bench-learner), built against the GPU host's PyTorch version
 #                       (default 2.11.0), whose libraries they use there
 #   .gpu/whl/           Stable-Baselines3 and Gymnasium wheels for the anchor
 #   .gpu/anchors/       the SB3 anchor script (../shared does not travel)
@@ -50,7 +50,8 @@ gpu_target="$L2E_CACHE/target-gpu-$torch_version"
 learner_env=(env LIBTORCH="$torch_dir" LIBTORCH_BYPASS_VERSION_CHECK=1
     CARGO_TARGET_DIR="$gpu_target"
     RUSTFLAGS="-C link-arg=-Wl,--allow-shlib-undefined")
-"${learner_env[@]}" cargo build --release --locked -p l2e-learner --bin l2e-learner
+"${learner_env[@]}" cargo build --release --locked -p l2e-learner --bin l2e-learner \
+    -p l2e-bench-learner --bin l2e-bench-learner
 tests_json="$("${learner_env[@]}" cargo test --release --locked -p l2e-learner --no-run \
     --message-format=json 2>/dev/null)"
 
@@ -63,7 +64,7 @@ mkdir -p "$stage/bin" "$stage/tests"
 for b in l2e l2e-planner l2e-replay l2e-actor; do
     cp "$CARGO_TARGET_DIR/release/$b" "$stage/bin/"
 done
-cp "$gpu_target/release/l2e-learner" "$stage/bin/"
+cp "$gpu_target/release/l2e-learner" "$gpu_target/release/l2e-bench-learner" "$stage/bin/"
 echo "$tests_json" | python3 -c '
 import json, shutil, sys, os
 for line in sys.stdin:

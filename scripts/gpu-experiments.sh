@@ -5,7 +5,7 @@
 # and use the host PyTorch's libraries. Within 8 minutes it
 #   1. runs the learner's tests with L2E_TEST_DEVICE=cuda,
 #   2. times SAC gradient steps per second with the paper's networks on CUDA
-#      (l2e-learner --bench --bench-device cuda) next to Stable-Baselines3 on
+#      (l2e-bench-learner --device cuda) next to Stable-Baselines3 on
 #      CUDA in the same run, and agent groups' agent-updates/s (G = 1, 4, 10),
 #   3. runs figure 1b's L2E arm at paper scale (deploy/configs/push-basic.toml,
 #      published settings, learner on CUDA) for the minutes left and prints
@@ -48,7 +48,7 @@ done
 log "learner test binaries: $tests_ok passed, $tests_failed failed"
 
 # 2. SAC updates/s, paper networks, CUDA: ours and SB3's in the same run
-ours="$(timeout 120 "$root/bin/l2e-learner" --bench --bench-device cuda --bench-steps 300 2>>"$out/bench.log")"
+ours="$(timeout 120 "$root/bin/l2e-bench-learner" --device cuda --steps 300 2>>"$out/bench.log")"
 log "ours: $ours"
 sb3=""
 if [ -d .gpu/whl ]; then
@@ -65,7 +65,7 @@ fi
 # 2b. agent groups (issue 13) on CUDA: agent-updates/s for G = 1, 4, 10 at
 #     [64, 64], [256, 256] and the paper's networks (goal: G = 10 with the
 #     paper's networks at least 5x G = 1)
-groups="$(timeout 150 "$root/bin/l2e-learner" --bench --bench-device cuda --bench-agents 1,4,10 --bench-steps 100 2>>"$out/bench.log")"
+groups="$(timeout 150 "$root/bin/l2e-bench-learner" --device cuda --agents 1,4,10 --steps 100 2>>"$out/bench.log")"
 log "agent groups: ${groups:-not run}"
 
 # 3. figure 1b's L2E arm at paper scale for the time left

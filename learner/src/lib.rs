@@ -3,14 +3,13 @@
 //! Modules: [`nets`] (MLPs, actor, twin critics), [`gsde`] (state-dependent
 //! exploration as Stable-Baselines3 does it), [`adam`] (an Adam whose state is
 //! checkpointable), [`sac`] (the update), [`batch`] (tensors from flat column
-//! bytes), [`weights`] (the policy as safetensors bytes), [`checkpoint`] and
-//! [`bench`]; the service: [`pipeline`] (batches from every shard), [`train`] (the
+//! bytes), [`weights`] (the policy as safetensors bytes) and [`checkpoint`];
+//! the service: [`pipeline`] (batches from every shard), [`train`] (the
 //! compute thread, publication, checkpoints), [`service`] (l2e.v1.Learner) and
 //! [`server`] (`run`).
 
 pub mod adam;
 pub mod batch;
-pub mod bench;
 pub mod checkpoint;
 pub mod error;
 pub mod gsde;

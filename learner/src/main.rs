@@ -19,7 +19,7 @@ struct Args {
     #[arg(long, default_value = "127.0.0.1:50071")]
     listen: String,
     /// Replay shard endpoints in shard order, comma-separated or repeated.
-    #[arg(long, value_delimiter = ',', required_unless_present = "bench")]
+    #[arg(long, value_delimiter = ',', required = true)]
     replay: Vec<String>,
     /// Run configuration (TOML); default: the published push-basic config.
     #[arg(long)]
@@ -49,22 +49,6 @@ struct Args {
     /// Instance name reported in the status.
     #[arg(long, default_value = "learner-0")]
     instance: String,
-    /// Run the learner benchmarks instead of serving and print them as one
-    /// JSON object (`l2e bench` calls this): SAC gradient steps per second with
-    /// the paper's networks and weight publication latency.
-    #[arg(long)]
-    bench: bool,
-    /// Timed gradient steps of --bench.
-    #[arg(long, default_value_t = 30)]
-    bench_steps: usize,
-    /// Device of the --bench SAC timing: cpu (2 threads) or cuda.
-    #[arg(long, default_value = "cpu")]
-    bench_device: String,
-    /// With --bench: time agent groups of these sizes instead (agent-updates
-    /// per second with [64, 64], [256, 256] and the paper's networks, batch
-    /// 256 per agent), printed as one JSON object.
-    #[arg(long, value_delimiter = ',', value_name = "G,...")]
-    bench_agents: Vec<usize>,
     /// Log format (logs go to stderr; RUST_LOG filters, default info).
     #[arg(long, default_value = "text")]
     log_format: LogFormat,
@@ -88,9 +72,6 @@ fn load_config(args: &Args) -> Result<RunConfig> {
 fn main() -> Result<()> {
     let args = Args::parse();
     l2e_runtime::telemetry::init(args.log_format);
-    if args.bench {
-        return bench(args.bench_steps, &args.bench_device, &args.bench_agents);
-    }
     tokio::runtime::Runtime::new()?.block_on(serve(args))
 }
 
@@ -135,75 +116,5 @@ async fn serve(args: Args) -> Result<()> {
     stdout.flush()?;
     drop(stdout);
     l2e_learner::server::run(config, listener, l2e_runtime::shutdown::signal()).await?;
-    Ok(())
-}
-
-/// `--bench --bench-agents G,...`: agent-updates per second per network and group size.
-fn bench_agents(agents: &[usize], steps: usize, device: tch::Device) -> Result<()> {
-    use l2e_learner::bench::{PAPER_NET_ARCH, agent_updates_per_s};
-    let mut table = serde_json::Map::new();
-    for arch in [&[64, 64][..], &[256, 256], &PAPER_NET_ARCH] {
-        let mut row = serde_json::Map::new();
-        for &g in agents {
-            if g == 0 {
-                anyhow::bail!("invalid --bench-agents: a group has at least 1 agent");
-            }
-            let rate = agent_updates_per_s(arch, g, 256, steps.max(1), 2, device)?;
-            eprintln!("net_arch {arch:?}, G = {g}: {rate:.1} agent-updates/s");
-            row.insert(g.to_string(), serde_json::json!(rate));
-        }
-        let name: Vec<String> = arch.iter().map(usize::to_string).collect();
-        table.insert(name.join(","), serde_json::Value::Object(row));
-    }
-    let out = serde_json::json!({
-        "agent_updates_per_s": table,
-        "device": format!("{device:?}"),
-        "batch_per_agent": 256,
-        "threads": 2,
-        "steps": steps,
-    });
-    println!("{out}");
-    Ok(())
-}
-
-fn bench(steps: usize, device: &str, agents: &[usize]) -> Result<()> {
-    use l2e_learner::bench::{
-        PAPER_NET_ARCH, bench_settings_on, grpc_weights_latency_ms, paper_policy_bytes,
-        sac_updates_per_s_with,
-    };
-    let device = match device {
-        "cpu" => tch::Device::Cpu,
-        "cuda" if tch::Cuda::is_available() => tch::Device::Cuda(0),
-        "cuda" => anyhow::bail!("invalid --bench-device: cuda is not available"),
-        other => anyhow::bail!("invalid --bench-device: {other:?} (expected cpu or cuda)"),
-    };
-    if !agents.is_empty() {
-        return bench_agents(agents, steps, device);
-    }
-    let updates = sac_updates_per_s_with(
-        bench_settings_on(&PAPER_NET_ARCH, 1, device),
-        256,
-        steps.max(1),
-        2,
-    );
-    let policy = paper_policy_bytes();
-    let shm_us = l2e_runtime::weights_bus::shm_latency_us(policy.len(), 20);
-    let grpc_ms = grpc_weights_latency_ms(&policy, 20)?;
-    // JSON numbers; a figure that could not be measured is null
-    let num = |x: f64| {
-        if x.is_finite() {
-            x.to_string()
-        } else {
-            "null".into()
-        }
-    };
-    let out = format!(
-        "{{\"sac_updates_per_s_paper_nets\":{},\"sac_bench_device\":\"{device:?}\",\"sac_bench_steps\":{steps},\"policy_bytes_paper_nets\":{},\"weights_shm_latency_us\":{},\"weights_grpc_latency_ms\":{}}}",
-        num(updates),
-        policy.len(),
-        num(shm_us),
-        num(grpc_ms)
-    );
-    println!("{out}");
     Ok(())
 }

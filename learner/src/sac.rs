@@ -53,6 +53,33 @@ pub struct SacSettings {
 }
 
 impl SacSettings {
+    /// Input width of [`SacSettings::pushing`]: the pushing task's 10-D state and a 4-D plan encoding.
+    pub const PUSHING_INPUT_DIM: usize = 14;
+    /// Action width of [`SacSettings::pushing`] (the pushing task's 3-D action).
+    pub const PUSHING_ACTION_DIM: usize = 3;
+
+    /// The pushing task's shape (14-D input, 3-D action) with the published
+    /// SAC settings (gSDE, log std -3, tuned entropy from 1, Adam 3e-4, gamma
+    /// 0.9, tau 0.005) and `net_arch`, on the CPU in float32: the learner the
+    /// benchmarks time and the tests train, apart from any run configuration.
+    pub fn pushing(net_arch: &[usize], seed: u64) -> Self {
+        SacSettings {
+            input_dim: Self::PUSHING_INPUT_DIM,
+            action_dim: Self::PUSHING_ACTION_DIM,
+            net_arch: net_arch.to_vec(),
+            gamma: 0.9,
+            tau: 0.005,
+            learning_rate: 3e-4,
+            use_sde: true,
+            log_std_init: -3.0,
+            ent_coef: EntCoef::Auto { init: 1.0 },
+            target_entropy: -(Self::PUSHING_ACTION_DIM as f64),
+            seed,
+            device: Device::Cpu,
+            precision: Precision::F32,
+        }
+    }
+
     /// Settings from a run configuration (`[sac]`, the scenario, the run seed).
     pub fn from_config(config: &RunConfig) -> Result<Self> {
         let sac = config.sac();

@@ -375,98 +375,6 @@ impl WeightsSubscriber {
     }
 }
 
-/// Median publish→received latency in microseconds for `bytes`-byte payloads over
-/// `iters` publications, publisher and subscriber in this process on two threads
-/// (includes the copy into shared memory and the subscriber's copy out). The first
-/// few publications warm the pages up and are not counted. Returns `NaN` on error.
-pub fn shm_latency_us(bytes: usize, iters: usize) -> f64 {
-    match latency_samples(bytes, iters.max(1)) {
-        Ok(mut us) if !us.is_empty() => {
-            us.sort_by(f64::total_cmp);
-            us[us.len() / 2]
-        }
-        Ok(_) => f64::NAN,
-        Err(e) => {
-            warn!(error = %e, "shm latency benchmark failed");
-            f64::NAN
-        }
-    }
-}
-
-fn latency_samples(bytes: usize, iters: usize) -> Result<Vec<f64>> {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    use std::time::Instant;
-    static BENCHES: AtomicUsize = AtomicUsize::new(0);
-    const WARMUP: usize = 3;
-
-    let service = service_name(&format!(
-        "bench-{}-{}",
-        std::process::id(),
-        BENCHES.fetch_add(1, Ordering::Relaxed)
-    ));
-    let total = iters + WARMUP;
-    let mut publisher = WeightsPublisher::open(&service, bytes)?;
-    let mut subscriber = WeightsSubscriber::open(&service)?;
-    let (sent_tx, sent_rx) = mpsc::channel::<(u64, Instant)>();
-    let (ack_tx, ack_rx) = mpsc::channel::<Result<f64>>();
-    let timeout = Duration::from_secs(10);
-
-    let receiver = std::thread::spawn(move || {
-        for _ in 0..total {
-            let Ok((version, sent)) = sent_rx.recv() else {
-                return;
-            };
-            let outcome = loop {
-                match subscriber.try_latest() {
-                    Ok(Some(p)) if p.version == version => {
-                        break Ok(sent.elapsed().as_secs_f64() * 1e6);
-                    }
-                    Ok(_) if sent.elapsed() > timeout => {
-                        break Err(bus_error(
-                            subscriber.service(),
-                            "benchmark",
-                            format!("version {version} not received within {timeout:?}"),
-                        ));
-                    }
-                    Ok(_) => std::thread::yield_now(),
-                    Err(e) => break Err(e),
-                }
-            };
-            let failed = outcome.is_err();
-            if ack_tx.send(outcome).is_err() || failed {
-                return;
-            }
-        }
-    });
-
-    let payload: Vec<u8> = (0..bytes).map(|i| (i % 251) as u8).collect();
-    let mut us = Vec::with_capacity(iters);
-    let mut result = Ok(());
-    for i in 0..total {
-        let version = i as u64 + 1;
-        let sent = Instant::now();
-        if sent_tx.send((version, sent)).is_err() {
-            break;
-        }
-        if let Err(e) = publisher.publish(version, &payload) {
-            result = Err(e);
-            break;
-        }
-        match ack_rx.recv() {
-            Ok(Ok(latency)) if i >= WARMUP => us.push(latency),
-            Ok(Ok(_)) => {}
-            Ok(Err(e)) => {
-                result = Err(e);
-                break;
-            }
-            Err(_) => break,
-        }
-    }
-    drop(sent_tx);
-    let _ = receiver.join();
-    result.map(|()| us)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -749,20 +657,5 @@ mod tests {
         let got = child.line();
         assert_eq!(got, expected(last, &payloads[last as usize - 1]));
         child.finish();
-    }
-
-    #[test]
-    fn shm_latency_is_finite_and_positive() {
-        let us = shm_latency_us(64 * 1024, 20);
-        assert!(us.is_finite() && us > 0.0, "latency {us} µs");
-    }
-
-    /// `cargo test -p l2e-core --features shm --release shm_latency_report -- --ignored --nocapture`
-    #[test]
-    #[ignore = "timing report, run by hand"]
-    fn shm_latency_report() {
-        for bytes in [64 * 1024, 1 << 20, 3_500_000] {
-            println!("shm latency {bytes} B: {:.1} µs", shm_latency_us(bytes, 50));
-        }
     }
 }

@@ -1,6 +1,7 @@
 //! `l2e bench`: micro-benchmarks of relabelling and environment stepping on one core, as a table or JSON.
 
 use anyhow::{Context, Result, bail};
+use l2e_bench::learner::{LEARNER_BENCH_BIN, LearnerReport};
 use l2e_bench::relabel::bench_strategy_ms_with;
 use l2e_core::Scenario;
 use l2e_core::relabel::{KernelKind, Strategy};
@@ -27,10 +28,10 @@ pub struct BenchArgs {
     /// the anchors directory in this run and report the ratio.
     #[arg(long)]
     sb3_python: Option<PathBuf>,
-    /// The learner binary whose `--bench` gives the SAC and weight-latency
-    /// figures; default: `l2e-learner` beside this binary.
+    /// The learner benchmark binary, which gives the SAC and weight-latency
+    /// figures; default: `l2e-bench-learner` beside this binary.
     #[arg(long)]
-    learner_bin: Option<PathBuf>,
+    learner_bench_bin: Option<PathBuf>,
     /// The relabelling kernel to time (portable, avx2 or avx512; it must run
     /// on this CPU); default: the fastest this CPU runs, as the shards pick.
     #[arg(long, value_parser = parse_kernel)]
@@ -319,43 +320,44 @@ fn numpy_anchor_ms(python: &PathBuf, dir: &std::path::Path) -> Result<f64> {
         .with_context(|| format!("no 'ms/episode' figure in the anchor's output: {text}"))
 }
 
-/// The learner's figures from `l2e-learner --bench` (the CLI does not link
-/// libtorch), and the Stable-Baselines3 anchor when a Python for it is given.
-fn learner_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
-    let bin = match &args.learner_bin {
+/// Runs the learner benchmark binary (the CLI does not link libtorch) and reads its report.
+fn learner_report(args: &BenchArgs) -> Result<LearnerReport> {
+    let bin = match &args.learner_bench_bin {
         Some(b) => b.clone(),
         None => std::env::current_exe()?
             .parent()
             .context("the l2e binary has no folder")?
-            .join("l2e-learner"),
+            .join(LEARNER_BENCH_BIN),
     };
     let steps = if args.quick { "3" } else { "40" };
     let out = Command::new(&bin)
-        .args(["--bench", "--bench-steps", steps])
+        .args(["--steps", steps])
         .env("OMP_WAIT_POLICY", "PASSIVE")
         .output()
-        .with_context(|| format!("running {} --bench (build it with cargo build -p l2e-learner, or pass --learner-bin)", bin.display()))?;
+        .with_context(|| {
+            format!(
+                "running {} (build it with cargo build -p l2e-bench-learner, or pass --learner-bench-bin)",
+                bin.display()
+            )
+        })?;
     if !out.status.success() {
         bail!(
-            "{} --bench failed: {}",
+            "{} failed: {}",
             bin.display(),
             String::from_utf8_lossy(&out.stderr).trim()
         );
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text
-        .lines()
-        .rev()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or("");
-    let v: serde_json::Value = serde_json::from_str(line)
-        .with_context(|| format!("{} --bench printed no JSON: {text}", bin.display()))?;
-    let get = |k: &str| {
-        v.get(k)
-            .and_then(serde_json::Value::as_f64)
-            .unwrap_or(f64::NAN)
-    };
-    let ours = get("sac_updates_per_s_paper_nets");
+    let line = text.lines().rev().find(|l| l.starts_with('{'));
+    serde_json::from_str(line.unwrap_or(""))
+        .with_context(|| format!("{} printed no report: {text}", bin.display()))
+}
+
+/// The learner's figures from [`learner_report`], and the Stable-Baselines3
+/// anchor when a Python for it is given.
+fn learner_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
+    let report = learner_report(args)?;
+    let ours = report.sac_updates_per_s_paper_nets.unwrap_or(f64::NAN);
     rows.push(Row {
         key: "sac_updates_per_s_paper_nets",
         value: ours,
@@ -364,13 +366,13 @@ fn learner_rows(args: &BenchArgs, rows: &mut Vec<Row>) -> Result<()> {
     });
     rows.push(Row {
         key: "weights_shm_latency_us",
-        value: get("weights_shm_latency_us"),
+        value: report.weights_shm_latency_us.unwrap_or(f64::NAN),
         unit: "us",
         what: "paper policy (2.9 MB) publish to receive, iceoryx2, median",
     });
     rows.push(Row {
         key: "weights_grpc_latency_ms",
-        value: get("weights_grpc_latency_ms"),
+        value: report.weights_grpc_latency_ms.unwrap_or(f64::NAN),
         unit: "ms",
         what: "paper policy publish to receive, SubscribeWeights on loopback, median",
     });

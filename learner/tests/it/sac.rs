@@ -2,7 +2,6 @@
 //! coefficient, checkpoint round trips and the policy weight export.
 
 use l2e_core::config::EntCoef;
-use l2e_learner::bench::{bench_settings, sac_updates_per_s};
 use l2e_learner::nets::Precision;
 use l2e_learner::{Batch, Sac, SacSettings};
 use tch::{Device, Tensor};
@@ -19,7 +18,7 @@ fn small(seed: u64) -> SacSettings {
     SacSettings {
         net_arch: vec![64, 64],
         device: device(),
-        ..bench_settings(&[64, 64], seed)
+        ..SacSettings::pushing(&[64, 64], seed)
     }
 }
 
@@ -219,7 +218,7 @@ fn checkpoint_of_other_networks_is_rejected() {
 fn policy_export_names_shapes_and_round_trip() {
     let mut sac = Sac::new(SacSettings {
         device: device(),
-        ..bench_settings(&[64, 32], 21)
+        ..SacSettings::pushing(&[64, 32], 21)
     })
     .unwrap();
     sac.update(&batch(22)).unwrap();
@@ -251,15 +250,9 @@ fn policy_export_names_shapes_and_round_trip() {
     let want = sac.act_deterministic(&obs);
     let mut other = Sac::new(SacSettings {
         device: device(),
-        ..bench_settings(&[64, 32], 23)
+        ..SacSettings::pushing(&[64, 32], 23)
     })
     .unwrap();
     other.load_policy_safetensors(&bytes).unwrap();
     assert!(other.act_deterministic(&obs).equal(&want));
-}
-
-#[test]
-fn benchmark_reports_a_positive_rate() {
-    let rate = sac_updates_per_s(&[32, 32], 64, 5, 0);
-    assert!(rate.is_finite() && rate > 0.0, "{rate}");
 }

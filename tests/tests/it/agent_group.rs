@@ -4,7 +4,6 @@ use std::sync::Mutex;
 
 use l2e_actor::policy::Policy;
 use l2e_core::formats::policy_file;
-use l2e_learner::bench::bench_settings;
 use l2e_learner::{Batch, Sac, SacSettings};
 use tch::{Device, Tensor};
 
@@ -24,7 +23,7 @@ fn settings(use_sde: bool) -> SacSettings {
     SacSettings {
         use_sde,
         log_std_init: -1.0,
-        ..bench_settings(&[32, 32], 40)
+        ..SacSettings::pushing(&[32, 32], 40)
     }
 }
 

@@ -1580,8 +1580,10 @@ fn image_builds_offline_and_loads_libtorch() -> Result<()> {
     ensure!(help.contains("--listen"), "l2e-planner --help: {help}");
     let help = docker_run(image, &["replay", "--help"])?;
     ensure!(help.contains("--data-dir"), "replay --help: {help}");
-    // The learner links libtorch: one SAC step proves it loads in the image.
-    let bench = docker_run(image, &["l2e-learner", "--bench", "--bench-steps", "1"])?;
+    // The learner and its benchmark link libtorch: one SAC step proves it loads in the image.
+    let help = docker_run(image, &["l2e-learner", "--help"])?;
+    ensure!(help.contains("--replay"), "l2e-learner --help: {help}");
+    let bench = docker_run(image, &["l2e-bench-learner", "--steps", "1"])?;
     let line = bench.lines().last().context("no bench output")?;
     let v: Value = serde_json::from_str(line).with_context(|| format!("bench output {bench}"))?;
     let ups = v["sac_updates_per_s_paper_nets"]

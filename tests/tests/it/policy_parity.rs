@@ -7,7 +7,6 @@ use std::sync::Mutex;
 
 use l2e_actor::policy::{ExplorationMatrix, Policy};
 use l2e_core::formats::policy::LOG_STD_BOUNDS;
-use l2e_learner::bench::bench_settings;
 use l2e_learner::gsde;
 use l2e_learner::nets::LogStd;
 use l2e_learner::rng::NoiseRng;
@@ -36,7 +35,7 @@ fn trained(net_arch: &[usize], use_sde: bool, updates: usize, seed: u64) -> Sac 
         use_sde,
         // A larger initial std than the benchmark's so the gSDE noise is not negligible.
         log_std_init: -1.0,
-        ..bench_settings(net_arch, seed)
+        ..SacSettings::pushing(net_arch, seed)
     };
     let (i, a) = (settings.input_dim, settings.action_dim);
     let mut sac = Sac::new(settings).unwrap();

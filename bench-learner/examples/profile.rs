@@ -30,6 +30,12 @@ fn main() {
     if std::env::args().any(|a| a == "--info") {
         return;
     }
+    matrix_products();
+    paper_mlp();
+}
+
+/// f32 and bf16 products of the paper network's widest layer (batch 256).
+fn matrix_products() {
     let opts = (Kind::Float, Device::Cpu);
     let x = Tensor::randn([256, 1024], opts);
     let w = Tensor::randn([512, 1024], opts);
@@ -60,6 +66,11 @@ fn main() {
     time("gemm 512x1024x512", 50, || {
         let _ = x512.matmul(&w.tr());
     });
+}
+
+/// A paper-size MLP's forward, backward and Adam step (batch 256).
+fn paper_mlp() {
+    let opts = (Kind::Float, Device::Cpu);
     let sizes = [17usize, 1024, 512, 256, 128, 64, 32, 1];
     let ws: Vec<Tensor> = sizes
         .windows(2)

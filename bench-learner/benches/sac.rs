@@ -2,14 +2,14 @@
 //! for the paper's basic-pushing networks and for [256, 256], in float32 (SB3's
 //! arithmetic) and with bf16 matrix products; prints one line per case and repeat.
 //!
-//! `OMP_WAIT_POLICY=PASSIVE cargo bench -p l2e-learner --bench sac`; environment:
+//! `OMP_WAIT_POLICY=PASSIVE cargo bench -p l2e-bench-learner --bench sac`; environment:
 //! `L2E_BENCH_STEPS` timed steps per repeat (60), `L2E_BENCH_REPEATS` (3),
 //! `L2E_BENCH_THREADS` (2). The Stable-Baselines3 anchor on this machine is 18.0
 //! steps/s for the paper networks. Without `OMP_WAIT_POLICY=PASSIVE`, libgomp's
 //! spinning threads collapse the rate on a busy 2-core machine.
 
+use l2e_bench_learner::sac::sac_updates_per_s_with;
 use l2e_learner::SacSettings;
-use l2e_learner::bench::{bench_settings, sac_updates_per_s_with};
 use l2e_learner::nets::Precision;
 
 fn env(name: &str, default: usize) -> usize {
@@ -53,10 +53,11 @@ fn main() {
                 .map(|_| {
                     let settings = SacSettings {
                         precision,
-                        ..bench_settings(arch, 0)
+                        ..SacSettings::pushing(arch, 0)
                     };
                     let (cpu0, wall0) = (cpu_seconds(), std::time::Instant::now());
-                    let rate = sac_updates_per_s_with(settings, 256, steps, threads);
+                    let rate = sac_updates_per_s_with(settings, 256, steps, threads)
+                        .expect("benchmark updates");
                     let (cpu, wall) = (cpu_seconds() - cpu0, wall0.elapsed().as_secs_f64());
                     // CPU seconds per wall second: below `threads` means a shared machine.
                     format!(

@@ -1,0 +1,12 @@
+//! l2e-bench-learner: the learner's benchmarks (libtorch), apart from the learner crate — SAC gradient steps per second, agent groups' agent-updates per second, and the paper policy's publication latency over iceoryx2 and over gRPC.
+//!
+//! The `l2e-bench-learner` binary prints them as the one JSON report of
+//! [`l2e_bench::learner`], which `l2e bench` reads: the CLI does not link
+//! libtorch, so it runs this binary as a process. The relabelling,
+//! environment, planner, replay and actor benchmarks are in l2e-bench.
+
+pub mod error;
+pub mod sac;
+pub mod weights;
+
+pub use error::{Error, Result};
