@@ -2,12 +2,12 @@
 
 use crate::{Error, Result};
 use l2e_actor::policy::synthetic_export;
+use l2e_actor::runtime::status::Counters;
 use l2e_actor::runtime::{Actor, ActorConfig, Stop, WeightsSource};
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
 use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
-use std::time::Instant;
 use tokio::net::TcpListener;
 
 /// What one actor benchmark measured.
@@ -57,76 +57,105 @@ pub fn actor_bench(
         .enable_all()
         .build()
         .map_err(|e| Error::io("bench runtime", &e))?;
-    rt.block_on(async move {
-        let bind = || async {
-            TcpListener::bind("127.0.0.1:0")
-                .await
-                .map_err(|e| Error::io("127.0.0.1:0", &e))
-        };
-        let (planner_l, replay_l, actor_l) = (bind().await?, bind().await?, bind().await?);
-        let planner_addr = planner_l
-            .local_addr()
-            .map_err(|e| Error::io("planner", &e))?;
-        let replay_addr = replay_l.local_addr().map_err(|e| Error::io("replay", &e))?;
-        let stop = Stop::new();
-        let (s1, s2) = (stop.clone(), stop.clone());
-        let planner = tokio::spawn(l2e_planner::run(
-            l2e_planner::PlannerConfig::new(run.clone()),
-            planner_l,
-            async move { s1.raised().await },
-        ));
-        let replay = tokio::spawn(l2e_replay::run(
-            l2e_replay::ShardConfig::new(run.clone(), 0),
-            replay_l,
-            async move { s2.raised().await },
-        ));
-        let net_arch = run.sac().net_arch.clone();
-        let weights = synthetic_export(
-            run.policy_input_dim(),
-            scenario.action_dim(),
-            &net_arch,
-            run.sac().log_std_init as f32,
-            1,
-            seed,
-        )?;
-        let mut config = ActorConfig::new(
-            run.clone(),
-            "bench-0",
-            planner_addr.to_string(),
-            vec![replay_addr.to_string()],
-        );
-        config.weights = WeightsSource::Static(Arc::new(weights));
-        config.max_env_steps = Some(min_env_steps.max(1));
-        let actor = Actor::new(config)?;
-        let counters = actor.counters();
-        let t0 = Instant::now();
-        actor.run(actor_l, std::future::pending()).await?;
-        let wall = t0.elapsed().as_secs_f64();
-        stop.raise();
-        let _ = planner.await;
-        let _ = replay.await;
-        let c = &counters;
-        let rollout = c.rollout_s.get().max(1e-9);
-        let env_steps = c.env_steps.load(Relaxed);
-        let acked = c.acked();
-        let _ = wall;
-        Ok(ActorBench {
-            scenario: scenario.name().to_owned(),
-            envs: run.cluster().envs_per_actor,
-            net_arch,
-            env_steps,
-            episodes_acked: acked,
-            steps_per_s: env_steps as f64 / rollout,
-            planner_wait_share: c.planner_wait_s.get() / rollout,
-            shard_wait_share: c.spool_wait_s.get() / rollout,
-            step_share: c.step_s.get() / rollout,
-            mean_ack_ms: if acked > 0 {
-                c.ack_latency_s.get() / acked as f64 * 1e3
-            } else {
-                f64::NAN
-            },
-        })
-    })
+    rt.block_on(run_against_services(run, scenario, min_env_steps, seed))
+}
+
+/// A listener on a free loopback port.
+async fn bind() -> Result<TcpListener> {
+    TcpListener::bind("127.0.0.1:0")
+        .await
+        .map_err(|e| Error::io("127.0.0.1:0", &e))
+}
+
+/// Serves a planner and a shard in process, runs the actor to its step limit, stops them and reads the actor's counters.
+async fn run_against_services(
+    run: RunConfig,
+    scenario: Scenario,
+    min_env_steps: u64,
+    seed: u64,
+) -> Result<ActorBench> {
+    let (planner_l, replay_l, actor_l) = (bind().await?, bind().await?, bind().await?);
+    let planner_addr = planner_l
+        .local_addr()
+        .map_err(|e| Error::io("planner", &e))?;
+    let replay_addr = replay_l.local_addr().map_err(|e| Error::io("replay", &e))?;
+    let stop = Stop::new();
+    let (s1, s2) = (stop.clone(), stop.clone());
+    let planner = tokio::spawn(l2e_planner::run(
+        l2e_planner::PlannerConfig::new(run.clone()),
+        planner_l,
+        async move { s1.raised().await },
+    ));
+    let replay = tokio::spawn(l2e_replay::run(
+        l2e_replay::ShardConfig::new(run.clone(), 0),
+        replay_l,
+        async move { s2.raised().await },
+    ));
+    let actor = bench_actor(
+        &run,
+        scenario,
+        planner_addr,
+        replay_addr,
+        min_env_steps,
+        seed,
+    )?;
+    let counters = actor.counters();
+    actor.run(actor_l, std::future::pending()).await?;
+    stop.raise();
+    let _ = planner.await;
+    let _ = replay.await;
+    Ok(measures(&run, scenario, &counters))
+}
+
+/// The actor under test: a random policy of the published size, its weights static.
+fn bench_actor(
+    run: &RunConfig,
+    scenario: Scenario,
+    planner: std::net::SocketAddr,
+    replay: std::net::SocketAddr,
+    min_env_steps: u64,
+    seed: u64,
+) -> Result<Actor> {
+    let weights = synthetic_export(
+        run.policy_input_dim(),
+        scenario.action_dim(),
+        &run.sac().net_arch,
+        run.sac().log_std_init as f32,
+        1,
+        seed,
+    )?;
+    let mut config = ActorConfig::new(
+        run.clone(),
+        "bench-0",
+        planner.to_string(),
+        vec![replay.to_string()],
+    );
+    config.weights = WeightsSource::Static(Arc::new(weights));
+    config.max_env_steps = Some(min_env_steps.max(1));
+    Ok(Actor::new(config)?)
+}
+
+/// The rate and the shares of rollout time from the actor's counters.
+fn measures(run: &RunConfig, scenario: Scenario, c: &Counters) -> ActorBench {
+    let rollout = c.rollout_s.get().max(1e-9);
+    let env_steps = c.env_steps.load(Relaxed);
+    let acked = c.acked();
+    ActorBench {
+        scenario: scenario.name().to_owned(),
+        envs: run.cluster().envs_per_actor,
+        net_arch: run.sac().net_arch.clone(),
+        env_steps,
+        episodes_acked: acked,
+        steps_per_s: env_steps as f64 / rollout,
+        planner_wait_share: c.planner_wait_s.get() / rollout,
+        shard_wait_share: c.spool_wait_s.get() / rollout,
+        step_share: c.step_s.get() / rollout,
+        mean_ack_ms: if acked > 0 {
+            c.ack_latency_s.get() / acked as f64 * 1e3
+        } else {
+            f64::NAN
+        },
+    }
 }
 
 /// Environment steps per second of one basic-pushing actor (M = `cluster.envs_per_actor`,

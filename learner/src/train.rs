@@ -291,17 +291,7 @@ pub fn train_loop(
     settings: TrainSettings,
     shared: Arc<Shared>,
 ) -> Result<Sac> {
-    if rx.len() != sac.agents() || shared.weights.len() != sac.agents() {
-        return Err(Error::Invalid {
-            name: "run.agents",
-            reason: format!(
-                "{} agents, {} batch queues and {} weight channels",
-                sac.agents(),
-                rx.len(),
-                shared.weights.len()
-            ),
-        });
-    }
+    check_agents(&sac, &rx, &shared)?;
     let size_hint = policy_bytes(&sac, 0)?.len();
     let mut publisher = Publisher::open(settings.shm_service.as_deref(), sac.agents(), size_hint)?;
     {
@@ -323,21 +313,7 @@ pub fn train_loop(
         };
         let losses = step(&mut sac, &batches)?;
         let steps = sac.steps();
-        {
-            let mut s = shared.stats.lock().expect("stats lock");
-            s.steps = steps;
-            s.losses = Some(losses[0]);
-            s.ent_coef = sac.ent_coef();
-            if losses.len() > 1 {
-                // the coefficients after the step, as for one agent
-                s.agent_losses = losses
-                    .iter()
-                    .zip(sac.ent_coefs())
-                    .map(|(l, ent_coef)| Losses { ent_coef, ..*l })
-                    .collect();
-            }
-            s.rate.record(steps);
-        }
+        record_step(&sac, &losses, &shared);
         if steps - published_at >= settings.publish_every.get() {
             publish(&sac, &mut publisher, &shared)?;
             published_at = steps;
@@ -357,16 +333,62 @@ pub fn train_loop(
             );
         }
     }
+    finish(&sac, &mut publisher, published_at, &settings, &shared)?;
+    Ok(sac)
+}
+
+/// One batch queue and one weight channel per agent of `sac`.
+fn check_agents(sac: &Sac, rx: &[mpsc::Receiver<pb::SampleBatch>], shared: &Shared) -> Result<()> {
+    if rx.len() == sac.agents() && shared.weights.len() == sac.agents() {
+        return Ok(());
+    }
+    Err(Error::Invalid {
+        name: "run.agents",
+        reason: format!(
+            "{} agents, {} batch queues and {} weight channels",
+            sac.agents(),
+            rx.len(),
+            shared.weights.len()
+        ),
+    })
+}
+
+/// The step's count, losses and entropy coefficients into the shared stats (what Status reports).
+fn record_step(sac: &Sac, losses: &[Losses], shared: &Shared) {
+    let steps = sac.steps();
+    let mut s = shared.stats.lock().expect("stats lock");
+    s.steps = steps;
+    s.losses = Some(losses[0]);
+    s.ent_coef = sac.ent_coef();
+    if losses.len() > 1 {
+        // the coefficients after the step, as for one agent
+        s.agent_losses = losses
+            .iter()
+            .zip(sac.ent_coefs())
+            .map(|(l, ent_coef)| Losses { ent_coef, ..*l })
+            .collect();
+    }
+    s.rate.record(steps);
+}
+
+/// The last publication (when there are unpublished steps) and the last checkpoint.
+fn finish(
+    sac: &Sac,
+    publisher: &mut Publisher,
+    published_at: u64,
+    settings: &TrainSettings,
+    shared: &Arc<Shared>,
+) -> Result<()> {
     if sac.steps() > published_at {
-        publish(&sac, &mut publisher, &shared)?;
+        publish(sac, publisher, shared)?;
     }
     // the last checkpoint (nothing without a checkpoint directory)
-    if let Err(e) = checkpoint(&sac, &settings, &shared) {
+    if let Err(e) = checkpoint(sac, settings, shared) {
         error!(error = %e, "final checkpoint failed");
         return Err(e);
     }
     info!(step = sac.steps(), "training stopped");
-    Ok(sac)
+    Ok(())
 }
 
 #[cfg(test)]

@@ -3,7 +3,6 @@
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::plan_problem::Problem;
 use l2e_proto::v1::planner_client::PlannerClient;
-use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use tonic::Code;
@@ -46,17 +45,7 @@ impl Server {
             .stderr(Stdio::null())
             .spawn()
             .expect("start l2e-planner");
-        let stdout = child.stdout.take().expect("piped stdout");
-        let mut line = String::new();
-        BufReader::new(stdout)
-            .read_line(&mut line)
-            .expect("read the address line");
-        let addr = line
-            .trim()
-            .strip_prefix("listening on ")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
-            .to_owned();
-        assert!(!addr.ends_with(":0"), "the actual port is printed: {addr}");
+        let addr = l2e_tests::listening_addr(&mut child);
         Server { child, addr }
     }
 

@@ -232,6 +232,24 @@ impl Tree {
     }
 }
 
+/// The collision checks of one problem: the published sampled check, and the exact one for tree edges.
+struct Checks<'a> {
+    obstacles: &'a [Rect],
+    resolution: f32,
+}
+
+impl Checks<'_> {
+    /// The published check, for the line to a random point.
+    fn visible(&self, a: [f32; 2], b: [f32; 2]) -> bool {
+        maze_segment_free_sampled(a, b, self.obstacles, self.resolution)
+    }
+
+    /// A tree edge: the published check and the exact segment test.
+    fn free(&self, a: [f32; 2], b: [f32; 2]) -> bool {
+        self.visible(a, b) && maze_segment_free(a, b, self.obstacles)
+    }
+}
+
 /// Plans `problem` with `params` (see the module documentation).
 ///
 /// Errors: [`Error::InvalidArgument`] for a bad problem or `len < 2`
@@ -246,79 +264,110 @@ pub fn plan_with<R: Rng + ?Sized>(
     if len < 2 {
         return Err(Error::invalid("length", format!("must be >= 2, got {len}")));
     }
-    let obs = problem.obstacles.as_slice();
+    let checks = Checks {
+        obstacles: problem.obstacles.as_slice(),
+        resolution: params.resolution,
+    };
+    let tree = grow(params, problem, &checks, rng);
+    connect_goal(&tree, params, problem.goal, &checks, len)
+}
+
+/// The tree after `params.iterations` draws from the published sampling box
+/// (start - D/2 .. start + 3D/2 per axis).
+fn grow<R: Rng + ?Sized>(
+    params: &RrtParams,
+    problem: &MazeProblem,
+    checks: &Checks<'_>,
+    rng: &mut R,
+) -> Tree {
     let (start, goal) = (problem.start, problem.goal);
-    let res = params.resolution;
-    // The published check, for the line to a random point.
-    let visible = |a: [f32; 2], b: [f32; 2]| maze_segment_free_sampled(a, b, obs, res);
-    // Tree edges also pass the exact test.
-    let free = |a: [f32; 2], b: [f32; 2]| visible(a, b) && maze_segment_free(a, b, obs);
-    // The published sampling box: start - D/2 .. start + 3D/2 per axis.
     let span = [goal[0] - start[0], goal[1] - start[1]];
     let lo = [start[0] - span[0] / 2.0, start[1] - span[1] / 2.0];
     let width = [2.0 * span[0], 2.0 * span[1]];
     let cell = params.step.max(params.goal_radius).clamp(0.02, 1.0);
     let mut tree = Tree::new(start, cell, params.iterations + 1);
     let mut near: Vec<(u32, f32)> = Vec::new();
-
     for _ in 0..params.iterations {
         let q = [
             lo[0] + width[0] * rng.random::<f32>(),
             lo[1] + width[1] * rng.random::<f32>(),
         ];
-        if !maze_point_free(q, obs) {
-            // No line to a blocked point is free.
-            continue;
-        }
-        let Some(nearest) = tree.grid.nearest_where(q, |v| visible(v, q)) else {
-            continue;
-        };
-        let from = tree.grid.point(nearest);
-        let d = dist(from, q);
-        if d == 0.0 {
-            continue;
-        }
-        let new = if d <= params.step {
-            q
-        } else {
-            let t = params.step / d;
-            [
-                from[0] + t * (q[0] - from[0]),
-                from[1] + t * (q[1] - from[1]),
-            ]
-        };
-        if !free(from, new) {
-            continue;
-        }
-        // Cheapest parent within the rewiring radius.
-        near.clear();
-        tree.grid
-            .within(new, params.rewire_radius, |v, dv| near.push((v, dv)));
-        let (mut parent, mut cost) = (nearest, tree.cost[nearest as usize] + dist(from, new));
-        for &(v, dv) in &near {
-            let c = tree.cost[v as usize] + dv;
-            if c < cost && v != nearest && free(tree.grid.point(v), new) {
-                (parent, cost) = (v, c);
-            }
-        }
-        let id = tree.add(new, parent, cost);
-        // Rewire the neighbours through the new vertex where that is shorter.
-        for &(v, dv) in &near {
-            if v == parent || dv == 0.0 {
-                continue;
-            }
-            let c = cost + dv;
-            if c < tree.cost[v as usize] && free(new, tree.grid.point(v)) {
-                tree.reparent(v, id, c);
-            }
+        extend(&mut tree, &mut near, q, params, checks);
+    }
+    tree
+}
+
+/// One RRT* extension toward `q`: the visible nearest vertex, a step toward
+/// `q`, the cheapest parent within the rewiring radius, then the rewiring of
+/// the neighbours through the new vertex. `near` is scratch space.
+fn extend(
+    tree: &mut Tree,
+    near: &mut Vec<(u32, f32)>,
+    q: [f32; 2],
+    params: &RrtParams,
+    checks: &Checks<'_>,
+) {
+    if !maze_point_free(q, checks.obstacles) {
+        // No line to a blocked point is free.
+        return;
+    }
+    let Some(nearest) = tree.grid.nearest_where(q, |v| checks.visible(v, q)) else {
+        return;
+    };
+    let from = tree.grid.point(nearest);
+    let d = dist(from, q);
+    if d == 0.0 {
+        return;
+    }
+    let new = if d <= params.step {
+        q
+    } else {
+        let t = params.step / d;
+        [
+            from[0] + t * (q[0] - from[0]),
+            from[1] + t * (q[1] - from[1]),
+        ]
+    };
+    if !checks.free(from, new) {
+        return;
+    }
+    // Cheapest parent within the rewiring radius.
+    near.clear();
+    tree.grid
+        .within(new, params.rewire_radius, |v, dv| near.push((v, dv)));
+    let (mut parent, mut cost) = (nearest, tree.cost[nearest as usize] + dist(from, new));
+    for &(v, dv) in near.iter() {
+        let c = tree.cost[v as usize] + dv;
+        if c < cost && v != nearest && checks.free(tree.grid.point(v), new) {
+            (parent, cost) = (v, c);
         }
     }
+    let id = tree.add(new, parent, cost);
+    // Rewire the neighbours through the new vertex where that is shorter.
+    for &(v, dv) in near.iter() {
+        if v == parent || dv == 0.0 {
+            continue;
+        }
+        let c = cost + dv;
+        if c < tree.cost[v as usize] && checks.free(new, tree.grid.point(v)) {
+            tree.reparent(v, id, c);
+        }
+    }
+}
 
-    // Goal connections, cheapest first; the first whose path is exactly free
-    // wins (with exactly checked edges that is the first, barring a bug).
+/// Goal connections, cheapest first; the first whose path is exactly free
+/// wins (with exactly checked edges that is the first, barring a bug),
+/// resampled to `len` states.
+fn connect_goal(
+    tree: &Tree,
+    params: &RrtParams,
+    goal: [f32; 2],
+    checks: &Checks<'_>,
+    len: usize,
+) -> Result<MazePlan> {
     let mut joins: Vec<(f32, u32)> = Vec::new();
     tree.grid.within(goal, params.goal_radius, |v, dv| {
-        if free(tree.grid.point(v), goal) {
+        if checks.free(tree.grid.point(v), goal) {
             joins.push((tree.cost[v as usize] + dv, v));
         }
     });
@@ -326,7 +375,10 @@ pub fn plan_with<R: Rng + ?Sized>(
     for &(_, v) in &joins {
         let mut path = tree.path_to(v);
         path.push(goal);
-        if path.windows(2).all(|w| maze_segment_free(w[0], w[1], obs)) {
+        if path
+            .windows(2)
+            .all(|w| maze_segment_free(w[0], w[1], checks.obstacles))
+        {
             let plan = Plan::new(Scenario::Maze, resample(&path, len), 2)?;
             return Ok(MazePlan { plan, path });
         }

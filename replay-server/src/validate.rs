@@ -62,19 +62,13 @@ fn finite(field: &str, values: &[f32]) -> Result<()> {
 
 /// Checks `ep` against the shard's layout and limits and moves its arrays out.
 pub fn validate(
-    ep: pb::Episode,
+    mut ep: pb::Episode,
     layout: &Layout,
     encoder: &PlanEncoder,
     limits: &Limits,
 ) -> Result<Validated> {
     limits.check_arrival(&ep)?;
-    let scenario = core_scenario(ep.scenario)?;
-    if scenario != layout.scenario {
-        return Err(Error::invalid(
-            "Episode.scenario",
-            format!("a {scenario} episode sent to a {} shard", layout.scenario),
-        ));
-    }
+    let scenario = check_scenario(&ep, layout)?;
     ep.validate()?;
     let steps = ep.steps as usize;
     if steps > limits.max_steps {
@@ -86,7 +80,43 @@ pub fn validate(
     dim("obs_dim", ep.obs_dim, layout.obs_dim)?;
     dim("action_dim", ep.action_dim, layout.action_dim)?;
     dim("goal_dim", ep.goal_dim, layout.goal_dim)?;
-    let plan = ep.plan.expect("validated");
+    let mut plan = ep.plan.take().expect("validated");
+    check_plan_shape(&plan, layout)?;
+    finite("Episode.plan.states", &plan.states)?;
+    finite("Episode.plan.encoding", &plan.encoding)?;
+    finite("Episode.observations", &ep.observations)?;
+    finite("Episode.actions", &ep.actions)?;
+    finite("Episode.achieved_goals", &ep.achieved_goals)?;
+    let encoding = plan_encoding(scenario, &mut plan, layout, encoder)?;
+    Ok(Validated {
+        actor_id: ep.actor_id,
+        sequence: ep.sequence,
+        steps,
+        plan_states: plan.states,
+        encoding,
+        observations: ep.observations,
+        actions: ep.actions,
+        achieved: ep.achieved_goals,
+        terminated: ep.terminated,
+        success: ep.success,
+        weights_version: ep.weights_version,
+    })
+}
+
+/// The episode's scenario, which must be the shard's.
+fn check_scenario(ep: &pb::Episode, layout: &Layout) -> Result<l2e_core::Scenario> {
+    let scenario = core_scenario(ep.scenario)?;
+    if scenario != layout.scenario {
+        return Err(Error::invalid(
+            "Episode.scenario",
+            format!("a {scenario} episode sent to a {} shard", layout.scenario),
+        ));
+    }
+    Ok(scenario)
+}
+
+/// The plan's state width and length, which must be the shard's.
+fn check_plan_shape(plan: &pb::Plan, layout: &Layout) -> Result<()> {
     if plan.dim as usize != layout.goal_dim {
         return Err(Error::invalid(
             "Episode.plan.dim",
@@ -105,13 +135,18 @@ pub fn validate(
             ),
         ));
     }
-    finite("Episode.plan.states", &plan.states)?;
-    finite("Episode.plan.encoding", &plan.encoding)?;
-    finite("Episode.observations", &ep.observations)?;
-    finite("Episode.actions", &ep.actions)?;
-    finite("Episode.achieved_goals", &ep.achieved_goals)?;
-    let encoding = if plan.encoding.is_empty() {
-        let core = l2e_proto::conv::core_plan(scenario, &plan)
+    Ok(())
+}
+
+/// The plan's encoding: the episode's own (of the shard's width, moved out), or computed here when it sent none.
+fn plan_encoding(
+    scenario: l2e_core::Scenario,
+    plan: &mut pb::Plan,
+    layout: &Layout,
+    encoder: &PlanEncoder,
+) -> Result<Vec<f32>> {
+    if plan.encoding.is_empty() {
+        let core = l2e_proto::conv::core_plan(scenario, plan)
             .map_err(|e| Error::invalid("Episode.plan", e.to_string()))?;
         let mut out = Vec::with_capacity(layout.enc_dim);
         encoder.encode(&core, &mut out).map_err(|e| {
@@ -120,30 +155,17 @@ pub fn validate(
                 format!("is empty and cannot be computed: {e}"),
             )
         })?;
-        out
+        Ok(out)
     } else if plan.encoding.len() != layout.enc_dim {
-        return Err(Error::invalid(
+        Err(Error::invalid(
             "Episode.plan.encoding",
             format!(
                 "has {} values, expected {}",
                 plan.encoding.len(),
                 layout.enc_dim
             ),
-        ));
+        ))
     } else {
-        plan.encoding
-    };
-    Ok(Validated {
-        actor_id: ep.actor_id,
-        sequence: ep.sequence,
-        steps,
-        plan_states: plan.states,
-        encoding,
-        observations: ep.observations,
-        actions: ep.actions,
-        achieved: ep.achieved_goals,
-        terminated: ep.terminated,
-        success: ep.success,
-        weights_version: ep.weights_version,
-    })
+        Ok(std::mem::take(&mut plan.encoding))
+    }
 }

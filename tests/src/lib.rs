@@ -123,3 +123,23 @@ mod tests {
 
 #[cfg(test)]
 mod lockfiles;
+
+/// The address a service started with `--listen 127.0.0.1:0` prints as its
+/// first stdout line (`listening on ADDR`), read from `child`'s piped stdout
+/// (taken, and closed after that line). Panics naming the line when it is
+/// something else, or when the printed port is still 0.
+pub fn listening_addr(child: &mut std::process::Child) -> String {
+    use std::io::BufRead;
+    let stdout = child.stdout.take().expect("the child's stdout is piped");
+    let mut line = String::new();
+    std::io::BufReader::new(stdout)
+        .read_line(&mut line)
+        .expect("read the address line");
+    let addr = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+        .to_owned();
+    assert!(!addr.ends_with(":0"), "the actual port is printed: {addr}");
+    addr
+}

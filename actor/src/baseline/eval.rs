@@ -50,64 +50,145 @@ where
     if steps == 0 {
         return Err(Error::invalid("steps", "must be >= 1"));
     }
-    let dim = env.state_dim();
-    let mut achieved = vec![0.0f32; dim];
-    let mut prev = vec![0.0f32; dim];
-    let mut observation = vec![0.0f32; env.obs_dim()];
-    let mut action = vec![0.0f32; env.action_dim()];
-    let (mut successes, mut final_reward, mut total_return, mut total_steps, mut dist) =
-        (0usize, 0.0f64, 0.0f64, 0usize, 0.0f64);
+    let mut totals = Totals::default();
+    let mut buffers = Buffers::for_env(env);
     for i in 0..episodes {
-        let mut redraw = 0u64;
-        let plan = loop {
-            let episode_seed = seed.wrapping_add(i as u64).wrapping_add(redraw << 32);
-            env.reset(episode_seed);
-            match plan_for(env.start(), episode_seed) {
-                Ok(plan) => break plan,
-                Err(message) if redraw + 1 >= MAX_REDRAWS => {
-                    return Err(Error::Plan {
-                        episode: i,
-                        message,
-                    });
-                }
-                Err(_) => redraw += 1,
-            }
-        };
-        let mut last_reward = 0.0f32;
-        env.achieved_goal(&mut achieved);
-        prev.copy_from_slice(&achieved);
-        let mut t = 0;
-        while t < steps {
-            env.observation(&mut observation);
-            controller.act_observed(&plan, &observation, &achieved, &mut action);
-            env.step(&action);
-            prev.copy_from_slice(&achieved);
-            env.achieved_goal(&mut achieved);
-            last_reward = reward.reward(plan.as_slice(), Some(&prev), &achieved);
-            total_return += f64::from(last_reward);
-            t += 1;
-            if env.success() {
-                break;
-            }
+        let plan = draw_episode(env, i, seed, &mut plan_for)?;
+        let episode = run_episode(
+            env,
+            controller,
+            reward,
+            &plan,
+            steps,
+            &mut buffers,
+            &mut totals.ret,
+        );
+        totals.add(env, &episode, &buffers.achieved);
+    }
+    Ok(totals.report(episodes))
+}
+
+/// What one episode measured.
+struct Episode {
+    steps: usize,
+    last_reward: f32,
+}
+
+/// The vectors an episode reuses.
+struct Buffers {
+    achieved: Vec<f32>,
+    prev: Vec<f32>,
+    observation: Vec<f32>,
+    action: Vec<f32>,
+}
+
+impl Buffers {
+    fn for_env<E: Env>(env: &E) -> Self {
+        Buffers {
+            achieved: vec![0.0; env.state_dim()],
+            prev: vec![0.0; env.state_dim()],
+            observation: vec![0.0; env.obs_dim()],
+            action: vec![0.0; env.action_dim()],
         }
-        successes += usize::from(env.success());
-        final_reward += f64::from(last_reward);
-        total_steps += t;
+    }
+}
+
+/// Resets `env` for episode `i` and returns its plan, redrawing the episode
+/// while the plan source fails (at most [`MAX_REDRAWS`] draws).
+fn draw_episode<E, P>(env: &mut E, i: usize, seed: u64, plan_for: &mut P) -> Result<Plan>
+where
+    E: Env,
+    P: FnMut(&EpisodeStart, u64) -> std::result::Result<Plan, String>,
+{
+    let mut redraw = 0u64;
+    loop {
+        let episode_seed = seed.wrapping_add(i as u64).wrapping_add(redraw << 32);
+        env.reset(episode_seed);
+        match plan_for(env.start(), episode_seed) {
+            Ok(plan) => return Ok(plan),
+            Err(message) if redraw + 1 >= MAX_REDRAWS => {
+                return Err(Error::Plan {
+                    episode: i,
+                    message,
+                });
+            }
+            Err(_) => redraw += 1,
+        }
+    }
+}
+
+/// Drives the reset `env` with `controller` under `plan` for at most `steps`
+/// steps, ending at the goal; each step's reward is added to `ret` (the
+/// evaluation's running sum, in the order the steps were taken).
+fn run_episode<E, C>(
+    env: &mut E,
+    controller: &mut C,
+    reward: &RewardFn,
+    plan: &Plan,
+    steps: usize,
+    b: &mut Buffers,
+    ret: &mut f64,
+) -> Episode
+where
+    E: Env,
+    C: Controller + ?Sized,
+{
+    let mut episode = Episode {
+        steps: 0,
+        last_reward: 0.0,
+    };
+    env.achieved_goal(&mut b.achieved);
+    b.prev.copy_from_slice(&b.achieved);
+    while episode.steps < steps {
+        env.observation(&mut b.observation);
+        controller.act_observed(plan, &b.observation, &b.achieved, &mut b.action);
+        env.step(&b.action);
+        b.prev.copy_from_slice(&b.achieved);
+        env.achieved_goal(&mut b.achieved);
+        episode.last_reward = reward.reward(plan.as_slice(), Some(&b.prev), &b.achieved);
+        *ret += f64::from(episode.last_reward);
+        episode.steps += 1;
+        if env.success() {
+            break;
+        }
+    }
+    episode
+}
+
+/// Sums over the episodes of an evaluation.
+#[derive(Default)]
+struct Totals {
+    successes: usize,
+    final_reward: f64,
+    ret: f64,
+    steps: usize,
+    distance: f64,
+}
+
+impl Totals {
+    /// Adds the episode `env` just ended, whose last achieved goal is `achieved`.
+    fn add<E: Env>(&mut self, env: &E, episode: &Episode, achieved: &[f32]) {
+        self.successes += usize::from(env.success());
+        self.final_reward += f64::from(episode.last_reward);
+        self.steps += episode.steps;
         let g = env.start().goal();
         let p = if env.scenario().is_push() {
             [achieved[3], achieved[4]]
         } else {
             [achieved[0], achieved[1]]
         };
-        dist += f64::from(((p[0] - g[0]).powi(2) + (p[1] - g[1]).powi(2)).sqrt());
+        self.distance += f64::from(((p[0] - g[0]).powi(2) + (p[1] - g[1]).powi(2)).sqrt());
     }
-    let n = episodes as f64;
-    Ok(EvalReport {
-        episodes,
-        success_rate: successes as f64 / n,
-        mean_final_reward: final_reward / n,
-        mean_return: total_return / n,
-        mean_steps: total_steps as f64 / n,
-        mean_final_distance: dist / n,
-    })
+
+    fn report(&self, episodes: usize) -> EvalReport {
+        let n = episodes as f64;
+        EvalReport {
+            episodes,
+            success_rate: self.successes as f64 / n,
+            mean_final_reward: self.final_reward / n,
+            mean_return: self.ret / n,
+            mean_steps: self.steps as f64 / n,
+            mean_final_distance: self.distance / n,
+        }
+    }
 }

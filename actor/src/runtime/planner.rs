@@ -168,39 +168,26 @@ impl PlannerClient {
         let request = pb::PlanBatchRequest { problems };
         let mut backoff = Backoff::actor(self.jitter_seed);
         let mut failures = 0u32;
+        let timeout = self.timeout;
         loop {
             if stop.is_raised() {
                 return Err(Error::Stopped);
             }
-            let client = match &mut self.client {
-                Some(c) => c,
-                None => match balanced_channel(
-                    &self.endpoint,
-                    self.timeout,
-                    self.resolver.clone(),
-                    &self.security,
-                )
-                .await
-                {
-                    Ok(ch) => self.client.insert(
-                        Client::new(ch)
-                            .max_decoding_message_size(MAX_MESSAGE_BYTES)
-                            .max_encoding_message_size(MAX_MESSAGE_BYTES),
-                    ),
-                    Err(e) => {
-                        failures += 1;
-                        if failures == 1 || failures.is_multiple_of(20) {
-                            warn!(endpoint = %self.endpoint, error = %e, failures, "planner unreachable; retrying");
-                        }
-                        backoff.wait().await;
-                        continue;
+            let client = match self.connected().await {
+                Ok(c) => c,
+                Err(e) => {
+                    failures += 1;
+                    if failures == 1 || failures.is_multiple_of(20) {
+                        warn!(endpoint = %self.endpoint, error = %e, failures, "planner unreachable; retrying");
                     }
-                },
+                    backoff.wait().await;
+                    continue;
+                }
             };
             let mut req = tonic::Request::new(request.clone());
-            req.set_timeout(self.timeout);
+            req.set_timeout(timeout);
             // The deadline also bounds the wait for a replica that answers.
-            let answer = tokio::time::timeout(self.timeout + CLIENT_SLACK, client.plan_batch(req))
+            let answer = tokio::time::timeout(timeout + CLIENT_SLACK, client.plan_batch(req))
                 .await
                 .unwrap_or_else(|_| {
                     Err(Status::deadline_exceeded(
@@ -208,33 +195,8 @@ impl PlannerClient {
                     ))
                 });
             match answer {
-                Ok(r) => {
-                    let results = r.into_inner().results;
-                    if results.len() != n {
-                        return Err(Error::Rpc {
-                            service: "planner",
-                            code: "Internal".into(),
-                            message: format!("{} results for {n} problems", results.len()),
-                        });
-                    }
-                    return Ok(results
-                        .into_iter()
-                        .map(|r| match r.result {
-                            Some(pb::plan_result::Result::Plan(p)) => Ok(p),
-                            Some(pb::plan_result::Result::Error(e)) => Err(e),
-                            None => Err("the planner sent an empty result".to_owned()),
-                        })
-                        .collect());
-                }
-                Err(status)
-                    if matches!(
-                        status.code(),
-                        Code::Unavailable
-                            | Code::DeadlineExceeded
-                            | Code::Unknown
-                            | Code::Cancelled
-                    ) =>
-                {
+                Ok(r) => return results_of(r.into_inner(), n),
+                Err(status) if retryable(&status) => {
                     failures += 1;
                     if failures == 1 || failures.is_multiple_of(20) {
                         warn!(endpoint = %self.endpoint, error = %status, failures, "planner call failed; retrying");
@@ -246,4 +208,51 @@ impl PlannerClient {
             }
         }
     }
+
+    /// The client, connecting (balanced over the planner's replicas) first when there is none.
+    async fn connected(&mut self) -> Result<&mut Client<crate::runtime::spool::Chan>> {
+        if self.client.is_none() {
+            let channel = balanced_channel(
+                &self.endpoint,
+                self.timeout,
+                self.resolver.clone(),
+                &self.security,
+            )
+            .await?;
+            self.client = Some(
+                Client::new(channel)
+                    .max_decoding_message_size(MAX_MESSAGE_BYTES)
+                    .max_encoding_message_size(MAX_MESSAGE_BYTES),
+            );
+        }
+        Ok(self.client.as_mut().expect("connected just above"))
+    }
+}
+
+/// Failures worth another try: no replica, a deadline, a dropped connection.
+fn retryable(status: &Status) -> bool {
+    matches!(
+        status.code(),
+        Code::Unavailable | Code::DeadlineExceeded | Code::Unknown | Code::Cancelled
+    )
+}
+
+/// One result per problem in order, from the planner's answer to `n` problems.
+fn results_of(answer: pb::PlanBatchResponse, n: usize) -> Result<Vec<Result<pb::Plan, String>>> {
+    if answer.results.len() != n {
+        return Err(Error::Rpc {
+            service: "planner",
+            code: "Internal".into(),
+            message: format!("{} results for {n} problems", answer.results.len()),
+        });
+    }
+    Ok(answer
+        .results
+        .into_iter()
+        .map(|r| match r.result {
+            Some(pb::plan_result::Result::Plan(p)) => Ok(p),
+            Some(pb::plan_result::Result::Error(e)) => Err(e),
+            None => Err("the planner sent an empty result".to_owned()),
+        })
+        .collect())
 }

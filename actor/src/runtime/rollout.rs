@@ -347,14 +347,43 @@ impl<E: Env> Rollout<E> {
         deterministic: bool,
         end_at_goal: bool,
     ) -> Result<Vec<Record>> {
-        let active = plans.len();
+        let mut records = self.start_records(plans.len());
+        let mut conds: Vec<Condition> = plans
+            .iter()
+            .map(|p| Condition::for_episode(&self.ctx.config.run, p))
+            .collect();
+        // A fresh gSDE matrix per episode.
+        self.matrices.iter_mut().for_each(|m| *m = None);
+        let freq = self.ctx.config.run.sac().sde_sample_freq;
+        let t0 = Instant::now();
+        for t in 0..self.steps {
+            if self.ctx.stop.is_raised() {
+                return Err(Error::Stopped);
+            }
+            if records.iter().all(|r| r.done) {
+                break;
+            }
+            if freq > 0 && t > 0 && t % freq as usize == 0 {
+                self.matrices.iter_mut().for_each(|m| *m = None);
+            }
+            self.choose_actions(&records, &mut conds, plans, deterministic)?;
+            self.batch.step(&self.env_actions)?;
+            let stepped = self.record_step(&mut records, &mut conds, plans, end_at_goal);
+            self.ctx.counters.env_steps.fetch_add(stepped, Relaxed);
+        }
+        self.ctx.counters.step_s.add(t0.elapsed().as_secs_f64());
+        Ok(records)
+    }
+
+    /// One empty record per active environment, holding its first observation and achieved goal.
+    fn start_records(&self, active: usize) -> Vec<Record> {
         let (od, ad, sd) = (
             self.scenario.obs_dim(),
             self.scenario.action_dim(),
             self.scenario.state_dim(),
         );
         let t_max = self.steps;
-        let mut records: Vec<Record> = (0..active)
+        (0..active)
             .map(|i| {
                 let mut obs = Vec::with_capacity((t_max + 1) * od);
                 obs.extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
@@ -366,68 +395,76 @@ impl<E: Env> Rollout<E> {
                     ..Record::default()
                 }
             })
-            .collect();
-        let mut conds: Vec<Condition> = plans
-            .iter()
-            .map(|p| Condition::for_episode(&self.ctx.config.run, p))
-            .collect();
-        // A fresh gSDE matrix per episode.
-        self.matrices.iter_mut().for_each(|m| *m = None);
-        let freq = self.ctx.config.run.sac().sde_sample_freq;
-        let t0 = Instant::now();
-        for t in 0..t_max {
-            if self.ctx.stop.is_raised() {
-                return Err(Error::Stopped);
+            .collect()
+    }
+
+    /// The policy's action for every environment still running (normalised
+    /// into `norm`, scaled into `env_actions`; finished ones stand still).
+    fn choose_actions(
+        &mut self,
+        records: &[Record],
+        conds: &mut [Condition],
+        plans: &[PlannedEpisode],
+        deterministic: bool,
+    ) -> Result<()> {
+        let (od, ad) = (self.scenario.obs_dim(), self.scenario.action_dim());
+        self.env_actions.fill(0.0);
+        for (i, rec) in records.iter().enumerate() {
+            if rec.done {
+                continue;
             }
-            if records.iter().all(|r| r.done) {
-                break;
+            self.input.clear();
+            self.input
+                .extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
+            conds[i].extend(&plans[i], &mut self.input);
+            self.act(i, deterministic, i * ad..(i + 1) * ad)?;
+            for k in i * ad..(i + 1) * ad {
+                self.env_actions[k] = self.norm[k] * ACTION_LIMIT;
             }
-            if freq > 0 && t > 0 && t % freq as usize == 0 {
-                self.matrices.iter_mut().for_each(|m| *m = None);
-            }
-            self.env_actions.fill(0.0);
-            for (i, rec) in records.iter().enumerate() {
-                if rec.done {
-                    continue;
-                }
-                self.input.clear();
-                self.input
-                    .extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
-                conds[i].extend(&plans[i], &mut self.input);
-                self.act(i, deterministic, i * ad..(i + 1) * ad)?;
-                for k in i * ad..(i + 1) * ad {
-                    self.env_actions[k] = self.norm[k] * ACTION_LIMIT;
-                }
-            }
-            self.batch.step(&self.env_actions)?;
-            let mut stepped = 0u64;
-            for (i, rec) in records.iter_mut().enumerate() {
-                if rec.done {
-                    continue;
-                }
-                stepped += 1;
-                let g = &self.batch.achieved_goals()[i * sd..(i + 1) * sd];
-                rec.obs
-                    .extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
-                rec.actions
-                    .extend_from_slice(&self.norm[i * ad..(i + 1) * ad]);
-                rec.achieved.extend_from_slice(g);
-                rec.ret += self
-                    .reward
-                    .reward(plans[i].plan.as_slice(), Some(&rec.prev), g);
-                rec.prev.copy_from_slice(g);
-                if conds[i].observe(self.scenario, g) {
-                    self.ctx.counters.subgoals_reached.fetch_add(1, Relaxed);
-                }
-                if self.batch.success(i) {
-                    rec.success = true;
-                    rec.done |= end_at_goal;
-                }
-            }
-            self.ctx.counters.env_steps.fetch_add(stepped, Relaxed);
         }
-        self.ctx.counters.step_s.add(t0.elapsed().as_secs_f64());
-        Ok(records)
+        Ok(())
+    }
+
+    /// Appends the step just taken to every running record (observation,
+    /// action, achieved goal, shaped reward, subgoals, success): the number of
+    /// environments that stepped.
+    fn record_step(
+        &mut self,
+        records: &mut [Record],
+        conds: &mut [Condition],
+        plans: &[PlannedEpisode],
+        end_at_goal: bool,
+    ) -> u64 {
+        let (od, ad, sd) = (
+            self.scenario.obs_dim(),
+            self.scenario.action_dim(),
+            self.scenario.state_dim(),
+        );
+        let mut stepped = 0u64;
+        for (i, rec) in records.iter_mut().enumerate() {
+            if rec.done {
+                continue;
+            }
+            stepped += 1;
+            let g = &self.batch.achieved_goals()[i * sd..(i + 1) * sd];
+            rec.obs
+                .extend_from_slice(&self.batch.observations()[i * od..(i + 1) * od]);
+            rec.actions
+                .extend_from_slice(&self.norm[i * ad..(i + 1) * ad]);
+            rec.achieved.extend_from_slice(g);
+            rec.ret += self
+                .reward
+                .reward(plans[i].plan.as_slice(), Some(&rec.prev), g);
+            rec.prev.copy_from_slice(g);
+            if conds[i].observe(self.scenario, g) {
+                self.ctx.counters.subgoals_reached.fetch_add(1, Relaxed);
+            }
+            if self.batch.success(i) {
+                rec.success = true;
+                rec.done |= end_at_goal;
+            }
+        }
+        stepped
     }
 
     fn limit_reached(&self) -> bool {

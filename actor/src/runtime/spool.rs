@@ -346,84 +346,131 @@ pub async fn run_sender(
 ) {
     let mut backoff = Backoff::actor(jitter_seed);
     let mut failures = 0u64;
-    loop {
-        if spool.finished() {
-            return;
-        }
-        let channel = match connect_channel(&endpoint, timeout, &security).await {
-            Ok(c) => c,
-            Err(e) => {
-                failures += 1;
-                if failures == 1 || failures.is_multiple_of(20) {
-                    warn!(shard, endpoint = %endpoint, error = %e, failures, "shard unreachable; episodes wait in the spool");
-                }
-                backoff.wait().await;
-                continue;
-            }
-        };
-        let mut client = ReplayClient::new(channel)
-            .max_decoding_message_size(MAX_MESSAGE_BYTES)
-            .max_encoding_message_size(MAX_MESSAGE_BYTES);
-        let (tx, rx) = mpsc::channel::<pb::InsertEpisodesRequest>(IN_FLIGHT);
-        let opened =
-            tokio::time::timeout(timeout, client.insert_episodes(ReceiverStream::new(rx))).await;
-        let mut acks = match opened {
-            Ok(Ok(r)) => r.into_inner(),
-            Ok(Err(status)) => {
-                warn!(shard, error = %status, "opening the insert stream failed");
-                backoff.wait().await;
-                continue;
-            }
-            Err(_) => {
-                warn!(shard, "opening the insert stream timed out");
-                continue;
-            }
+    let target = Target {
+        endpoint: &endpoint,
+        shard,
+        timeout,
+        security: &security,
+    };
+    while !spool.finished() {
+        let Some((tx, acks)) = target.open(&mut failures, &mut backoff).await else {
+            continue;
         };
         spool.counters.insert_streams.fetch_add(1, Relaxed);
         if failures > 0 {
             info!(shard, endpoint = %endpoint, depth = spool.depth(), "shard reachable again; resending the spool");
         }
         spool.rewind();
-        let mut got_ack = false;
-        let ended = loop {
-            if spool.finished() {
-                break None;
-            }
-            let unsent = spool.has_unsent();
-            tokio::select! {
-                biased;
-                msg = acks.message() => match msg {
-                    Ok(Some(ack)) => {
-                        got_ack = true;
-                        spool.ack(&ack);
-                    }
-                    Ok(None) => break Some("the shard ended the stream".to_owned()),
-                    Err(status) => break Some(status.to_string()),
-                },
-                permit = tx.reserve(), if unsent => match permit {
-                    Ok(permit) => {
-                        if let Some(ep) = spool.next_unsent() {
-                            permit.send(pb::InsertEpisodesRequest { episode: Some((*ep).clone()) });
-                        }
-                    }
-                    Err(_) => break Some("the request stream closed".to_owned()),
-                },
-                () = spool.work.notified(), if !unsent => {}
-            }
+        let end = pump(&spool, tx, acks).await;
+        let Some(reason) = end.broken else {
+            return;
         };
-        drop(tx);
-        match ended {
-            None => return,
-            Some(reason) => {
-                failures += 1;
-                warn!(shard, endpoint = %endpoint, error = %reason, depth = spool.depth(), "insert stream broken; reconnecting");
-                if got_ack {
-                    backoff.reset();
+        failures += 1;
+        warn!(shard, endpoint = %endpoint, error = %reason, depth = spool.depth(), "insert stream broken; reconnecting");
+        if end.acked {
+            backoff.reset();
+        }
+        backoff.wait().await;
+    }
+}
+
+/// The shard a sender streams to.
+struct Target<'a> {
+    endpoint: &'a str,
+    shard: usize,
+    timeout: Duration,
+    security: &'a ClientSecurity,
+}
+
+/// An open insert stream: its requests' sender and the acks.
+type InsertStream = (
+    mpsc::Sender<pb::InsertEpisodesRequest>,
+    tonic::Streaming<pb::InsertAck>,
+);
+
+impl Target<'_> {
+    /// Connects and opens the insert stream; `None` after a failure (logged,
+    /// waited out with `backoff` where the shard answered or was unreachable).
+    async fn open(&self, failures: &mut u64, backoff: &mut Backoff) -> Option<InsertStream> {
+        let shard = self.shard;
+        let channel = match connect_channel(self.endpoint, self.timeout, self.security).await {
+            Ok(c) => c,
+            Err(e) => {
+                *failures += 1;
+                if *failures == 1 || failures.is_multiple_of(20) {
+                    warn!(shard, endpoint = %self.endpoint, error = %e, failures = *failures, "shard unreachable; episodes wait in the spool");
                 }
                 backoff.wait().await;
+                return None;
+            }
+        };
+        let mut client = ReplayClient::new(channel)
+            .max_decoding_message_size(MAX_MESSAGE_BYTES)
+            .max_encoding_message_size(MAX_MESSAGE_BYTES);
+        let (tx, rx) = mpsc::channel::<pb::InsertEpisodesRequest>(IN_FLIGHT);
+        let opened = tokio::time::timeout(
+            self.timeout,
+            client.insert_episodes(ReceiverStream::new(rx)),
+        )
+        .await;
+        match opened {
+            Ok(Ok(r)) => Some((tx, r.into_inner())),
+            Ok(Err(status)) => {
+                warn!(shard, error = %status, "opening the insert stream failed");
+                backoff.wait().await;
+                None
+            }
+            Err(_) => {
+                warn!(shard, "opening the insert stream timed out");
+                None
             }
         }
     }
+}
+
+/// How an insert stream ended.
+struct StreamEnd {
+    /// Why it broke; `None` when the spool finished.
+    broken: Option<String>,
+    /// Whether the shard acknowledged anything on it.
+    acked: bool,
+}
+
+/// Sends the spool's unsent episodes and applies the acks until the spool
+/// finishes or the stream breaks (the request stream closes on return).
+async fn pump(
+    spool: &Spool,
+    tx: mpsc::Sender<pb::InsertEpisodesRequest>,
+    mut acks: tonic::Streaming<pb::InsertAck>,
+) -> StreamEnd {
+    let mut acked = false;
+    let broken = loop {
+        if spool.finished() {
+            break None;
+        }
+        let unsent = spool.has_unsent();
+        tokio::select! {
+            biased;
+            msg = acks.message() => match msg {
+                Ok(Some(ack)) => {
+                    acked = true;
+                    spool.ack(&ack);
+                }
+                Ok(None) => break Some("the shard ended the stream".to_owned()),
+                Err(status) => break Some(status.to_string()),
+            },
+            permit = tx.reserve(), if unsent => match permit {
+                Ok(permit) => {
+                    if let Some(ep) = spool.next_unsent() {
+                        permit.send(pb::InsertEpisodesRequest { episode: Some((*ep).clone()) });
+                    }
+                }
+                Err(_) => break Some("the request stream closed".to_owned()),
+            },
+            () = spool.work.notified(), if !unsent => {}
+        }
+    };
+    StreamEnd { broken, acked }
 }
 
 #[cfg(test)]

@@ -260,7 +260,64 @@ fn resolve_cluster(cluster: RawCluster) -> ClusterConfig {
 
 /// The file form with every key written out.
 pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
-    let (strategy, n, m, k) = match c.replay.strategy {
+    RawConfig {
+        version: Some(CONFIG_VERSION),
+        run: raw_run(&c.run),
+        env: raw_env(&c.env),
+        plan: raw_plan(&c.plan),
+        reward: raw_reward(&c.reward),
+        replay: raw_replay(&c.replay),
+        sac: raw_sac(&c.sac),
+        cluster: raw_cluster(&c.cluster),
+    }
+}
+
+fn raw_run(run: &RunSettings) -> RawRun {
+    RawRun {
+        seed: Some(run.seed),
+        scenario: Some(run.scenario.name().to_owned()),
+        name: Some(run.name.clone()),
+        max_env_steps: run.max_env_steps,
+        eval_interval: Some(run.eval_interval),
+        eval_episodes: Some(run.eval_episodes),
+        // written only when set, so a one-agent run's file and digest stay as they were
+        agents: (run.agents != 1).then_some(run.agents),
+    }
+}
+
+fn raw_env(env: &EnvConfig) -> RawEnv {
+    RawEnv {
+        action_noise: Some(pretty_f64(env.action_noise)),
+        drift: Some(env.drift),
+        random_finger_start: Some(env.random_finger_start),
+        episode_len: Some(env.episode_len),
+        maze_obstacles: Some(env.maze_obstacles),
+    }
+}
+
+fn raw_plan(plan: &PlanConfig) -> RawPlan {
+    RawPlan {
+        length: Some(plan.length),
+        keyframes: Some(plan.keyframes),
+        encoding: Some(plan.encoding),
+        subgoals: Some(plan.subgoals),
+    }
+}
+
+fn raw_reward(r: &RewardParams) -> RawReward {
+    RawReward {
+        shaping: Some(r.shaping),
+        scale: Some(pretty_f64(r.scale)),
+        width: Some(pretty_f64(r.width)),
+        offset: Some(pretty_f64(r.offset)),
+        cutoff: Some(pretty_f64(r.cutoff)),
+        gamma: Some(pretty_f64(r.gamma)),
+    }
+}
+
+/// The strategy as the file names it, with its parameters (n, m, k).
+fn raw_strategy(strategy: Strategy) -> (StrategyName, Option<usize>, Option<usize>, Option<usize>) {
+    match strategy {
         Strategy::None => (StrategyName::None, None, None, None),
         Strategy::Uniform { n } => (StrategyName::Uniform, Some(n), None, None),
         Strategy::Biased { n, m } => (StrategyName::Bias, Some(n), Some(m), None),
@@ -272,92 +329,67 @@ pub(crate) fn to_raw(c: &RunConfig) -> RawConfig {
             };
             (name, None, None, Some(k))
         }
-    };
-    let (ent_coef, ent_coef_init) = match c.sac.ent_coef {
+    }
+}
+
+fn raw_replay(replay: &ReplayConfig) -> RawReplay {
+    let (strategy, n, m, k) = raw_strategy(replay.strategy);
+    RawReplay {
+        strategy: Some(strategy),
+        n,
+        m,
+        k,
+        capacity: Some(replay.capacity),
+        capacity_counts: Some(replay.capacity_counts),
+        her_reward: Some(replay.her_reward),
+        min_size: Some(replay.min_size),
+        batch_size: Some(replay.batch_size),
+        pool_capacity: Some(replay.pool_capacity),
+        samples_per_insert: Some(replay.samples_per_insert),
+        rate_tolerance: Some(replay.rate_tolerance),
+        rate_limiter: Some(replay.rate_limiter),
+        fsync: Some(replay.fsync),
+        fsync_interval_ms: Some(replay.fsync_interval_ms),
+        snapshot_interval_s: Some(replay.snapshot_interval_s),
+    }
+}
+
+fn raw_sac(sac: &SacConfig) -> RawSac {
+    let (ent_coef, ent_coef_init) = match sac.ent_coef {
         EntCoef::Auto { init } => (AutoOr::Auto, Some(init)),
         EntCoef::Fixed(v) => (AutoOr::Value(v), None),
     };
-    let r = &c.reward;
-    RawConfig {
-        version: Some(CONFIG_VERSION),
-        run: RawRun {
-            seed: Some(c.run.seed),
-            scenario: Some(c.run.scenario.name().to_owned()),
-            name: Some(c.run.name.clone()),
-            max_env_steps: c.run.max_env_steps,
-            eval_interval: Some(c.run.eval_interval),
-            eval_episodes: Some(c.run.eval_episodes),
-            // written only when set, so a one-agent run's file and digest stay as they were
-            agents: (c.run.agents != 1).then_some(c.run.agents),
-        },
-        env: RawEnv {
-            action_noise: Some(pretty_f64(c.env.action_noise)),
-            drift: Some(c.env.drift),
-            random_finger_start: Some(c.env.random_finger_start),
-            episode_len: Some(c.env.episode_len),
-            maze_obstacles: Some(c.env.maze_obstacles),
-        },
-        plan: RawPlan {
-            length: Some(c.plan.length),
-            keyframes: Some(c.plan.keyframes),
-            encoding: Some(c.plan.encoding),
-            subgoals: Some(c.plan.subgoals),
-        },
-        reward: RawReward {
-            shaping: Some(r.shaping),
-            scale: Some(pretty_f64(r.scale)),
-            width: Some(pretty_f64(r.width)),
-            offset: Some(pretty_f64(r.offset)),
-            cutoff: Some(pretty_f64(r.cutoff)),
-            gamma: Some(pretty_f64(r.gamma)),
-        },
-        replay: RawReplay {
-            strategy: Some(strategy),
-            n,
-            m,
-            k,
-            capacity: Some(c.replay.capacity),
-            capacity_counts: Some(c.replay.capacity_counts),
-            her_reward: Some(c.replay.her_reward),
-            min_size: Some(c.replay.min_size),
-            batch_size: Some(c.replay.batch_size),
-            pool_capacity: Some(c.replay.pool_capacity),
-            samples_per_insert: Some(c.replay.samples_per_insert),
-            rate_tolerance: Some(c.replay.rate_tolerance),
-            rate_limiter: Some(c.replay.rate_limiter),
-            fsync: Some(c.replay.fsync),
-            fsync_interval_ms: Some(c.replay.fsync_interval_ms),
-            snapshot_interval_s: Some(c.replay.snapshot_interval_s),
-        },
-        sac: RawSac {
-            learning_rate: Some(c.sac.learning_rate),
-            batch_size: Some(c.sac.batch_size),
-            gamma: Some(c.sac.gamma),
-            tau: Some(c.sac.tau),
-            learning_starts: Some(c.sac.learning_starts),
-            gradient_steps_per_env_step: Some(c.sac.gradient_steps_per_env_step),
-            target_entropy: Some(match c.sac.target_entropy {
-                TargetEntropy::Auto => AutoOr::Auto,
-                TargetEntropy::Value(v) => AutoOr::Value(v),
-            }),
-            ent_coef: Some(ent_coef),
-            ent_coef_init,
-            net_arch: Some(c.sac.net_arch.clone()),
-            use_sde: Some(c.sac.use_sde),
-            log_std_init: Some(c.sac.log_std_init),
-            sde_sample_freq: Some(c.sac.sde_sample_freq),
-            action_noise_sigma: Some(c.sac.action_noise_sigma),
-            device: Some(c.sac.device),
-            publish_every: Some(c.sac.publish_every.get()),
-            checkpoint_every: Some(c.sac.checkpoint_every),
-        },
-        cluster: RawCluster {
-            replay_shards: Some(c.cluster.replay_shards),
-            actors: Some(c.cluster.actors),
-            envs_per_actor: Some(c.cluster.envs_per_actor),
-            planner_workers: Some(c.cluster.planner_workers),
-            evaluator: Some(c.cluster.evaluator),
-            host: Some(c.cluster.host.clone()),
-        },
+    RawSac {
+        learning_rate: Some(sac.learning_rate),
+        batch_size: Some(sac.batch_size),
+        gamma: Some(sac.gamma),
+        tau: Some(sac.tau),
+        learning_starts: Some(sac.learning_starts),
+        gradient_steps_per_env_step: Some(sac.gradient_steps_per_env_step),
+        target_entropy: Some(match sac.target_entropy {
+            TargetEntropy::Auto => AutoOr::Auto,
+            TargetEntropy::Value(v) => AutoOr::Value(v),
+        }),
+        ent_coef: Some(ent_coef),
+        ent_coef_init,
+        net_arch: Some(sac.net_arch.clone()),
+        use_sde: Some(sac.use_sde),
+        log_std_init: Some(sac.log_std_init),
+        sde_sample_freq: Some(sac.sde_sample_freq),
+        action_noise_sigma: Some(sac.action_noise_sigma),
+        device: Some(sac.device),
+        publish_every: Some(sac.publish_every.get()),
+        checkpoint_every: Some(sac.checkpoint_every),
+    }
+}
+
+fn raw_cluster(cluster: &ClusterConfig) -> RawCluster {
+    RawCluster {
+        replay_shards: Some(cluster.replay_shards),
+        actors: Some(cluster.actors),
+        envs_per_actor: Some(cluster.envs_per_actor),
+        planner_workers: Some(cluster.planner_workers),
+        evaluator: Some(cluster.evaluator),
+        host: Some(cluster.host.clone()),
     }
 }

@@ -1,6 +1,5 @@
 //! The `l2e-learner` binary: weights reach a subscriber in another process over real iceoryx2 shared memory and over gRPC, SIGTERM drains with a checkpoint, bad flags are named.
 
-use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -58,15 +57,7 @@ fn start_learner(name: &str, replay: &str, extra: &[&str]) -> Learner {
         .stderr(Stdio::inherit())
         .spawn()
         .expect("start l2e-learner");
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .trim()
-        .strip_prefix("listening on ")
-        .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
-        .to_owned();
+    let addr = l2e_tests::listening_addr(&mut child);
     Learner { child, addr }
 }
 

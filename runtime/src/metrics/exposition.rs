@@ -257,6 +257,15 @@ pub fn exposition(status: &pb::Status) -> Exposition {
 }
 
 fn replay(x: &mut Exposition, r: &pb::ReplayStatus) {
+    replay_store(x, r);
+    if let Some(rl) = &r.rate_limiter {
+        replay_rate_limiter(x, rl);
+    }
+    replay_pipeline(x, r);
+}
+
+/// What a shard holds and has done: sizes now, counts since start, relabelling times.
+fn replay_store(x: &mut Exposition, r: &pb::ReplayStatus) {
     x.gauge(
         "l2e_replay_episodes",
         "Episodes stored now.",
@@ -312,42 +321,48 @@ fn replay(x: &mut Exposition, r: &pb::ReplayStatus) {
         "99th percentile of the time to relabel one episode, in seconds.",
         r.relabel_p99_ms / 1e3,
     );
-    if let Some(rl) = &r.rate_limiter {
-        x.gauge(
-            "l2e_replay_rate_limiter_samples_per_insert",
-            "Target sampled transitions per inserted real transition.",
-            rl.samples_per_insert,
+}
+
+/// The replay rate limiter's target, tolerance, ratio and which side it holds back now.
+fn replay_rate_limiter(x: &mut Exposition, rl: &pb::RateLimiterState) {
+    x.gauge(
+        "l2e_replay_rate_limiter_samples_per_insert",
+        "Target sampled transitions per inserted real transition.",
+        rl.samples_per_insert,
+    );
+    x.gauge(
+        "l2e_replay_rate_limiter_tolerance",
+        "Allowed deviation, in sampled transitions.",
+        rl.tolerance,
+    );
+    x.gauge(
+        "l2e_replay_rate_limiter_current_ratio",
+        "Sampled transitions per inserted real transition so far.",
+        rl.current_ratio,
+    );
+    let now = rl.throttle();
+    for t in [
+        pb::Throttle::Open,
+        pb::Throttle::Inserts,
+        pb::Throttle::Samples,
+        pb::Throttle::Warmup,
+    ] {
+        let name = t
+            .as_str_name()
+            .trim_start_matches("THROTTLE_")
+            .to_lowercase();
+        x.add(
+            "l2e_replay_rate_limiter_throttle",
+            Kind::Gauge,
+            "Which side the rate limiter holds back now (1 for the current state).",
+            &[("throttle", name)],
+            f64::from(u8::from(t == now)),
         );
-        x.gauge(
-            "l2e_replay_rate_limiter_tolerance",
-            "Allowed deviation, in sampled transitions.",
-            rl.tolerance,
-        );
-        x.gauge(
-            "l2e_replay_rate_limiter_current_ratio",
-            "Sampled transitions per inserted real transition so far.",
-            rl.current_ratio,
-        );
-        let now = rl.throttle();
-        for t in [
-            pb::Throttle::Open,
-            pb::Throttle::Inserts,
-            pb::Throttle::Samples,
-            pb::Throttle::Warmup,
-        ] {
-            let name = t
-                .as_str_name()
-                .trim_start_matches("THROTTLE_")
-                .to_lowercase();
-            x.add(
-                "l2e_replay_rate_limiter_throttle",
-                Kind::Gauge,
-                "Which side the rate limiter holds back now (1 for the current state).",
-                &[("throttle", name)],
-                f64::from(u8::from(t == now)),
-            );
-        }
     }
+}
+
+/// The shard's recent success, capacity, relabelling queue, plan pool and episodes per actor.
+fn replay_pipeline(x: &mut Exposition, r: &pb::ReplayStatus) {
     x.gauge(
         "l2e_replay_recent_success_rate",
         "Success rate of the most recently inserted episodes.",
@@ -382,6 +397,13 @@ fn replay(x: &mut Exposition, r: &pb::ReplayStatus) {
 }
 
 fn learner(x: &mut Exposition, l: &pb::LearnerStatus) {
+    learner_training(x, l);
+    learner_shards(x, l);
+    learner_agents(x, l);
+}
+
+/// The learner's steps, rate, losses, entropy coefficient, weight version and batch size.
+fn learner_training(x: &mut Exposition, l: &pb::LearnerStatus) {
     x.counter(
         "l2e_learner_gradient_steps_total",
         "Gradient steps since the start of training.",
@@ -418,6 +440,10 @@ fn learner(x: &mut Exposition, l: &pb::LearnerStatus) {
         "Transitions per gradient step.",
         f64::from(l.batch_size),
     );
+}
+
+/// Per shard: seconds since its last batch and batches received.
+fn learner_shards(x: &mut Exposition, l: &pb::LearnerStatus) {
     let mut lags: Vec<_> = l.shard_lag_seconds.iter().collect();
     lags.sort_by_key(|(k, _)| **k);
     for (shard, lag) in lags {
@@ -440,7 +466,10 @@ fn learner(x: &mut Exposition, l: &pb::LearnerStatus) {
             *n as f64,
         );
     }
-    // a group's agents, each under its label
+}
+
+/// A group's agents, each under its `agent` label.
+fn learner_agents(x: &mut Exposition, l: &pb::LearnerStatus) {
     for a in &l.agents {
         let agent = [("agent", a.agent.to_string())];
         for (name, help, v) in [

@@ -7,7 +7,6 @@ use l2e_proto::v1 as pb;
 use l2e_proto::v1::replay_client::ReplayClient;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -50,16 +49,7 @@ impl Server {
             .stderr(Stdio::inherit())
             .spawn()
             .expect("start l2e-replay");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut line)
-            .unwrap();
-        let addr = line
-            .trim()
-            .strip_prefix("listening on ")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
-            .to_owned();
-        assert!(!addr.ends_with(":0"), "the real port is printed: {addr}");
+        let addr = l2e_tests::listening_addr(&mut child);
         Server {
             child,
             addr,
