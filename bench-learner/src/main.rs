@@ -53,10 +53,10 @@ fn main() -> ExitCode {
     };
     let steps = args.steps as usize;
     let printed = if args.agents.is_empty() {
-        learner_report(steps, device).and_then(|r| print(&r))
+        learner_report(steps, device).map(|r| print(&r))
     } else {
         let agents: Vec<usize> = args.agents.iter().map(|&g| g as usize).collect();
-        group_report(&agents, steps, device).and_then(|r| print(&r))
+        group_report(&agents, steps, device).map(|r| print(&r))
     };
     match printed {
         Ok(()) => ExitCode::SUCCESS,
@@ -67,10 +67,10 @@ fn main() -> ExitCode {
     }
 }
 
-fn print(report: &impl serde::Serialize) -> Result<()> {
+/// The report as one JSON line on stdout.
+fn print(report: &impl serde::Serialize) {
     let text = serde_json::to_string(report).expect("a report serialises");
     println!("{text}");
-    Ok(())
 }
 
 /// A figure that failed is reported as `null`, with the reason on stderr.
