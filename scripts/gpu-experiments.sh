@@ -26,12 +26,22 @@ command -v nvidia-smi >/dev/null && nvidia-smi -L >/dev/null 2>&1 || { echo "gpu
 [ -f .gpu/bundle.tar.xz ] || { echo "gpu: .gpu/bundle.tar.xz is missing (run scripts/gpu-bundle.sh where Rust is)" >&2; exit 2; }
 root=/tmp/l2e-gpu
 rm -rf "$root" && mkdir -p "$root" && tar -C "$root" -xJf .gpu/bundle.tar.xz
+# The learner's tests start l2e-learner and l2e-train at the path cargo built
+# them at (CARGO_BIN_EXE_*): that path, made here, points at the bundle's.
+built="$(cat "$root/built-bin-dir")"
+if mkdir -p "$built" 2>/dev/null; then
+    for b in l2e-learner l2e-train; do
+        [ -e "$built/$b" ] || ln -s "$root/bin/$b" "$built/$b"
+    done
+else
+    echo "gpu: cannot create $built: the learner tests that start its binaries will fail" >&2
+fi
 torch_dir="$(python3 -c 'import os, torch; print(os.path.dirname(torch.__file__))')"
 torch_version="$(python3 -c 'import torch; print(torch.__version__)')"
 export LD_LIBRARY_PATH="$torch_dir/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 export OMP_WAIT_POLICY=PASSIVE
 log "device: $(nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader)"
-log "host torch $torch_version; binaries built against torch $(cat "$root/torch-version")"
+log "host torch $torch_version; binaries built against torch $(cat "$root/torch-version"), $(wc -l < "$root/torch-sys-stubbed-ops" 2>/dev/null || echo 0) of tch's ops stubbed for it"
 
 # 1. the learner's tests on CUDA
 tests_ok=0; tests_failed=0
