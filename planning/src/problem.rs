@@ -9,7 +9,7 @@
 use crate::defaults::{MAX_KEYFRAMES, PlanDefaults};
 use crate::error::{Error, Result};
 use crate::manhattan::{self, PushProblem};
-use crate::rrt::{self, MazeProblem};
+use crate::rrt::{self, MazeProblem, check_corners_finite};
 use l2e_core::encoder::encode;
 use l2e_core::geometry::{BOX_REST_Z, Rect};
 use l2e_core::{Plan, Scenario};
@@ -109,14 +109,7 @@ fn maze_job(p: &pb::PlanProblem, q: &pb::MazeProblem) -> Result<Job> {
     // Name non-finite corners as the request gives them (from_corners
     // reorders them, and min/max would drop a NaN).
     for (i, r) in q.obstacles.iter().enumerate() {
-        for (name, v) in [("x0", r.x0), ("y0", r.y0), ("x1", r.x1), ("y1", r.y1)] {
-            if !v.is_finite() {
-                return Err(Error::invalid(
-                    format!("maze.obstacles[{i}].{name}"),
-                    "not a finite number",
-                ));
-            }
-        }
+        check_corners_finite("maze.obstacles", i, [r.x0, r.y0, r.x1, r.y1])?;
     }
     let problem = MazeProblem {
         start: [q.start_x, q.start_y],

@@ -95,14 +95,7 @@ impl MazeProblem {
             ));
         }
         for (i, r) in self.obstacles.iter().enumerate() {
-            for (name, v) in [("x0", r.x0), ("y0", r.y0), ("x1", r.x1), ("y1", r.y1)] {
-                if !v.is_finite() {
-                    return Err(Error::invalid(
-                        format!("obstacles[{i}].{name}"),
-                        "not a finite number",
-                    ));
-                }
-            }
+            check_corners_finite("obstacles", i, [r.x0, r.y0, r.x1, r.y1])?;
         }
         for (name, p) in [("start", self.start), ("goal", self.goal)] {
             for (axis, v) in ["x", "y"].iter().zip(p) {
@@ -128,6 +121,21 @@ impl MazeProblem {
         }
         Ok(())
     }
+}
+
+/// Checks that obstacle `i`'s corners `[x0, y0, x1, y1]` are finite, naming
+/// the first that is not `{list}[{i}].x0` (one check for the protocol's
+/// rectangles, as the request gives them, and the planner's own).
+pub(crate) fn check_corners_finite(list: &str, i: usize, corners: [f32; 4]) -> Result<()> {
+    for (name, v) in ["x0", "y0", "x1", "y1"].into_iter().zip(corners) {
+        if !v.is_finite() {
+            return Err(Error::invalid(
+                format!("{list}[{i}].{name}"),
+                "not a finite number",
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// An RRT* plan with the tree path it was resampled from.
