@@ -58,13 +58,15 @@ fi
 #    built from a copy whose wrappers for those ops throw instead
 #    (scripts/torch-sys-compat.py), patched in through a copy of the sources so
 #    that the checkout's Cargo.lock stays as committed.
-torch_sys_src="$(cargo metadata --format-version 1 --locked | python3 -c '
+read -r torch_sys_version torch_sys_src < <(cargo metadata --format-version 1 --locked | python3 -c '
 import json, os, sys
-print(next(os.path.dirname(p["manifest_path"]) for p in json.load(sys.stdin)["packages"] if p["name"] == "torch-sys"))')"
-torch_sys="$L2E_CACHE/torch-sys-for-$torch_version"
+p = next(p for p in json.load(sys.stdin)["packages"] if p["name"] == "torch-sys")
+print(p["version"], os.path.dirname(p["manifest_path"]))')
+torch_sys="$L2E_CACHE/torch-sys-$torch_sys_version-for-$torch_version"
 if [ ! -f "$torch_sys/.complete" ]; then
     python3 scripts/torch-sys-compat.py "$torch_sys_src" "$torch_dir" "$torch_sys" "$torch_version" \
-        > "$L2E_CACHE/torch-sys-for-$torch_version.ops"
+        > "$L2E_CACHE/stubbed-ops.tmp"
+    mv "$L2E_CACHE/stubbed-ops.tmp" "$torch_sys/stubbed-ops"
     touch "$torch_sys/.complete"
 fi
 gpu_src="$L2E_CACHE/gpu-src-$torch_version"
@@ -110,7 +112,7 @@ for line in sys.stdin:
 ' "$stage/tests"
 strip "$stage"/bin/* "$stage"/tests/*
 echo "$torch_version" > "$stage/torch-version"
-cp "$L2E_CACHE/torch-sys-for-$torch_version.ops" "$stage/torch-sys-stubbed-ops"
+cp "$torch_sys/stubbed-ops" "$stage/torch-sys-stubbed-ops"
 tar -C "$stage" -cJf "$out/bundle.tar.xz" .
 
 # 4. The Stable-Baselines3 anchor and its wheels (the host has torch, numpy, pandas, matplotlib).

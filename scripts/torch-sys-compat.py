@@ -26,8 +26,10 @@ GENERATED = "libtch/torch_api_generated.cpp"
 HAND_WRITTEN = "libtch/torch_api.cpp"
 ERROR = re.compile(r"^[^:]*torch_api_generated\.cpp:(\d+):\d+: error:", re.M)
 WRAPPER = re.compile(r"^\S.*\b(atg_\w+)\(")
-# Passes: one reports every error of the file; a second checks the stubs.
+# Passes: the first stubs every wrapper the compiler rejects, the next checks
+# the stubs compile; a third only in case the compiler stopped early.
 PASSES = 3
+USAGE = "usage: python3 scripts/torch-sys-compat.py TORCH_SYS_SRC LIBTORCH DEST VERSION"
 
 
 def compile_errors(dest: Path, libtorch: Path, source: str) -> str:
@@ -72,7 +74,7 @@ def stub(lines: list[str], errors: str, version: str) -> list[str]:
 
 def main() -> None:
     if len(sys.argv) != 5:
-        sys.exit(__doc__.strip().splitlines()[-3].strip())
+        sys.exit(USAGE)
     src, libtorch, dest, version = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), sys.argv[4]
     if dest.exists():
         shutil.rmtree(dest)
