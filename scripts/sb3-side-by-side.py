@@ -3,7 +3,7 @@
 its HerReplayBuffer (future, k = 1: figure 1b's HER arm) trained on `l2e.envs`
 basic pushing (the same Rust physics the actors step), evaluated with this
 system's protocol, next to this system's HER and L2E arms of figure 1b for the
-same budget, in one figure.
+same budget, in two figures (success rate and return under the plan).
 
     # in the venv of scripts/python-tests.sh (l2e, stable-baselines3, torch)
     python scripts/sb3-side-by-side.py --out OUT [--seeds 3] [--budget 200000] \
@@ -19,8 +19,9 @@ episodes with the deterministic policy, ending at the goal; success rate and the
 mean return under the plan (the FV-RS reward an L2E actor gets). Each seed writes
 `OUT/sb3-her/seed-<s>/curve.csv` in this system's curve format and
 `finished.json` when done (a finished seed is skipped: the script resumes per
-seed). The figure is drawn by `l2e plot` (`--l2e`, default `l2e` on PATH or
-target/release/l2e): `OUT/figure.png`.
+seed). The figures are drawn by `l2e plot` (`--l2e`, default `l2e` on PATH or
+target/release/l2e): the success rate in `OUT/figure.png`, the return under the
+plan in `OUT/figure-return.png`.
 """
 
 from __future__ import annotations
@@ -130,18 +131,22 @@ def l2e_binary(flag: str | None) -> str:
     sys.exit("sb3-side-by-side: no l2e binary (give --l2e PATH)")
 
 
-def figure(args, out: Path) -> Path:
+def figure(args, out: Path) -> list[Path]:
+    """The arms' success rate (`OUT/figure.png`) and return under the plan (`OUT/figure-return.png`)."""
     groups = [("SB3 SAC + HER future 1", sorted((out / "sb3-her").glob("seed-*")))]
     for arm, label in [("her", "this system, HER future 1"), ("l2e", "this system, L2E")]:
         runs = sorted((Path(args.ours) / arm).glob("seed-*/curve.csv"))
         groups.append((label, [r.parent for r in runs]))
-    cmd = [l2e_binary(args.l2e), "plot", "--title", "basic pushing: SB3 next to this system", "--out", str(out / "figure.png")]
-    for label, runs in groups:
-        runs = [r for r in runs if (r / "curve.csv").exists()]
-        if runs:
-            cmd += ["--group", f"{label}=" + ",".join(str(r) for r in runs)]
-    subprocess.run(cmd, check=True)
-    return out / "figure.png"
+    written = []
+    for metric, name in [("success", "figure.png"), ("return", "figure-return.png")]:
+        cmd = [l2e_binary(args.l2e), "plot", "--metric", metric, "--title", "basic pushing: SB3 next to this system", "--out", str(out / name)]
+        for label, runs in groups:
+            runs = [r for r in runs if (r / "curve.csv").exists()]
+            if runs:
+                cmd += ["--group", f"{label}=" + ",".join(str(r) for r in runs)]
+        subprocess.run(cmd, check=True)
+        written.append(out / name)
+    return written
 
 
 def main() -> None:
@@ -164,7 +169,8 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         train_seed(seed, args, out)
-    print(figure(args, out))
+    for path in figure(args, out):
+        print(path)
 
 
 if __name__ == "__main__":

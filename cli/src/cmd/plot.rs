@@ -23,6 +23,9 @@ pub struct PlotArgs {
     /// A seed group drawn as its mean and standard-error band, as NAME=RUN[,RUN...]; repeatable.
     #[arg(long, value_name = "NAME=RUN,...")]
     group: Vec<String>,
+    /// The y axis: the evaluations' success rate, or their mean return under the plan.
+    #[arg(long, value_enum, default_value_t = plot::Metric::Success)]
+    metric: plot::Metric,
 }
 
 /// The curve file of `arg` (a run directory or a CSV file) and the run's name.
@@ -92,26 +95,14 @@ pub fn run(args: &PlotArgs) -> plot::Result<PathBuf> {
         None if !several => groups[0].label.clone(),
         None => "learning curves".to_owned(),
     };
-    if groups.is_empty() {
+    let series = if groups.is_empty() {
         let one_group_run = args.runs.len() == 1 && runs.len() > 1;
-        plot::render_png(&runs, args.mean || one_group_run, &out, &title)?;
+        plot::series_of(&runs, args.mean || one_group_run)
     } else {
-        let mut series = Vec::with_capacity(groups.len() + runs.len());
-        if args.mean && !runs.is_empty() {
-            series.push(Series {
-                label: "mean".into(),
-                runs,
-                mean: true,
-            });
-        } else {
-            series.extend(runs.into_iter().map(|(name, curve)| Series {
-                label: name.clone(),
-                runs: vec![(name, curve)],
-                mean: false,
-            }));
-        }
+        let mut series = plot::series_of(&runs, args.mean && !runs.is_empty());
         series.extend(groups);
-        plot::render_series(&series, &out, &title)?;
-    }
+        series
+    };
+    plot::render_metric(&series, args.metric, &out, &title)?;
     Ok(out)
 }

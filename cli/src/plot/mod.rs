@@ -17,7 +17,9 @@ pub use curve::{Curve, CurvePoint, read_curve};
     unused_imports,
     reason = "API for callers that lay out around the plot"
 )]
-pub use render::{HEIGHT, Series, WIDTH, render_png, render_series};
+pub use render::{
+    HEIGHT, Metric, Series, WIDTH, render_metric, render_png, render_series, series_of,
+};
 pub use stats::{interpolate, sorted_xy, sorted_xy_of};
 
 use std::path::{Path, PathBuf};

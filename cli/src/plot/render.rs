@@ -1,7 +1,7 @@
 //! Layout and drawing of a learning-curve plot with `plotters` (bitmap backend, the embedded DejaVu Sans so that no system font is needed): axes, ticks, grid, lines, mean ± s.e.m. bands, a legend right of the plot, a title.
 
-use super::stats::{Xy, mean_sem, sorted_xy};
-use super::{Curve, PlotError, Result};
+use super::stats::{Xy, mean_sem, sorted_xy_of};
+use super::{Curve, CurvePoint, PlotError, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -54,6 +54,51 @@ const MARGIN: i32 = 14;
 const Y_LO: f64 = -0.04;
 const Y_HI: f64 = 1.04;
 
+/// What a plot's y axis shows: a measure of each evaluation in `curve.csv`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Metric {
+    /// The success rate of the evaluation episodes, on [0, 1].
+    #[default]
+    Success,
+    /// The mean return under the plan of the evaluation episodes, on the range of the data.
+    Return,
+}
+
+impl Metric {
+    /// The y axis' description.
+    pub fn label(self) -> &'static str {
+        match self {
+            Metric::Success => "success rate",
+            Metric::Return => "return under the plan",
+        }
+    }
+
+    /// The measure of one evaluation.
+    pub fn value(self, p: &CurvePoint) -> f64 {
+        match self {
+            Metric::Success => p.success_rate,
+            Metric::Return => p.mean_return,
+        }
+    }
+
+    /// The y axis' span: [Y_LO, Y_HI] for the success rate; for the return the data's span (with
+    /// 0 in it) padded by the same 4 % on either side, [0, 1] padded when the data are all 0.
+    fn y_range(self, series: &[Series]) -> (f64, f64) {
+        if self == Metric::Success {
+            return (Y_LO, Y_HI);
+        }
+        let values = series
+            .iter()
+            .flat_map(|s| &s.runs)
+            .flat_map(|(_, c)| &c.points)
+            .map(|p| self.value(p))
+            .filter(|v| v.is_finite());
+        let (lo, hi) = values.fold((0.0_f64, 0.0_f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        (lo - span * -Y_LO, lo + span * Y_HI)
+    }
+}
+
 /// `a` moved towards `b` by `t` in [0, 1], rounded per channel.
 pub fn mix(a: Rgb, b: Rgb, t: f64) -> Rgb {
     let ch = |x: u8, y: u8| (f64::from(x) + (f64::from(y) - f64::from(x)) * t).round() as u8;
@@ -81,10 +126,10 @@ pub struct Series {
     pub mean: bool,
 }
 
-/// Renders `curves` (name, curve) to a PNG at `out`: one line per run, or with `mean` all runs as seeds
-/// of one experiment (mean line and shaded standard error band, seeds as thin lines).
-pub fn render_png(curves: &[(String, Curve)], mean: bool, out: &Path, title: &str) -> Result<()> {
-    let series: Vec<Series> = if mean {
+/// The series of `curves` (name, curve): one per run, or with `mean` all runs as seeds of one
+/// experiment (drawn as their mean line and shaded standard error band, seeds as thin lines).
+pub fn series_of(curves: &[(String, Curve)], mean: bool) -> Vec<Series> {
+    if mean {
         vec![Series {
             label: "mean".into(),
             runs: curves.to_vec(),
@@ -99,16 +144,25 @@ pub fn render_png(curves: &[(String, Curve)], mean: bool, out: &Path, title: &st
                 mean: false,
             })
             .collect()
-    };
-    render_series(&series, out, title)
+    }
 }
 
-/// Renders any mix of single runs and seed groups, one colour each, to a PNG at `out`.
+/// Renders the success rate of `curves` (see [`series_of`]) to a PNG at `out`.
+pub fn render_png(curves: &[(String, Curve)], mean: bool, out: &Path, title: &str) -> Result<()> {
+    render_series(&series_of(curves, mean), out, title)
+}
+
+/// Renders any mix of single runs and seed groups, one colour each, to a PNG at `out`: their success rate.
 pub fn render_series(series: &[Series], out: &Path, title: &str) -> Result<()> {
+    render_metric(series, Metric::Success, out, title)
+}
+
+/// The same with `metric` on the y axis.
+pub fn render_metric(series: &[Series], metric: Metric, out: &Path, title: &str) -> Result<()> {
     if series.iter().all(|s| s.runs.is_empty()) {
         return Err(PlotError::Invalid("no runs to plot".into()));
     }
-    let drawn = draw(series, title).map_err(|message| PlotError::Write {
+    let drawn = draw(series, metric, title).map_err(|message| PlotError::Write {
         path: out.display().to_string(),
         message,
     })?;
@@ -246,7 +300,11 @@ fn x_extent(series: &[Series]) -> f64 {
 }
 
 /// Draws the whole image into an RGB buffer.
-pub(crate) fn draw(series: &[Series], title: &str) -> std::result::Result<Drawn, String> {
+pub(crate) fn draw(
+    series: &[Series],
+    metric: Metric,
+    title: &str,
+) -> std::result::Result<Drawn, String> {
     register_font()?;
     let mut pixels = vec![255u8; WIDTH * HEIGHT * 3];
     let (plot, row_of_one, row_of_zero) = {
@@ -257,7 +315,7 @@ pub(crate) fn draw(series: &[Series], title: &str) -> std::result::Result<Drawn,
         let entries = legend_entries(series);
         let legend_w = legend_width(&body, &entries)?;
         let (chart_area, legend_area) = body.split_horizontally(WIDTH as i32 - legend_w - MARGIN);
-        let placed = draw_chart(&chart_area, series)?;
+        let placed = draw_chart(&chart_area, series, metric)?;
         draw_legend(&legend_area, &entries, placed.0)?;
         root.present().map_err(err)?;
         placed
@@ -305,12 +363,14 @@ fn legend_width(
     Ok(10 + SWATCH + 8 + text_w + 10)
 }
 
-/// Axes, grid, bands and lines; returns the plot area and the rows of success 1 and 0.
+/// Axes, grid, bands and lines; returns the plot area and the rows of y = 1 and y = 0.
 fn draw_chart(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     series: &[Series],
+    metric: Metric,
 ) -> std::result::Result<(Rect, f64, f64), String> {
     let x_hi = x_extent(series);
+    let (y_lo, y_hi) = metric.y_range(series);
     let widest = area
         .estimate_text_size(&step_label(x_hi * 0.777, x_hi), &font(TEXT_PX, INK))
         .map_or(60.0, |(w, _)| f64::from(w));
@@ -319,11 +379,11 @@ fn draw_chart(
         .margin(MARGIN as u32)
         .x_label_area_size(48)
         .y_label_area_size(64)
-        .build_cartesian_2d(0.0..x_hi, Y_LO..Y_HI)
+        .build_cartesian_2d(0.0..x_hi, y_lo..y_hi)
         .map_err(err)?;
     let label_of = |v: &f64| step_label(*v, x_hi);
     let y_label_of = |v: &f64| {
-        // the y ticks are the tenths 0.0 to 1.0 (plotters' picks of the 12 asked for)
+        // for the success rate the tenths 0.0 to 1.0 (plotters' picks of the 6 asked for)
         format!("{v:.1}")
     };
     chart
@@ -338,10 +398,10 @@ fn draw_chart(
         .label_style(font(TEXT_PX, INK))
         .axis_desc_style(font(TEXT_PX, INK))
         .x_desc("environment steps")
-        .y_desc("success rate")
+        .y_desc(metric.label())
         .draw()
         .map_err(err)?;
-    draw_data(&mut chart, series)?;
+    draw_data(&mut chart, series, metric, (y_lo, y_hi))?;
     let (xs, ys) = chart.plotting_area().get_pixel_range();
     let plot = Rect {
         x0: i64::from(xs.start),
@@ -352,7 +412,7 @@ fn draw_chart(
     chart
         .plotting_area()
         .draw(&Rectangle::new(
-            [(0.0, Y_LO), (x_hi, Y_HI)],
+            [(0.0, y_lo), (x_hi, y_hi)],
             ShapeStyle::from(rgb(FRAME)).stroke_width(1),
         ))
         .map_err(err)?;
@@ -360,10 +420,12 @@ fn draw_chart(
     Ok((plot, row(1.0), row(0.0)))
 }
 
-/// Bands under everything, then seed lines, then the main lines.
+/// Bands (kept within the y axis' span `y`) under everything, then seed lines, then the main lines.
 fn draw_data<X, Y>(
     chart: &mut ChartContext<'_, BitMapBackend<'_>, Cartesian2d<X, Y>>,
     series: &[Series],
+    metric: Metric,
+    y: (f64, f64),
 ) -> std::result::Result<(), String>
 where
     X: Ranged<ValueType = f64>,
@@ -371,7 +433,12 @@ where
 {
     let xy: Vec<Vec<Xy>> = series
         .iter()
-        .map(|s| s.runs.iter().map(|(_, curve)| sorted_xy(curve)).collect())
+        .map(|s| {
+            s.runs
+                .iter()
+                .map(|(_, curve)| sorted_xy_of(curve, |p| metric.value(p)))
+                .collect()
+        })
         .collect();
     let mut means: Vec<Option<Xy>> = Vec::with_capacity(series.len());
     for (i, (s, runs)) in series.iter().zip(&xy).enumerate() {
@@ -380,10 +447,14 @@ where
             continue;
         }
         let m = mean_sem(runs);
-        let upper = (0..m.x.len()).map(|k| (m.x[k], (m.mean[k] + m.sem[k]).min(1.0)));
+        let (floor, ceiling) = match metric {
+            Metric::Success => (0.0, 1.0),
+            Metric::Return => y,
+        };
+        let upper = (0..m.x.len()).map(|k| (m.x[k], (m.mean[k] + m.sem[k]).min(ceiling)));
         let lower = (0..m.x.len())
             .rev()
-            .map(|k| (m.x[k], (m.mean[k] - m.sem[k]).max(0.0)));
+            .map(|k| (m.x[k], (m.mean[k] - m.sem[k]).max(floor)));
         let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
         if outline.len() >= 4 {
             let fill = rgb(band_colour(PALETTE[i % PALETTE.len()])).filled();
@@ -591,7 +662,7 @@ mod tests {
         render_png(&curves, false, &out, "one run").unwrap();
         let (w, h, img) = decode(&out);
         assert_eq!((w as usize, h as usize), (WIDTH, HEIGHT));
-        let drawn = draw(&singles(&curves), "one run").unwrap();
+        let drawn = draw(&singles(&curves), Metric::Success, "one run").unwrap();
         assert_eq!(img, drawn.rgb, "the file holds the drawing");
         let plot = drawn.plot;
         assert!(plot.x1 - plot.x0 > WIDTH as i64 / 2 && plot.y1 - plot.y0 > HEIGHT as i64 / 2);
@@ -631,7 +702,7 @@ mod tests {
             ("always".to_owned(), flat(1.0)),
             ("never".to_owned(), flat(0.0)),
         ];
-        let d = draw(&singles(&curves), "top and bottom").unwrap();
+        let d = draw(&singles(&curves), Metric::Success, "top and bottom").unwrap();
         let (top, bottom) = (d.row_of_one, d.row_of_zero);
         let ones = rows_of(&d.rgb, d.plot, PALETTE[0]);
         let zeros = rows_of(&d.rgb, d.plot, PALETTE[1]);
@@ -648,6 +719,41 @@ mod tests {
     }
 
     #[test]
+    fn the_return_metric_scales_the_axis_to_the_largest_return() {
+        let rising_return = Curve {
+            points: (0..=10)
+                .map(|k| CurvePoint {
+                    env_steps: k * 10_000,
+                    success_rate: 0.0,
+                    mean_return: 3.0 * k as f64,
+                    weight_version: 0,
+                    wall_time_s: 0.0,
+                    agent: 0,
+                })
+                .collect(),
+        };
+        let runs = singles(&[("run".to_owned(), rising_return)]);
+        let d = draw(&runs, Metric::Return, "return").unwrap();
+        let rows = rows_of(&d.rgb, d.plot, PALETTE[0]);
+        let (lo, hi) = (*rows.iter().min().unwrap(), *rows.iter().max().unwrap());
+        assert!(
+            lo < d.plot.y0 + 40 && hi > d.plot.y1 - 40,
+            "a return rising from 0 to 30 spans the plot: rows {lo}..{hi} in {:?}",
+            d.plot
+        );
+        // the same runs' success rate is 0 throughout: a flat line at the bottom
+        let s = draw(&runs, Metric::Success, "success").unwrap();
+        let flat = rows_of(&s.rgb, s.plot, PALETTE[0]);
+        assert!(flat.iter().all(|&y| (y as f64 - s.row_of_zero).abs() < 3.0));
+        let (lo, hi) = Metric::Return.y_range(&runs);
+        assert!(
+            (lo + 1.2).abs() < 1e-9 && (hi - 31.2).abs() < 1e-9,
+            "{lo}..{hi}"
+        );
+        assert_eq!(Metric::Success.y_range(&runs), (Y_LO, Y_HI));
+    }
+
+    #[test]
     fn mean_of_three_seeds_draws_the_band() {
         let curves: Vec<(String, Curve)> = [0.6, 0.8, 1.0]
             .iter()
@@ -659,7 +765,7 @@ mod tests {
             runs: curves.clone(),
             mean: true,
         }];
-        let d = draw(&mean, "three seeds").unwrap();
+        let d = draw(&mean, Metric::Success, "three seeds").unwrap();
         let band = rows_of(&d.rgb, d.plot, band_colour(PALETTE[0]));
         assert!(band.len() > 500, "only {} band pixels", band.len());
         assert!(
@@ -675,7 +781,7 @@ mod tests {
         );
 
         // Without --mean there is no band.
-        let d = draw(&singles(&curves), "three runs").unwrap();
+        let d = draw(&singles(&curves), Metric::Success, "three runs").unwrap();
         assert!(rows_of(&d.rgb, d.plot, band_colour(PALETTE[0])).len() < 20);
     }
 
@@ -687,7 +793,7 @@ mod tests {
         assert_eq!(entries.len(), 40);
         let long = legend_entries(&singles(&[("a".repeat(60), ramp(0.5))]));
         assert_eq!(long[0].text.chars().count(), LEGEND_CHARS);
-        draw(&singles(&curves), "forty runs").unwrap();
+        draw(&singles(&curves), Metric::Success, "forty runs").unwrap();
         assert_eq!(truncate("abcdefghij", 6), "abcd..");
     }
 

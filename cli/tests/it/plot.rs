@@ -152,3 +152,51 @@ fn a_bad_row_exits_2_naming_file_and_line() {
     let out = l2e_plot(&["--group", "nonsense"], tmp.path());
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// The highest row (smallest y) with a pixel of `colour` left of the legend (x < 600).
+fn top_row(img: &[u8], colour: [u8; 3]) -> usize {
+    img.chunks_exact(3)
+        .enumerate()
+        .filter(|(i, p)| i % 960 < 600 && *p == colour)
+        .map(|(i, _)| i / 960)
+        .min()
+        .expect("the line is drawn")
+}
+
+#[test]
+fn metric_return_draws_the_return_on_its_own_scale() {
+    let tmp = tempfile::tempdir().unwrap();
+    // success rises to 0.5, the return (10 x success) to 5
+    let dir = run_dir(tmp.path(), "half", 0.5, false);
+    let draw = |metric: &str, name: &str| {
+        let png = tmp.path().join(name);
+        let out = l2e_plot(
+            &[&dir, "--metric", metric, "--out", png.to_str().unwrap()],
+            tmp.path(),
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        decode(&png).2
+    };
+    let (success, ret) = (draw("success", "success.png"), draw("return", "return.png"));
+    let default = {
+        let png = tmp.path().join("default.png");
+        let out = l2e_plot(&[&dir, "--out", png.to_str().unwrap()], tmp.path());
+        assert!(out.status.success());
+        decode(&png).2
+    };
+    assert_eq!(default, success, "the success rate is the default");
+    // on the success axis [0, 1] a line to 0.5 ends mid-height; on the return's own axis at the top
+    let (s_top, r_top) = (top_row(&success, BLUE), top_row(&ret, BLUE));
+    assert!(
+        r_top + 150 < s_top,
+        "return's top row {r_top}, success's {s_top}"
+    );
+
+    let out = l2e_plot(&[&dir, "--metric", "bogus"], tmp.path());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("--metric"));
+}
