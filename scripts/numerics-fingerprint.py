@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import importlib.util
 import platform
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -77,29 +79,13 @@ def torch_fingerprint(updates: int) -> str:
 
 
 def sb3_fingerprint(updates: int) -> str:
-    """SB3 SAC + HER (the side by side's settings) after 1,000 random steps and `updates` updates."""
-    from stable_baselines3 import SAC, HerReplayBuffer
-    from stable_baselines3.common.noise import NormalActionNoise
-
+    """SB3 SAC + HER (the side by side's model, scripts/sb3-side-by-side.py) after 1,000 random steps and `updates` updates."""
     from l2e import envs
 
-    env = envs.PushBasicEnv()
-    dim = env.action_space.shape[0]
-    model = SAC(
-        "MultiInputPolicy",
-        env,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs=dict(n_sampled_goal=1, goal_selection_strategy="future"),
-        learning_starts=1000,
-        batch_size=256,
-        gamma=0.9,
-        ent_coef="auto_1.0",
-        use_sde=True,
-        action_noise=NormalActionNoise(np.zeros(dim), 0.1 * np.ones(dim)),
-        policy_kwargs=dict(net_arch=[64, 64], log_std_init=-3.0),
-        seed=0,
-        device="cpu",
-    )
+    spec = importlib.util.spec_from_file_location("sb3_side_by_side", Path(__file__).with_name("sb3-side-by-side.py"))
+    side_by_side = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(side_by_side)
+    model = side_by_side.sb3_her_sac(envs.PushBasicEnv(), seed=0, net_arch=[64, 64], learning_starts=1000)
     model.learn(total_timesteps=1000 + updates)
     return digest(*[p.detach().numpy() for p in model.policy.parameters()])
 

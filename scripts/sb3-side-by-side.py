@@ -62,28 +62,20 @@ def evaluate(model, episodes: int, seed: int):
     return successes / episodes, float(np.mean(returns))
 
 
-def train_seed(seed: int, args, out: Path) -> None:
+def sb3_her_sac(env, seed: int, net_arch, learning_starts: int = 5000):
+    """SB3's SAC + HerReplayBuffer (future, k = 1) on `env` with the paper's settings apart from `net_arch`."""
     from stable_baselines3 import SAC, HerReplayBuffer
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
 
-    from l2e import envs
-
-    run = out / "sb3-her" / f"seed-{seed}"
-    if (run / "finished.json").exists():
-        print(f"sb3-her seed {seed}: finished before, skipped", file=sys.stderr)
-        return
-    run.mkdir(parents=True, exist_ok=True)
-    env = envs.PushBasicEnv()
     action_dim = env.action_space.shape[0]
-    model = SAC(
+    return SAC(
         "MultiInputPolicy",
         env,
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs=dict(n_sampled_goal=1, goal_selection_strategy="future"),
         learning_rate=3e-4,
         buffer_size=1_000_000,
-        learning_starts=5000,
+        learning_starts=learning_starts,
         batch_size=256,
         tau=0.005,
         gamma=0.9,
@@ -94,11 +86,24 @@ def train_seed(seed: int, args, out: Path) -> None:
         use_sde=True,
         sde_sample_freq=-1,
         action_noise=NormalActionNoise(np.zeros(action_dim), 0.1 * np.ones(action_dim)),
-        policy_kwargs=dict(net_arch=args.net_arch, log_std_init=-3.0),
+        policy_kwargs=dict(net_arch=net_arch, log_std_init=-3.0),
         seed=seed,
         device="cpu",
         verbose=0,
     )
+
+
+def train_seed(seed: int, args, out: Path) -> None:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from l2e import envs
+
+    run = out / "sb3-her" / f"seed-{seed}"
+    if (run / "finished.json").exists():
+        print(f"sb3-her seed {seed}: finished before, skipped", file=sys.stderr)
+        return
+    run.mkdir(parents=True, exist_ok=True)
+    model = sb3_her_sac(envs.PushBasicEnv(), seed, args.net_arch)
     started = time.monotonic()
     curve = run / "curve.csv"
     with open(curve, "w", newline="") as f:
