@@ -101,6 +101,10 @@ impl Layout {
     pub fn figure(&self) -> PathBuf {
         self.root.join("figure.png")
     }
+    /// `OUT/figure-return.png`.
+    pub fn figure_return(&self) -> PathBuf {
+        self.root.join("figure-return.png")
+    }
 }
 
 /// Writes `value` as pretty JSON through a temporary file and a rename.

@@ -445,8 +445,9 @@ fn return_table(md: &mut String, s: &Summary) {
     );
 }
 
-/// The figure: one colour per arm, mean ± s.e.m. over seeds.
-pub fn figure(s: &Summary, out: &Path) -> Result<()> {
+/// A figure of `metric` (the success rate, or the return under the plan): one colour per arm,
+/// mean ± s.e.m. over seeds.
+pub fn figure(s: &Summary, metric: plot::Metric, out: &Path) -> Result<()> {
     let series: Vec<Series> = s
         .arms
         .iter()
@@ -457,27 +458,42 @@ pub fn figure(s: &Summary, out: &Path) -> Result<()> {
                 .seeds
                 .iter()
                 .filter(|r| !r.curve.is_empty())
-                .map(|r| (format!("seed {}", r.seed), to_curve(&r.curve)))
+                .map(|r| (format!("seed {}", r.seed), to_curve(r, metric)))
                 .collect(),
             mean: true,
         })
         .collect();
-    plot::render_series(
-        &series,
-        out,
-        &format!("Figure {} ({} scale): success rate", s.figure, s.scale),
-    )?;
+    let title = format!(
+        "Figure {} ({} scale): {}",
+        s.figure,
+        s.scale,
+        metric.label()
+    );
+    plot::render_metric(&series, metric, out, &title)?;
     Ok(())
 }
 
-fn to_curve(xy: &[(u64, f64)]) -> Curve {
+/// The seed's curve of `metric` as a plot curve.
+fn to_curve(r: &SeedResult, metric: plot::Metric) -> Curve {
+    let xy = match metric {
+        plot::Metric::Success => &r.curve,
+        plot::Metric::Return => &r.return_curve,
+    };
     Curve {
         points: xy
             .iter()
             .map(|&(x, y)| CurvePoint {
                 env_steps: x,
-                success_rate: y,
-                mean_return: 0.0,
+                success_rate: if metric == plot::Metric::Success {
+                    y
+                } else {
+                    0.0
+                },
+                mean_return: if metric == plot::Metric::Return {
+                    y
+                } else {
+                    0.0
+                },
                 weight_version: 0,
                 wall_time_s: 0.0,
                 agent: 0,
@@ -486,7 +502,8 @@ fn to_curve(xy: &[(u64, f64)]) -> Curve {
     }
 }
 
-/// Writes `report.md`, `summary.json` and `figure.png` into the experiment directory.
+/// Writes `report.md`, `summary.json`, `figure.png` (success rate) and `figure-return.png` (return
+/// under the plan) into the experiment directory.
 pub fn write(dir: &Path) -> Result<Summary> {
     let s = summarise(dir)?;
     let layout = Layout {
@@ -498,7 +515,8 @@ pub fn write(dir: &Path) -> Result<Summary> {
         .iter()
         .any(|a| a.seeds.iter().any(|r| !r.curve.is_empty()))
     {
-        figure(&s, &layout.figure())?;
+        figure(&s, plot::Metric::Success, &layout.figure())?;
+        figure(&s, plot::Metric::Return, &layout.figure_return())?;
     }
     Ok(s)
 }

@@ -289,6 +289,12 @@ fn run_interrupt_resume_and_report_match_the_curves() {
     let decoder = png::Decoder::new(std::io::BufReader::new(png));
     let reader = decoder.read_info().unwrap();
     assert!(reader.info().width >= 400 && reader.info().height >= 300);
+    // and the return under the plan, a second figure that differs from the first
+    let (success, ret) = (
+        std::fs::read(out.join("figure.png")).unwrap(),
+        std::fs::read(out.join("figure-return.png")).unwrap(),
+    );
+    assert!(ret.starts_with(b"\x89PNG") && ret != success);
 }
 
 fn interp(c: &[(f64, f64)], x: f64) -> f64 {
