@@ -1,9 +1,19 @@
 //! The learning-curve file `curve.csv`, declared once: one serde row type ([`CurveRow`]), the evaluators' appender and the one reader (`l2e plot`, `l2e up`, the experiment runner and report), both over the `csv` crate.
 //!
-//! Columns: `env_steps,success_rate,mean_return,weight_version,wall_time_s,agent`,
-//! one row per evaluation and agent. A file begun before the `agent` column
-//! existed ([`LEGACY_HEADER`]) keeps its five columns: rows of agent 0 are
-//! appended to it as before, and the reader takes its rows as agent 0's.
+//! Columns ([`HEADER`]): `env_steps,success_rate,mean_return,weight_version,wall_time_s,agent`,
+//! then the progress measures of [`crate::progress`] averaged over the
+//! evaluation's episodes (`success_rate_unsolved,plan_progress,box_displacement,final_distance,started_solved`)
+//! and the seed the evaluation's episodes were drawn from (`eval_seed`), one
+//! row per evaluation and agent. `mean_return` is the return of the test
+//! episodes under their plans, which ends at the goal: an agent that stalls
+//! near the plan collects more of it than one that finishes, so it is no
+//! progress measure (`plan_progress` is). `success_rate_unsolved` is empty
+//! when every episode of the evaluation started solved.
+//!
+//! Older files keep their columns: a file begun before the progress
+//! measures ([`AGENT_HEADER`], six columns) or before the `agent` column
+//! ([`LEGACY_HEADER`], five; agent 0 throughout) is appended to with its own
+//! columns, and the reader gives their rows no measures (`None`).
 //!
 //! The reader finds columns by header name (order free, extra columns
 //! ignored), takes quoted fields, skips blank lines, and counts written as
@@ -13,12 +23,17 @@
 //! the file and the 1-based line.
 
 use crate::error::{Error, Result};
+use crate::progress::ProgressMeans;
 use serde::{Deserialize, Deserializer, Serialize};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
 /// The header line of a curve file.
-pub const HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent";
+pub const HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent,\
+                          success_rate_unsolved,plan_progress,box_displacement,final_distance,\
+                          started_solved,eval_seed";
+/// The header of a curve file written before the progress measures (six columns).
+pub const AGENT_HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent";
 /// The header of a curve file written before runs had several agents (agent 0 throughout).
 pub const LEGACY_HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s";
 /// The columns every curve file has, in the order this project writes them.
@@ -36,9 +51,10 @@ pub struct CurveRow {
     /// Environment transitions the shards had counted (for the agent) when the evaluation began.
     #[serde(deserialize_with = "count")]
     pub env_steps: u64,
-    /// Fraction of test episodes that reached the goal, in [0, 1].
+    /// Fraction of test episodes that reached the goal, in [0, 1] (started-solved episodes included).
     pub success_rate: f64,
-    /// Undiscounted return under the episode's plan, averaged over the test episodes.
+    /// The undiscounted return of the test episodes under their plans, averaged (not a
+    /// progress measure: the episodes end at the goal, so stalling near the plan earns more).
     pub mean_return: f64,
     /// Version of the weights evaluated (0: no weights yet, uniform random actions).
     #[serde(deserialize_with = "count")]
@@ -48,33 +64,116 @@ pub struct CurveRow {
     /// The agent of the run's group that was evaluated (0 in a one-agent run or a legacy file).
     #[serde(default, deserialize_with = "agent")]
     pub agent: u32,
+    /// Success rate over the test episodes that did not start solved (`None`: all did, or not measured).
+    #[serde(default)]
+    pub success_rate_unsolved: Option<f64>,
+    /// Mean plan progress ([`crate::progress`]), in [0, 1].
+    #[serde(default)]
+    pub plan_progress: Option<f64>,
+    /// Mean displacement of the box (maze: the point) toward its goal.
+    #[serde(default)]
+    pub box_displacement: Option<f64>,
+    /// Mean final distance of the box (maze: the point) to its goal.
+    #[serde(default)]
+    pub final_distance: Option<f64>,
+    /// Fraction of the test episodes that started solved, in [0, 1].
+    #[serde(default)]
+    pub started_solved: Option<f64>,
+    /// The seed the evaluation's episodes were drawn from (`l2e eval --seed` draws the same).
+    #[serde(default, deserialize_with = "optional_count")]
+    pub eval_seed: Option<u64>,
 }
 
 impl CurveRow {
-    /// The row as written: success rate and return to 6 decimals, wall time to 3.
+    /// A row of the columns every file has, without progress measures or seed.
+    pub fn new(
+        env_steps: u64,
+        success_rate: f64,
+        mean_return: f64,
+        weight_version: u64,
+        wall_time_s: f64,
+        agent: u32,
+    ) -> CurveRow {
+        CurveRow {
+            env_steps,
+            success_rate,
+            mean_return,
+            weight_version,
+            wall_time_s,
+            agent,
+            success_rate_unsolved: None,
+            plan_progress: None,
+            box_displacement: None,
+            final_distance: None,
+            started_solved: None,
+            eval_seed: None,
+        }
+    }
+
+    /// The row with the means of an evaluation's progress measures.
+    pub fn with_progress(self, means: &ProgressMeans) -> CurveRow {
+        CurveRow {
+            success_rate_unsolved: means.success_rate_unsolved,
+            plan_progress: Some(means.plan_progress),
+            box_displacement: Some(means.box_displacement),
+            final_distance: Some(means.final_distance),
+            started_solved: Some(means.started_solved),
+            ..self
+        }
+    }
+
+    /// The row as written: rates, returns and measures to 6 decimals, wall time to 3.
     fn rounded(&self) -> CurveRow {
         let round = |v: f64, d: i32| {
             let s = 10f64.powi(d);
             (v * s).round() / s
         };
+        let six = |v: Option<f64>| v.map(|v| round(v, 6));
         CurveRow {
             success_rate: round(self.success_rate, 6),
             mean_return: round(self.mean_return, 6),
             wall_time_s: round(self.wall_time_s, 3),
+            success_rate_unsolved: six(self.success_rate_unsolved),
+            plan_progress: six(self.plan_progress),
+            box_displacement: six(self.box_displacement),
+            final_distance: six(self.final_distance),
+            started_solved: six(self.started_solved),
             ..*self
         }
     }
 
     /// What is wrong with a row beyond its types, if anything.
     fn check(&self) -> Option<String> {
-        (!(0.0..=1.0).contains(&self.success_rate))
-            .then(|| format!("success_rate: {} is outside [0, 1]", self.success_rate))
+        let fractions = [
+            ("success_rate", Some(self.success_rate)),
+            ("success_rate_unsolved", self.success_rate_unsolved),
+            ("plan_progress", self.plan_progress),
+            ("started_solved", self.started_solved),
+        ];
+        let outside = fractions.into_iter().find_map(|(name, v)| {
+            v.filter(|v| !(0.0..=1.0).contains(v))
+                .map(|v| format!("{name}: {v} is outside [0, 1]"))
+        });
+        outside.or_else(|| {
+            self.final_distance
+                .filter(|d| d.is_nan() || *d < 0.0)
+                .map(|d| format!("final_distance: {d} is not a distance"))
+        })
     }
 }
 
 /// A count: digits, or a whole non-negative number in float notation such as `1e6` or `2000.0`.
 fn count<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<u64, D::Error> {
     parse_count(&String::deserialize(d)?).map_err(serde::de::Error::custom)
+}
+
+/// An optional count: empty for none.
+fn optional_count<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<Option<u64>, D::Error> {
+    let s = String::deserialize(d)?;
+    if s.trim().is_empty() {
+        return Ok(None);
+    }
+    parse_count(&s).map(Some).map_err(serde::de::Error::custom)
 }
 
 fn parse_count(s: &str) -> std::result::Result<u64, String> {
@@ -96,7 +195,10 @@ fn column_at_fault<'h>(
     headers.iter().zip(record.iter()).find_map(|(name, v)| {
         let bad = match name {
             "env_steps" | "weight_version" | "agent" => parse_count(v).is_err(),
+            "eval_seed" => !v.trim().is_empty() && parse_count(v).is_err(),
             "success_rate" | "mean_return" | "wall_time_s" => v.trim().parse::<f64>().is_err(),
+            "success_rate_unsolved" | "plan_progress" | "box_displacement" | "final_distance"
+            | "started_solved" => !v.trim().is_empty() && v.trim().parse::<f64>().is_err(),
             _ => false,
         };
         bad.then_some(name)
@@ -126,7 +228,9 @@ fn curve_error(path: &Path, line: u64, reason: impl Into<String>) -> Error {
 
 /// Appends `row` to the CSV file at `path` under an exclusive lock (the
 /// evaluators of a run's agents share one file), writing [`HEADER`] first when
-/// the file is new or empty. A legacy five-column file takes rows of agent 0 only.
+/// the file is new or empty. A file begun with fewer columns ([`AGENT_HEADER`],
+/// [`LEGACY_HEADER`]) gets those columns of the row; a legacy five-column file
+/// takes rows of agent 0 only.
 pub fn append_row(path: &Path, row: &CurveRow) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| file_error(dir, "create", e))?;
@@ -146,7 +250,8 @@ pub fn append_row(path: &Path, row: &CurveRow) -> Result<()> {
                 .read_to_string(&mut first)
         })
         .map_err(|e| file_error(path, "read", e))?;
-    let legacy = first.lines().next() == Some(LEGACY_HEADER);
+    let header = first.lines().next();
+    let legacy = header == Some(LEGACY_HEADER);
     if legacy && row.agent != 0 {
         return Err(curve_error(
             path,
@@ -161,14 +266,18 @@ pub fn append_row(path: &Path, row: &CurveRow) -> Result<()> {
         .has_headers(first.is_empty())
         .from_writer(Vec::new());
     let row = row.rounded();
+    let common = (
+        row.env_steps,
+        row.success_rate,
+        row.mean_return,
+        row.weight_version,
+        row.wall_time_s,
+    );
+    // a file keeps the columns it was begun with
     let written = if legacy {
-        out.serialize((
-            row.env_steps,
-            row.success_rate,
-            row.mean_return,
-            row.weight_version,
-            row.wall_time_s,
-        ))
+        out.serialize(common)
+    } else if header == Some(AGENT_HEADER) {
+        out.serialize((common, row.agent))
     } else {
         out.serialize(row)
     };
@@ -275,13 +384,21 @@ mod tests {
     const NEW: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent\n";
 
     fn row(env_steps: u64, agent: u32) -> CurveRow {
+        CurveRow::new(env_steps, 0.5, 2.0, 3, 1.0, agent)
+    }
+
+    /// A row with every progress measure and the seed.
+    fn measured(env_steps: u64, agent: u32) -> CurveRow {
+        let means = ProgressMeans {
+            success_rate_unsolved: Some(1.0 / 3.0),
+            plan_progress: 0.412_345_678,
+            box_displacement: -0.05,
+            final_distance: 0.75,
+            started_solved: 0.1,
+        };
         CurveRow {
-            env_steps,
-            success_rate: 0.5,
-            mean_return: 2.0,
-            weight_version: 3,
-            wall_time_s: 1.0,
-            agent,
+            eval_seed: Some(u64::MAX - 5),
+            ..row(env_steps, agent).with_progress(&means)
         }
     }
 
@@ -289,14 +406,7 @@ mod tests {
     fn rows_append_under_one_header_and_read_back() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sub/curve.csv");
-        let first = CurveRow {
-            env_steps: 500,
-            success_rate: 0.25,
-            mean_return: -3.5,
-            weight_version: 7,
-            wall_time_s: 1.5,
-            agent: 0,
-        };
+        let first = CurveRow::new(500, 0.25, -3.5, 7, 1.5, 0);
         append_row(&path, &first).unwrap();
         append_row(&path, &row(1000, 0)).unwrap();
         let rows = read_rows(&path).unwrap();
@@ -314,14 +424,83 @@ mod tests {
             success_rate: 1.0 / 3.0,
             mean_return: 12.345_678_9,
             wall_time_s: 7.123_456,
-            ..row(2000, 1)
+            ..measured(2000, 1)
         };
         append_row(&path, &r).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(
             text.lines().nth(1),
-            Some("2000,0.333333,12.345679,3,7.123,1")
+            Some("2000,0.333333,12.345679,3,7.123,1,0.333333,0.412346,-0.05,0.75,0.1,18446744073709551610")
         );
+        // a row without measures leaves their fields empty
+        append_row(&path, &row(3000, 0)).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().nth(2), Some("3000,0.5,2.0,3,1.0,0,,,,,,"));
+    }
+
+    #[test]
+    fn the_progress_measures_round_trip_and_the_header_names_the_fields() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curve.csv");
+        let all_started_solved = CurveRow {
+            success_rate_unsolved: None,
+            ..measured(1000, 0)
+        };
+        for r in [measured(500, 0), all_started_solved, row(1500, 2)] {
+            append_row(&path, &r).unwrap();
+        }
+        let rows = read_rows(&path).unwrap();
+        assert_eq!(rows.len(), 3);
+        let first = rows[0];
+        assert_eq!(first.success_rate_unsolved, Some(0.333_333));
+        assert_eq!(first.plan_progress, Some(0.412_346));
+        assert_eq!(first.box_displacement, Some(-0.05));
+        assert_eq!(first.final_distance, Some(0.75));
+        assert_eq!(first.started_solved, Some(0.1));
+        assert_eq!(first.eval_seed, Some(u64::MAX - 5));
+        assert_eq!(rows[1].success_rate_unsolved, None);
+        assert_eq!(rows[1].plan_progress, Some(0.412_346));
+        assert_eq!(rows[2], row(1500, 2));
+        // the header is the row type's own field names
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(row(1, 0)).unwrap();
+        let written = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(written.lines().next(), Some(HEADER));
+        assert!(HEADER.starts_with(AGENT_HEADER) && AGENT_HEADER.starts_with(LEGACY_HEADER));
+    }
+
+    #[test]
+    fn a_six_column_file_keeps_six_columns_and_reads_without_measures() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("curve.csv");
+        std::fs::write(&path, format!("{NEW}500,0.25,1.0,2,3.0,1\n")).unwrap();
+        append_row(&path, &measured(1000, 0)).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.lines().all(|l| l.split(',').count() == 6), "{text}");
+        let rows = read_rows(&path).unwrap();
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].agent, 1);
+        assert!(rows.iter().all(|r| r.plan_progress.is_none()
+            && r.success_rate_unsolved.is_none()
+            && r.eval_seed.is_none()));
+        assert_eq!(rows[1].success_rate, 0.5);
+    }
+
+    #[test]
+    fn a_measure_out_of_range_names_its_column() {
+        let line = |cells: &str| format!("{HEADER}\n1000,0.5,1,2,3,0,{cells}\n");
+        let (n, message) = parse_rows(&line("0.5,1.5,0,0.2,0,7")).unwrap_err();
+        assert_eq!(n, 2);
+        assert!(message.contains("plan_progress"), "{message}");
+        let (_, message) = parse_rows(&line("2,0.5,0,0.2,0,7")).unwrap_err();
+        assert!(message.contains("success_rate_unsolved"), "{message}");
+        let (_, message) = parse_rows(&line("0.5,0.5,0,-0.2,0,7")).unwrap_err();
+        assert!(message.contains("final_distance"), "{message}");
+        let (_, message) = parse_rows(&line("0.5,0.5,0,0.2,0,x")).unwrap_err();
+        assert!(message.contains("eval_seed"), "{message}");
+        let (_, message) = parse_rows(&line("0.5,0.5,abc,0.2,0,7")).unwrap_err();
+        assert!(message.contains("box_displacement"), "{message}");
+        assert!(parse_rows(&line(",,,,,")).unwrap()[0].plan_progress.is_none());
     }
 
     #[test]
@@ -366,22 +545,8 @@ mod tests {
         assert_eq!(
             rows,
             vec![
-                CurveRow {
-                    env_steps: 1000,
-                    success_rate: 0.25,
-                    mean_return: -3.5,
-                    weight_version: 2,
-                    wall_time_s: 10.5,
-                    agent: 0,
-                },
-                CurveRow {
-                    env_steps: 2000,
-                    success_rate: 0.5,
-                    mean_return: 10.0,
-                    weight_version: 4,
-                    wall_time_s: 20.0,
-                    agent: 0,
-                },
+                CurveRow::new(1000, 0.25, -3.5, 2, 10.5, 0),
+                CurveRow::new(2000, 0.5, 10.0, 4, 20.0, 0),
             ]
         );
         let counts = parse_rows(&format!("{OLD}1e6,0.5,1,2000.0,1\n")).unwrap();

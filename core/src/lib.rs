@@ -9,6 +9,7 @@ pub mod geometry;
 pub mod goal;
 pub mod nn;
 pub mod plan;
+pub mod progress;
 pub mod relabel;
 pub mod reward;
 pub mod scenario;
