@@ -6,6 +6,7 @@
 pub mod baseline;
 pub mod env;
 pub mod error;
+pub mod evaluation;
 pub mod policy;
 pub mod runtime;
 

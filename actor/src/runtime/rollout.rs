@@ -15,11 +15,15 @@
 //! Training episodes run `env.episode_len` steps (a truncation: the
 //! environments have no terminal state); `success` records whether the goal
 //! was reached at any step. Evaluation episodes use the deterministic action
-//! `tanh(mu)` and end at the goal.
+//! `tanh(mu)` and end at the goal: the protocol of [`crate::evaluation`],
+//! which `l2e eval --policy` runs too.
 
 use crate::env::seed::{env_seed, splitmix64};
 use crate::env::{Env, EnvBatch, MazeConfig, MazeEnv, PushConfig, PushEnv};
 use crate::error::{Error, Result};
+use crate::evaluation::{
+    EvalReport, PolicyAgent, RandomAgent, ServicePlanner, TestProtocol, run_test_episodes,
+};
 use crate::policy::{ExplorationMatrix, Policy, normal_pair};
 use crate::runtime::condition::Condition;
 use crate::runtime::config::{ActorConfig, Mode};
@@ -575,29 +579,61 @@ impl<E: Env> Rollout<E> {
         }
     }
 
-    /// One evaluation: `run.eval_episodes` fresh episodes, deterministic policy, ending at the goal.
-    fn evaluate(&mut self, index: u64) -> Result<(f64, f64)> {
+    /// One evaluation: `run.eval_episodes` episodes drawn from the seed of
+    /// evaluation `index` by the protocol of [`crate::evaluation`] (the one
+    /// `l2e eval` runs), deterministic policy, ending at the goal.
+    fn evaluate(&mut self, index: u64) -> Result<EvalReport> {
         self.refresh_policy()?;
-        let n = self.ctx.config.run.run().eval_episodes;
-        let m = self.batch.len();
-        let (mut successes, mut returns) = (0usize, 0.0f64);
-        let mut done = 0usize;
-        let mut wave = 0u64;
-        while done < n {
-            let active = m.min(n - done);
-            let plans = self.start_wave(Stream::EvalEpisodes, (index << 24) | wave, active)?;
-            let records = self.run_wave(&plans, true, true)?;
-            successes += records.iter().filter(|r| r.success).count();
-            returns += records.iter().map(|r| f64::from(r.ret)).sum::<f64>();
-            for r in &records {
-                self.ctx
-                    .counters
-                    .record_episode(r.success, f64::from(r.ret));
+        let learned = self.learned();
+        let run = &self.ctx.config.run;
+        let protocol = TestProtocol {
+            episodes: run.run().eval_episodes,
+            steps: self.steps,
+            seed: self.seeds.seed(Stream::EvalEpisodes, index),
+        };
+        let plan = run.plan();
+        let mut plans = ServicePlanner {
+            client: &mut self.planner,
+            handle: &self.ctx.handle,
+            stop: &self.ctx.stop,
+            counters: &self.ctx.counters,
+            encoder: &self.ctx.encoder,
+            scenario: self.scenario,
+            length: plan.length,
+            keyframes: plan.keyframes,
+        };
+        let c = &self.ctx.counters;
+        let episodes = match self.policy.as_mut().filter(|_| learned) {
+            Some(policy) => {
+                let mut agent = PolicyAgent::new(policy, run)?;
+                let r = run_test_episodes(
+                    &mut self.batch,
+                    &mut agent,
+                    &mut plans,
+                    &self.reward,
+                    &protocol,
+                    &self.ctx.stop,
+                );
+                c.subgoals_reached
+                    .fetch_add(agent.subgoals_reached(), Relaxed);
+                r?
             }
-            done += active;
-            wave += 1;
+            None => run_test_episodes(
+                &mut self.batch,
+                &mut RandomAgent::new(),
+                &mut plans,
+                &self.reward,
+                &protocol,
+                &self.ctx.stop,
+            )?,
+        };
+        let report = EvalReport::of(protocol.seed, episodes)?;
+        c.env_steps.fetch_add(report.env_steps(), Relaxed);
+        c.redraws.fetch_add(report.redraws(), Relaxed);
+        for e in &report.test_episodes {
+            c.record_episode(e.success, e.episode_return);
         }
-        Ok((successes as f64 / n as f64, returns / n as f64))
+        Ok(report)
     }
 
     /// The evaluator's loop: evaluate whenever the shards have counted another `run.eval_interval` steps.
@@ -630,25 +666,29 @@ impl<E: Env> Rollout<E> {
             match steps {
                 Some(s) if (s >= next || at_limit) && last_at != Some(s) => {
                     let t0 = Instant::now();
-                    let (success_rate, mean_return) = self.evaluate(index)?;
+                    let report = self.evaluate(index)?;
                     let row = CurveRow {
-                        env_steps: s,
-                        success_rate,
-                        mean_return,
-                        weight_version: if self.learned() { self.version } else { 0 },
-                        wall_time_s: started.elapsed().as_secs_f64(),
-                        agent: config.agent,
+                        eval_seed: Some(report.seed),
+                        ..CurveRow::new(
+                            s,
+                            report.success_rate,
+                            report.mean_return,
+                            if self.learned() { self.version } else { 0 },
+                            started.elapsed().as_secs_f64(),
+                            config.agent,
+                        )
+                        .with_progress(&report.progress_means())
                     };
                     append_row(curve, &row)?;
-                    let c = &self.ctx.counters;
-                    c.evaluations.fetch_add(1, Relaxed);
-                    c.last_eval_success.set(success_rate);
-                    c.last_eval_return.set(mean_return);
-                    c.last_eval_env_steps.store(s, Relaxed);
+                    self.ctx.counters.record_evaluation(s, &report);
                     info!(
                         env_steps = s,
-                        success_rate,
-                        mean_return,
+                        success_rate = report.success_rate,
+                        success_rate_unsolved = report.success_rate_unsolved,
+                        plan_progress = report.mean_plan_progress,
+                        final_distance = report.mean_final_distance,
+                        mean_return = report.mean_return,
+                        eval_seed = report.seed,
                         weight_version = row.weight_version,
                         seconds = t0.elapsed().as_secs_f64(),
                         "evaluation"

@@ -1,5 +1,6 @@
 //! The actor's counters and the `l2e.v1.Agent` service that reports them as Status (role actor or evaluator).
 
+use crate::evaluation::EvalReport;
 use l2e_proto::v1 as pb;
 use l2e_proto::v1::agent_server::Agent;
 use std::collections::{HashMap, VecDeque};
@@ -85,6 +86,16 @@ pub struct Counters {
     pub last_eval_return: AtomicF64,
     /// Shards' environment steps at the last evaluation (evaluator).
     pub last_eval_env_steps: AtomicU64,
+    /// Success rate of the last evaluation over its episodes that did not start solved (NaN: all did).
+    pub last_eval_success_unsolved: AtomicF64,
+    /// Mean plan progress of the last evaluation (evaluator).
+    pub last_eval_plan_progress: AtomicF64,
+    /// Mean displacement toward the goal of the last evaluation (evaluator).
+    pub last_eval_box_displacement: AtomicF64,
+    /// Mean final distance to the goal of the last evaluation (evaluator).
+    pub last_eval_final_distance: AtomicF64,
+    /// Fraction of the last evaluation's episodes that started solved (evaluator).
+    pub last_eval_started_solved: AtomicF64,
     recent: Mutex<VecDeque<(bool, f64)>>,
 }
 
@@ -116,6 +127,22 @@ impl Counters {
         } else {
             r.iter().map(f).sum::<f64>() / r.len() as f64
         }
+    }
+
+    /// Records an evaluation made when the shards had counted `env_steps`.
+    pub fn record_evaluation(&self, env_steps: u64, report: &EvalReport) {
+        self.evaluations.fetch_add(1, Relaxed);
+        self.last_eval_success.set(report.success_rate);
+        self.last_eval_return.set(report.mean_return);
+        self.last_eval_env_steps.store(env_steps, Relaxed);
+        self.last_eval_success_unsolved
+            .set(report.success_rate_unsolved.unwrap_or(f64::NAN));
+        self.last_eval_plan_progress.set(report.mean_plan_progress);
+        self.last_eval_box_displacement
+            .set(report.mean_box_displacement);
+        self.last_eval_final_distance
+            .set(report.mean_final_distance);
+        self.last_eval_started_solved.set(report.started_solved);
     }
 
     /// Episodes acknowledged as stored or duplicate.
@@ -253,8 +280,30 @@ impl AgentService {
                 ),
             ),
             ("last_evaluation_return", c.last_eval_return.get()),
+            (
+                "last_evaluation_success_rate_unsolved",
+                c.last_eval_success_unsolved.get(),
+            ),
+            (
+                "last_evaluation_plan_progress",
+                c.last_eval_plan_progress.get(),
+            ),
+            (
+                "last_evaluation_box_displacement",
+                c.last_eval_box_displacement.get(),
+            ),
+            (
+                "last_evaluation_final_distance",
+                c.last_eval_final_distance.get(),
+            ),
+            (
+                "last_evaluation_started_solved",
+                c.last_eval_started_solved.get(),
+            ),
         ]
         .into_iter()
+        // a measure with no value (every episode started solved) is left out
+        .filter(|(_, v)| !v.is_nan())
         .map(|(k, v)| (k.to_owned(), v))
         .collect();
         let labels = HashMap::from([
