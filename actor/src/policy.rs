@@ -353,12 +353,65 @@ pub fn synthetic_export(
     write_f32(&tensors, header.metadata()).map_err(weights)
 }
 
+/// A policy export for the maze with its plan given whole (`plan.encoding =
+/// "none"`, `plan_len` states) that heads straight for the plan's last state:
+/// `tanh(gain * (goal - position))` per axis, through one hidden layer of
+/// four ReLUs (`relu(±gain * (goal - position))` per axis). It reaches goals
+/// that no obstacle hides and stalls behind the others, so its test episodes
+/// both succeed and fail: for tests of the evaluation, which need a policy
+/// whose success is neither 0 nor 1 without a learner.
+pub fn maze_goal_seeker(plan_len: usize, gain: f32, version: u64) -> Result<Vec<u8>> {
+    let input_dim = 2 + 2 * plan_len;
+    let header = PolicyHeader {
+        version,
+        input_dim,
+        action_dim: 2,
+        net_arch: vec![4],
+        use_sde: true,
+        clip_mean: CLIP_MEAN,
+    };
+    // the goal's x, y: the last plan state, after the position
+    let goal = 2 + 2 * (plan_len - 1);
+    let mut w = vec![0.0f32; 4 * input_dim];
+    for axis in 0..2 {
+        for (row, sign) in [(2 * axis, 1.0f32), (2 * axis + 1, -1.0)] {
+            w[row * input_dim + goal + axis] = sign * gain;
+            w[row * input_dim + axis] = -sign * gain;
+        }
+    }
+    let mu = [1.0f32, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -1.0];
+    let tensors = vec![
+        (
+            format!("{LATENT}.0.weight"),
+            vec![4, input_dim],
+            f32_bytes(&w),
+        ),
+        (format!("{LATENT}.0.bias"), vec![4], f32_bytes(&[0.0; 4])),
+        (format!("{MU}.weight"), vec![2, 4], f32_bytes(&mu)),
+        (format!("{MU}.bias"), vec![2], f32_bytes(&[0.0; 2])),
+        (LOG_STD.into(), vec![4, 2], f32_bytes(&[-3.0; 8])),
+    ];
+    write_f32(&tensors, header.metadata()).map_err(weights)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use l2e_core::formats::policy::POLICY_FORMAT;
     use rand::SeedableRng;
     use safetensors::Dtype;
+
+    #[test]
+    fn the_maze_goal_seeker_heads_for_the_plans_last_state() {
+        let mut p = Policy::from_safetensors(&maze_goal_seeker(3, 5.0, 7).unwrap()).unwrap();
+        assert_eq!((p.input_dim(), p.action_dim(), p.version()), (8, 2, 7));
+        // at (0.2, 0.8), plan (junk, junk, goal (0.6, 0.7))
+        let input = [0.2, 0.8, 9.0, 9.0, -9.0, 9.0, 0.6, 0.7];
+        let mut out = [0.0; 2];
+        p.deterministic_action(&input, &mut out).unwrap();
+        assert!((out[0] - (5.0f32 * 0.4).tanh()).abs() < 1e-6, "{out:?}");
+        assert!((out[1] - (5.0f32 * -0.1).tanh()).abs() < 1e-6, "{out:?}");
+    }
 
     #[test]
     fn synthetic_exports_load() {

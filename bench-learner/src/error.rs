@@ -31,6 +31,12 @@ pub enum Error {
     /// A gRPC call failed.
     #[error("rpc: {0}")]
     Rpc(#[from] tonic::Status),
+    /// Stable-Baselines3's timing could not run or printed no rate.
+    #[error("sb3 timing: {reason}")]
+    Sb3 {
+        /// What went wrong.
+        reason: String,
+    },
     /// A benchmark's own check failed (a stream that ended, a version not received in time).
     #[error("{bench}: {reason}")]
     Check {

@@ -1,4 +1,4 @@
-//! l2e-bench-learner: the learner's benchmarks (libtorch), apart from the learner crate — SAC gradient steps per second, agent groups' agent-updates per second, and the paper policy's publication latency over iceoryx2 and over gRPC.
+//! l2e-bench-learner: the learner's benchmarks, apart from the learner crate — SAC gradient steps per second on each backend, agent groups' agent-updates per second beside the machine's GEMM rate and Stable-Baselines3, and the paper policy's publication latency over iceoryx2 and over gRPC.
 //!
 //! The `l2e-bench-learner` binary prints them as the one JSON report of
 //! [`l2e_bench::learner`], which `l2e bench` reads: the CLI does not link
@@ -7,6 +7,7 @@
 
 pub mod error;
 pub mod sac;
+pub mod sb3;
 pub mod weights;
 
 pub use error::{Error, Result};

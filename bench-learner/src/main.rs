@@ -3,13 +3,17 @@
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use l2e_bench::learner::{GroupReport, GroupRow, LearnerReport, finite};
-use l2e_bench_learner::sac::{GROUP_NET_ARCHS, PAPER_NET_ARCH, agent_updates_per_s, settings_on};
+use l2e_bench::learner::{GroupReport, GroupRow, LearnerReport, Sb3Row, finite};
+use l2e_bench_learner::sac::{
+    GROUP_NET_ARCHS, PAPER_NET_ARCH, agent_updates_per_s, gemm_gflops, settings_on,
+};
+use l2e_bench_learner::sb3::sb3_updates_per_s;
 use l2e_bench_learner::weights::{grpc_weights_latency_ms, paper_policy_bytes, shm_latency_us};
 use l2e_bench_learner::{Result, sac};
+use l2e_core::config::Backend;
 
-/// libtorch threads of every timing (the CPU figures are for 2 cores).
-const THREADS: i32 = 2;
+/// Compute threads of every timing by default (the CPU figures are for 2 cores).
+const THREADS: u64 = 2;
 /// Rows per batch (per agent in a group).
 const BATCH: usize = 256;
 /// Publications timed by each latency benchmark.
@@ -28,9 +32,59 @@ struct Args {
     #[arg(long, value_enum, default_value_t = DeviceArg::Cpu)]
     device: DeviceArg,
     /// Time agent groups of these sizes instead, at [64, 64], [256, 256] and
-    /// the paper's networks, batch 256 per agent.
+    /// the paper's networks, batch 256 per agent, on every backend of --backends.
     #[arg(long, value_delimiter = ',', value_name = "G,...", value_parser = clap::value_parser!(u64).range(1..))]
     agents: Vec<u64>,
+    /// The backends the agent groups are timed on.
+    #[arg(long, value_delimiter = ',', value_enum, default_values_t = [BackendArg::Tch, BackendArg::Native])]
+    backends: Vec<BackendArg>,
+    /// Compute threads (libtorch's, or the native pool's).
+    #[arg(long, default_value_t = THREADS, value_parser = clap::value_parser!(u64).range(1..=256))]
+    threads: u64,
+    /// With --agents: a Python with Stable-Baselines3, to time its SAC on the
+    /// same networks in the same run (bench-learner/python/sb3_sac_updates.py).
+    #[arg(long, value_name = "PYTHON")]
+    sb3_python: Option<std::path::PathBuf>,
+    /// With --agents: the networks timed (default all three).
+    #[arg(long, value_delimiter = ',', value_enum, default_values_t = [NetsArg::Small, NetsArg::Medium, NetsArg::Paper])]
+    nets: Vec<NetsArg>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+enum NetsArg {
+    /// [64, 64].
+    Small,
+    /// [256, 256].
+    Medium,
+    /// The paper's pushing networks.
+    Paper,
+}
+
+impl NetsArg {
+    fn arch(self) -> &'static [usize] {
+        match self {
+            NetsArg::Small => GROUP_NET_ARCHS[0],
+            NetsArg::Medium => GROUP_NET_ARCHS[1],
+            NetsArg::Paper => GROUP_NET_ARCHS[2],
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+enum BackendArg {
+    /// libtorch through tch.
+    Tch,
+    /// The native CPU backend.
+    Native,
+}
+
+impl BackendArg {
+    fn backend(self) -> Backend {
+        match self {
+            BackendArg::Tch => Backend::Tch,
+            BackendArg::Native => Backend::Native,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -52,11 +106,29 @@ fn main() -> ExitCode {
         }
     };
     let steps = args.steps as usize;
+    let threads = args.threads as usize;
+    if device != tch::Device::Cpu
+        && args.backends.contains(&BackendArg::Native)
+        && !args.agents.is_empty()
+    {
+        eprintln!("l2e-bench-learner: invalid --backends: native computes on the cpu only");
+        return ExitCode::from(2);
+    }
     let printed = if args.agents.is_empty() {
-        learner_report(steps, device).map(|r| print(&r))
+        learner_report(steps, device, threads).map(|r| print(&r))
     } else {
         let agents: Vec<usize> = args.agents.iter().map(|&g| g as usize).collect();
-        group_report(&agents, steps, device).map(|r| print(&r))
+        let backends: Vec<Backend> = args.backends.iter().map(|b| b.backend()).collect();
+        let archs: Vec<&[usize]> = args.nets.iter().map(|n| n.arch()).collect();
+        let plan = GroupPlan {
+            archs: &archs,
+            agents: &agents,
+            backends: &backends,
+            steps,
+            threads,
+            device,
+        };
+        group_report(&plan, args.sb3_python.as_deref()).map(|r| print(&r))
     };
     match printed {
         Ok(()) => ExitCode::SUCCESS,
@@ -85,9 +157,9 @@ fn measured(what: &str, figure: Result<f64>) -> Option<f64> {
 }
 
 /// SAC with the paper's networks on `device`, and the paper policy's latencies.
-fn learner_report(steps: usize, device: tch::Device) -> Result<LearnerReport> {
+fn learner_report(steps: usize, device: tch::Device, threads: usize) -> Result<LearnerReport> {
     let settings = settings_on(&PAPER_NET_ARCH, 1, device);
-    let updates = sac::sac_updates_per_s_with(settings, BATCH, steps, THREADS);
+    let updates = sac::sac_updates_per_s_with(settings, BATCH, steps, threads as i32);
     let policy = paper_policy_bytes()?;
     Ok(LearnerReport {
         sac_updates_per_s_paper_nets: measured("sac updates/s", updates),
@@ -105,25 +177,87 @@ fn learner_report(steps: usize, device: tch::Device) -> Result<LearnerReport> {
     })
 }
 
-/// Agent-updates per second for each network and group size, one line per row on stderr as it goes.
-fn group_report(agents: &[usize], steps: usize, device: tch::Device) -> Result<GroupReport> {
+/// What an agent-group report times.
+struct GroupPlan<'a> {
+    archs: &'a [&'static [usize]],
+    agents: &'a [usize],
+    backends: &'a [Backend],
+    steps: usize,
+    threads: usize,
+    device: tch::Device,
+}
+
+/// Agent-updates per second for each network, group size and backend (one line
+/// per row on stderr as it goes), the machine's GEMM rate, and SB3 where asked.
+fn group_report(plan: &GroupPlan<'_>, sb3_python: Option<&std::path::Path>) -> Result<GroupReport> {
+    let gemm = finite(gemm_gflops(plan.threads, plan.device));
+    eprintln!(
+        "sgemm 1024^3, {} threads: {:.1} GFLOP/s",
+        plan.threads,
+        gemm.unwrap_or(f64::NAN)
+    );
     let mut rows = Vec::new();
-    for arch in GROUP_NET_ARCHS {
-        for &g in agents {
-            let rate = agent_updates_per_s(arch, g, BATCH, steps, THREADS, device)?;
-            eprintln!("net_arch {arch:?}, G = {g}: {rate:.1} agent-updates/s");
-            rows.push(GroupRow {
-                net_arch: arch.to_vec(),
-                agents: g,
-                agent_updates_per_s: rate,
-            });
+    for &arch in plan.archs {
+        let flops =
+            l2e_learner::native::flops_per_update(&settings_on(arch, 1, plan.device), BATCH);
+        for &backend in plan.backends {
+            for &g in plan.agents {
+                let rate = agent_updates_per_s(
+                    arch,
+                    g,
+                    BATCH,
+                    plan.steps,
+                    plan.threads,
+                    plan.device,
+                    backend,
+                )?;
+                let gflops = rate * flops / 1e9;
+                eprintln!(
+                    "net_arch {arch:?}, {backend:?}, G = {g}: {rate:.1} agent-updates/s, {gflops:.1} GFLOP/s"
+                );
+                rows.push(GroupRow {
+                    net_arch: arch.to_vec(),
+                    agents: g,
+                    backend: format!("{backend:?}").to_lowercase(),
+                    agent_updates_per_s: rate,
+                    flops_per_update: flops,
+                    gflops,
+                    share_of_gemm: gemm.map(|m| gflops / m),
+                });
+            }
         }
     }
+    let sb3 = match sb3_python {
+        None => Vec::new(),
+        Some(python) => plan
+            .archs
+            .iter()
+            .filter_map(|arch| {
+                // as many steps as each of ours: fewer are dominated by SB3's start
+                let steps = plan.steps.max(50);
+                match sb3_updates_per_s(python, arch, steps, plan.threads) {
+                    Ok(r) => {
+                        eprintln!("SB3 net_arch {arch:?}: {r:.1} updates/s");
+                        Some(Sb3Row {
+                            net_arch: arch.to_vec(),
+                            updates_per_s: r,
+                        })
+                    }
+                    Err(e) => {
+                        eprintln!("l2e-bench-learner: SB3 at {arch:?} not measured: {e}");
+                        None
+                    }
+                }
+            })
+            .collect(),
+    };
     Ok(GroupReport {
         rows,
-        device: format!("{device:?}"),
+        device: format!("{:?}", plan.device),
         batch_per_agent: BATCH,
-        threads: THREADS as usize,
-        steps,
+        threads: plan.threads,
+        steps: plan.steps,
+        gemm_gflops: gemm,
+        sb3,
     })
 }

@@ -1,8 +1,9 @@
-//! SAC gradient steps per second, one learner or an agent group, on the CPU or a CUDA device, from prepared random batches.
+//! SAC gradient steps per second, one learner or an agent group, on either backend, the CPU or a CUDA device, from prepared random batches; and the machine's own matrix-product rate.
 
 use std::time::Instant;
 
-use l2e_learner::{Batch, Sac, SacSettings};
+use l2e_core::config::Backend;
+use l2e_learner::{Batch, HostBatch, Learner, Sac, SacSettings};
 use tch::Device;
 
 use crate::Result;
@@ -74,40 +75,68 @@ pub fn sac_updates_per_s_with(
 }
 
 /// Agent-updates per second of `agents` agents with `net_arch` (actor and each
-/// critic), batch `batch` per agent, on `device` with `threads` libtorch
-/// threads: for one agent a single learner's gradient steps per second, for a
-/// group G times its group steps per second (each updates every agent), over
-/// `steps` timed steps after 3 warm-up steps.
+/// critic), batch `batch` per agent, on `device` and `backend` with `threads`
+/// compute threads: G times the group's steps per second (each updates every
+/// agent; for one agent a single learner's steps per second), over `steps`
+/// timed steps after 3 warm-up steps, each on the next of 4 prepared batches
+/// per agent (building batches is not timed; in the service it overlaps the
+/// updates).
+#[allow(clippy::too_many_arguments)]
 pub fn agent_updates_per_s(
     net_arch: &[usize],
     agents: usize,
     batch: usize,
     steps: usize,
-    threads: i32,
+    threads: usize,
     device: Device,
+    backend: Backend,
 ) -> Result<f64> {
     let settings = settings_on(net_arch, 1, device);
-    if agents <= 1 {
-        return sac_updates_per_s_with(settings, batch, steps, threads);
-    }
-    tch::set_num_threads(threads);
-    let mut sac = Sac::new_group(settings, agents)?;
-    let pools: Vec<Vec<Batch>> = (0..4)
+    let mut learner = Learner::new(settings, agents.max(1), backend, threads)?;
+    let pools: Vec<Vec<HostBatch>> = (0..4)
         .map(|k| {
-            (0..agents)
-                .map(|g| random_batch(batch, (k * agents + g) as u64, device))
+            (0..agents.max(1))
+                .map(|g| {
+                    HostBatch::random(
+                        batch,
+                        SacSettings::PUSHING_INPUT_DIM,
+                        SacSettings::PUSHING_ACTION_DIM,
+                        (k * agents + g) as u64,
+                    )
+                })
                 .collect()
         })
         .collect();
     for p in pools.iter().take(3) {
-        sac.update_group(p)?;
+        learner.update(p)?;
     }
     let start = Instant::now();
     for i in 0..steps {
-        sac.update_group(&pools[i % pools.len()])?;
+        learner.update(&pools[i % pools.len()])?;
     }
     synchronize(device);
-    Ok((agents * steps) as f64 / start.elapsed().as_secs_f64())
+    Ok((agents.max(1) * steps) as f64 / start.elapsed().as_secs_f64())
+}
+
+/// This machine's sustained single-precision matrix-product rate, GFLOP/s:
+/// libtorch's sgemm of two 1024 x 1024 matrices on `threads` threads (its
+/// tuned kernels), repeated for about a second after a warm-up.
+pub fn gemm_gflops(threads: usize, device: Device) -> f64 {
+    tch::set_num_threads(threads as i32);
+    let n = 1024i64;
+    let a = tch::Tensor::randn([n, n], (tch::Kind::Float, device));
+    let b = tch::Tensor::randn([n, n], (tch::Kind::Float, device));
+    let _ = a.matmul(&b);
+    synchronize(device);
+    let start = Instant::now();
+    let mut reps = 0u32;
+    while start.elapsed().as_secs_f64() < 1.0 || reps < 3 {
+        let _ = a.matmul(&b);
+        reps += 1;
+        synchronize(device);
+    }
+    let flops = 2.0 * (n * n * n) as f64 * reps as f64;
+    flops / start.elapsed().as_secs_f64() / 1e9
 }
 
 #[cfg(test)]
@@ -122,7 +151,9 @@ mod tests {
 
     #[test]
     fn a_group_reports_a_positive_rate_per_agent() {
-        let rate = agent_updates_per_s(&[16, 16], 3, 32, 3, 1, Device::Cpu).unwrap();
-        assert!(rate.is_finite() && rate > 0.0, "{rate}");
+        for backend in [Backend::Tch, Backend::Native] {
+            let rate = agent_updates_per_s(&[16, 16], 3, 32, 3, 1, Device::Cpu, backend).unwrap();
+            assert!(rate.is_finite() && rate > 0.0, "{backend:?}: {rate}");
+        }
     }
 }

@@ -47,11 +47,26 @@ fn agent_groups_report_one_row_per_network_and_size() {
         String::from_utf8_lossy(&out.stderr)
     );
     let report: GroupReport = serde_json::from_str(&last_line(&out)).unwrap();
-    assert_eq!(report.rows.len(), 6, "{report:?}");
+    assert_eq!(report.rows.len(), 12, "{report:?}");
     let sizes: Vec<usize> = report.rows.iter().map(|r| r.agents).collect();
-    assert_eq!(sizes, [1, 2, 1, 2, 1, 2]);
+    assert_eq!(sizes, [1, 2, 1, 2, 1, 2, 1, 2, 1, 2, 1, 2]);
+    let backends: Vec<&str> = report.rows.iter().map(|r| r.backend.as_str()).collect();
+    assert_eq!(&backends[..4], ["tch", "tch", "native", "native"]);
     assert_eq!(report.rows[0].net_arch, [64, 64]);
     assert!(report.rows.iter().all(|r| r.agent_updates_per_s > 0.0));
+    // the same networks cost the same operations on either backend
+    assert_eq!(
+        report.rows[0].flops_per_update,
+        report.rows[2].flops_per_update
+    );
+    assert!(report.rows[0].flops_per_update < report.rows[4].flops_per_update);
+    assert!(report.gemm_gflops.is_some_and(|g| g > 0.0), "{report:?}");
+    assert!(
+        report
+            .rows
+            .iter()
+            .all(|r| r.share_of_gemm.is_some_and(|s| s > 0.0))
+    );
 }
 
 #[test]
@@ -60,6 +75,8 @@ fn bad_flags_exit_2_naming_the_flag() {
         (&["--agents", "0"][..], "--agents"),
         (&["--steps", "0"][..], "--steps"),
         (&["--device", "tpu"][..], "--device"),
+        (&["--agents", "1", "--backends", "jax"][..], "--backends"),
+        (&["--threads", "0"][..], "--threads"),
     ] {
         let out = bench(args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");

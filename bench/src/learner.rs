@@ -23,15 +23,32 @@ pub struct LearnerReport {
     pub weights_grpc_latency_ms: Option<f64>,
 }
 
-/// One network and group size of a [`GroupReport`].
+/// One network, group size and backend of a [`GroupReport`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GroupRow {
     /// Hidden layers of the actor and of each critic.
     pub net_arch: Vec<usize>,
     /// Agents in the group (1: a single learner).
     pub agents: usize,
+    /// `tch` or `native`.
+    pub backend: String,
     /// Agent-updates per second (G times the group's steps per second).
     pub agent_updates_per_s: f64,
+    /// Floating-point operations of one agent's update (its matrix products).
+    pub flops_per_update: f64,
+    /// The rate those operations ran at, GFLOP/s.
+    pub gflops: f64,
+    /// That rate as a share of the machine's sustained GEMM rate measured in the same run.
+    pub share_of_gemm: Option<f64>,
+}
+
+/// Stable-Baselines3's SAC timed in the same run, one network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sb3Row {
+    /// Hidden layers of the actor and of each critic.
+    pub net_arch: Vec<usize>,
+    /// Its gradient steps per second (batch 256, gSDE).
+    pub updates_per_s: f64,
 }
 
 /// Agent groups' agent-updates per second, per network and group size.
@@ -43,10 +60,15 @@ pub struct GroupReport {
     pub device: String,
     /// Batch rows per agent.
     pub batch_per_agent: usize,
-    /// libtorch threads.
+    /// Compute threads (libtorch's, or the native pool's).
     pub threads: usize,
     /// Timed steps per row.
     pub steps: usize,
+    /// The machine's sustained sgemm rate (libtorch, 1024^3, the same threads), GFLOP/s.
+    pub gemm_gflops: Option<f64>,
+    /// Stable-Baselines3 on the same threads, where a Python with it was given.
+    #[serde(default)]
+    pub sb3: Vec<Sb3Row>,
 }
 
 /// `x` where it is a finite number.

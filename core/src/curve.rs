@@ -33,7 +33,8 @@ pub const HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall
                           success_rate_unsolved,plan_progress,box_displacement,final_distance,\
                           started_solved,eval_seed";
 /// The header of a curve file written before the progress measures (six columns).
-pub const AGENT_HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent";
+pub const AGENT_HEADER: &str =
+    "env_steps,success_rate,mean_return,weight_version,wall_time_s,agent";
 /// The header of a curve file written before runs had several agents (agent 0 throughout).
 pub const LEGACY_HEADER: &str = "env_steps,success_rate,mean_return,weight_version,wall_time_s";
 /// The columns every curve file has, in the order this project writes them.
@@ -197,7 +198,10 @@ fn column_at_fault<'h>(
             "env_steps" | "weight_version" | "agent" => parse_count(v).is_err(),
             "eval_seed" => !v.trim().is_empty() && parse_count(v).is_err(),
             "success_rate" | "mean_return" | "wall_time_s" => v.trim().parse::<f64>().is_err(),
-            "success_rate_unsolved" | "plan_progress" | "box_displacement" | "final_distance"
+            "success_rate_unsolved"
+            | "plan_progress"
+            | "box_displacement"
+            | "final_distance"
             | "started_solved" => !v.trim().is_empty() && v.trim().parse::<f64>().is_err(),
             _ => false,
         };
@@ -430,7 +434,9 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(
             text.lines().nth(1),
-            Some("2000,0.333333,12.345679,3,7.123,1,0.333333,0.412346,-0.05,0.75,0.1,18446744073709551610")
+            Some(
+                "2000,0.333333,12.345679,3,7.123,1,0.333333,0.412346,-0.05,0.75,0.1,18446744073709551610"
+            )
         );
         // a row without measures leaves their fields empty
         append_row(&path, &row(3000, 0)).unwrap();
@@ -500,7 +506,11 @@ mod tests {
         assert!(message.contains("eval_seed"), "{message}");
         let (_, message) = parse_rows(&line("0.5,0.5,abc,0.2,0,7")).unwrap_err();
         assert!(message.contains("box_displacement"), "{message}");
-        assert!(parse_rows(&line(",,,,,")).unwrap()[0].plan_progress.is_none());
+        assert!(
+            parse_rows(&line(",,,,,")).unwrap()[0]
+                .plan_progress
+                .is_none()
+        );
     }
 
     #[test]

@@ -291,7 +291,11 @@ mod tests {
     #[test]
     fn an_episode_that_starts_within_the_tolerance_is_started_solved() {
         // the box 0.08 from its goal: the plan's path is that short step
-        let plan = [push([-0.3, 0.0], [0.0, 0.0]), push([-0.22, 0.0], [0.08, 0.0])].concat();
+        let plan = [
+            push([-0.3, 0.0], [0.0, 0.0]),
+            push([-0.22, 0.0], [0.08, 0.0]),
+        ]
+        .concat();
         let start = push([-0.3, 0.0], [0.0, 0.0]);
         let p = run(Scenario::PushBasic, &plan, [0.08, 0.0], &[start.clone()]);
         assert!(p.started_solved);

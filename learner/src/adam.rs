@@ -20,8 +20,8 @@ fn fusable(tensors: [&Tensor; 4]) -> bool {
 }
 
 /// Scalars of one Adam step.
-#[derive(Clone, Copy)]
-struct StepConsts {
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StepConsts {
     one_minus_b1: f32,
     b2: f32,
     one_minus_b2: f32,
@@ -30,7 +30,37 @@ struct StepConsts {
     step_size: f32,
 }
 
-/// The fused update over raw f32 memory.
+impl StepConsts {
+    /// The scalars of step `t` (1-based) of PyTorch's Adam.
+    pub(crate) fn new(lr: f64, beta1: f64, beta2: f64, eps: f64, t: u64) -> Self {
+        let t = t as i32;
+        let bc1 = 1.0 - beta1.powi(t);
+        let bc2_sqrt = (1.0 - beta2.powi(t)).sqrt();
+        StepConsts {
+            one_minus_b1: (1.0 - beta1) as f32,
+            b2: beta2 as f32,
+            one_minus_b2: (1.0 - beta2) as f32,
+            inv_bc2_sqrt: (1.0 / bc2_sqrt) as f32,
+            eps: eps as f32,
+            step_size: (lr / bc1) as f32,
+        }
+    }
+}
+
+/// The one fused Adam update over f32 memory: `m = lerp(m, g, 1 - b1)`,
+/// `v = b2 v + (1 - b2) g^2`, `p -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`.
+pub(crate) fn fused_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: StepConsts) {
+    assert!(p.len() == g.len() && p.len() == m.len() && p.len() == v.len());
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let mm = *m + c.one_minus_b1 * (g - *m);
+        let vv = c.b2 * *v + c.one_minus_b2 * (g * g);
+        *m = mm;
+        *v = vv;
+        *p -= c.step_size * mm / (vv.sqrt() * c.inv_bc2_sqrt + c.eps);
+    }
+}
+
+/// The fused update over tensors' memory.
 ///
 /// # Safety
 /// `p`, `g`, `m`, `v` are distinct contiguous CPU f32 tensors of equal length that
@@ -47,13 +77,7 @@ unsafe fn fused_step(p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, c: StepCons
             std::slice::from_raw_parts_mut(v.data_ptr() as *mut f32, n),
         )
     };
-    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        let mm = *m + c.one_minus_b1 * (g - *m);
-        let vv = c.b2 * *v + c.one_minus_b2 * (g * g);
-        *m = mm;
-        *v = vv;
-        *p -= c.step_size * mm / (vv.sqrt() * c.inv_bc2_sqrt + c.eps);
-    }
+    fused_update(p, g, m, v, c);
 }
 
 /// Adam hyper-parameters and state for one parameter group.
@@ -111,14 +135,7 @@ impl Adam {
         let bc1 = 1.0 - self.beta1.powi(t);
         let bc2_sqrt = (1.0 - self.beta2.powi(t)).sqrt();
         let neg_step = -self.lr / bc1;
-        let consts = StepConsts {
-            one_minus_b1: (1.0 - self.beta1) as f32,
-            b2: self.beta2 as f32,
-            one_minus_b2: (1.0 - self.beta2) as f32,
-            inv_bc2_sqrt: (1.0 / bc2_sqrt) as f32,
-            eps: self.eps as f32,
-            step_size: (self.lr / bc1) as f32,
-        };
+        let consts = StepConsts::new(self.lr, self.beta1, self.beta2, self.eps, self.step);
         for ((p, g), (m, v)) in params
             .iter()
             .zip(grads)

@@ -1,5 +1,6 @@
-//! Training batches: tensors built from the flat little-endian f32 columns of a
-//! `SampleBatch` (proto/l2e/v1/replay.proto), one memcpy per column.
+//! Training batches: the flat little-endian f32 columns of a `SampleBatch`
+//! (proto/l2e/v1/replay.proto) decoded once into host vectors ([`HostBatch`], what
+//! the native backend reads), and tensors on a device ([`Batch`], the tch backend's).
 
 use tch::{Device, Kind, Tensor};
 
@@ -39,6 +40,113 @@ pub struct Batch {
     pub next_obs: Tensor,
     /// `[B, 1]`.
     pub done: Tensor,
+}
+
+/// A batch's columns decoded into f32 vectors on the host, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostBatch {
+    /// Rows B.
+    pub rows: usize,
+    /// Width of an observation row.
+    pub obs_dim: usize,
+    /// Width of an action row.
+    pub action_dim: usize,
+    /// `[B, obs_dim]`.
+    pub obs: Vec<f32>,
+    /// `[B, action_dim]`.
+    pub action: Vec<f32>,
+    /// `[B]`.
+    pub reward: Vec<f32>,
+    /// `[B, obs_dim]`.
+    pub next_obs: Vec<f32>,
+    /// `[B]`.
+    pub done: Vec<f32>,
+}
+
+/// A column's f32 values, checked against the size its header announces.
+fn host_column(name: &'static str, bytes: &[u8], rows: usize, width: usize) -> Result<Vec<f32>> {
+    let expected = rows * width * 4;
+    if bytes.len() != expected {
+        return Err(Error::BatchColumn {
+            column: name,
+            expected,
+            actual: bytes.len(),
+        });
+    }
+    Ok(bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect())
+}
+
+impl HostBatch {
+    /// The columns decoded (checked against the announced sizes).
+    pub fn from_columns(c: &BatchColumns<'_>) -> Result<HostBatch> {
+        let (b, o, a) = (c.batch_size, c.obs_dim, c.action_dim);
+        Ok(HostBatch {
+            rows: b,
+            obs_dim: o,
+            action_dim: a,
+            obs: host_column("obs", c.obs, b, o)?,
+            action: host_column("action", c.action, b, a)?,
+            reward: host_column("reward", c.reward, b, 1)?,
+            next_obs: host_column("next_obs", c.next_obs, b, o)?,
+            done: host_column("done", c.done, b, 1)?,
+        })
+    }
+
+    /// A random batch (uniform-ish observations and actions in (-1, 1), rewards
+    /// in {-1, 0}, about 2 % terminal) from the learner's normal generator.
+    pub fn random(batch_size: usize, obs_dim: usize, action_dim: usize, seed: u64) -> HostBatch {
+        let mut rng = crate::rng::NoiseRng::new(seed);
+        let mut squash = |n: usize| {
+            rng.normals(n)
+                .into_iter()
+                .map(|x| (x * 0.5).tanh())
+                .collect::<Vec<f32>>()
+        };
+        let obs = squash(batch_size * obs_dim);
+        let action = squash(batch_size * action_dim);
+        let next_obs = squash(batch_size * obs_dim);
+        let u = squash(batch_size * 2);
+        let reward = u[..batch_size]
+            .iter()
+            .map(|&x| if x > 0.0 { 0.0 } else { -1.0 })
+            .collect();
+        let done = u[batch_size..]
+            .iter()
+            .map(|&x| if x > 0.95 { 1.0 } else { 0.0 })
+            .collect();
+        HostBatch {
+            rows: batch_size,
+            obs_dim,
+            action_dim,
+            obs,
+            action,
+            reward,
+            next_obs,
+            done,
+        }
+    }
+
+    /// The batch as tensors on `device`.
+    pub fn to_tensors(&self, device: Device) -> Result<Batch> {
+        let t = |v: &[f32], width: usize| -> Result<Tensor> {
+            let t = Tensor::f_from_slice(v)?.f_view([self.rows as i64, width as i64])?;
+            Ok(if device == Device::Cpu {
+                t
+            } else {
+                t.to_device(device)
+            })
+        };
+        Ok(Batch {
+            obs: t(&self.obs, self.obs_dim)?,
+            action: t(&self.action, self.action_dim)?,
+            reward: t(&self.reward, 1)?,
+            next_obs: t(&self.next_obs, self.obs_dim)?,
+            done: t(&self.done, 1)?,
+        })
+    }
 }
 
 fn column(
@@ -118,8 +226,7 @@ impl Batch {
         )
     }
 
-    /// A random batch (uniform observations in [-1, 1], actions in [-1, 1], rewards in
-    /// {-1, 0}, 2 % terminal) from the learner's normal generator.
+    /// [`HostBatch::random`] as tensors on `device`.
     pub fn random(
         batch_size: usize,
         obs_dim: usize,
@@ -127,29 +234,9 @@ impl Batch {
         seed: u64,
         device: Device,
     ) -> Batch {
-        let mut rng = crate::rng::NoiseRng::new(seed);
-        let mut squash = |n: usize| {
-            rng.normals(n)
-                .into_iter()
-                .map(|x| (x * 0.5).tanh())
-                .collect::<Vec<f32>>()
-        };
-        let obs = squash(batch_size * obs_dim);
-        let action = squash(batch_size * action_dim);
-        let next_obs = squash(batch_size * obs_dim);
-        let u = squash(batch_size * 2);
-        let reward: Vec<f32> = u[..batch_size]
-            .iter()
-            .map(|&x| if x > 0.0 { 0.0 } else { -1.0 })
-            .collect();
-        let done: Vec<f32> = u[batch_size..]
-            .iter()
-            .map(|&x| if x > 0.95 { 1.0 } else { 0.0 })
-            .collect();
-        Batch::from_f32(
-            batch_size, obs_dim, action_dim, &obs, &action, &reward, &next_obs, &done, device,
-        )
-        .expect("consistent sizes")
+        HostBatch::random(batch_size, obs_dim, action_dim, seed)
+            .to_tensors(device)
+            .expect("consistent sizes")
     }
 
     /// Rows B.

@@ -17,7 +17,7 @@ use tch::{Kind, Tensor};
 pub const SDE_EPS: f64 = 1e-6;
 /// SB3's epsilon of the tanh log-det correction.
 pub const SQUASH_EPS: f64 = 1e-6;
-const HALF_LN_2PI: f64 = 0.918_938_533_204_672_8;
+pub(crate) const HALF_LN_2PI: f64 = 0.918_938_533_204_672_8;
 
 /// A squashed sample with its log-probability.
 pub struct Sample {

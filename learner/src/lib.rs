@@ -1,6 +1,7 @@
-//! l2e-learner: Soft Actor-Critic with gSDE on libtorch (tch), checkpoints and policy weight export.
+//! l2e-learner: Soft Actor-Critic with gSDE on libtorch (tch) or a native CPU backend, checkpoints and policy weight export.
 //!
-//! Modules: [`nets`] (MLPs, actor, twin critics), [`gsde`] (state-dependent
+//! Backends ([`backend`]): tch, and [`native`], this crate's own CPU path over
+//! flat buffers (the faster one on the CPU). Modules: [`nets`] (MLPs, actor, twin critics), [`gsde`] (state-dependent
 //! exploration as Stable-Baselines3 does it), [`adam`] (an Adam whose state is
 //! checkpointable), [`sac`] (the update), [`batch`] (tensors from flat column
 //! bytes), [`weights`] (the policy as safetensors bytes) and [`checkpoint`];
@@ -9,10 +10,12 @@
 //! [`server`] (`run`).
 
 pub mod adam;
+pub mod backend;
 pub mod batch;
 pub mod checkpoint;
 pub mod error;
 pub mod gsde;
+pub mod native;
 pub mod nets;
 pub mod pipeline;
 pub mod rng;
@@ -23,8 +26,10 @@ pub mod supervised;
 pub mod train;
 pub mod weights;
 
-pub use batch::{Batch, BatchColumns};
+pub use backend::Learner;
+pub use batch::{Batch, BatchColumns, HostBatch};
 pub use error::{Error, Result};
+pub use native::NativeSac;
 pub use sac::{Losses, Sac, SacSettings};
 
 /// The compute device for a configured device: CUDA when asked for or, for

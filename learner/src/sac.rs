@@ -158,6 +158,10 @@ pub struct Sac {
     pub(crate) agents: usize,
     /// The noise streams of agents 1..G of a group (agent 0 draws from `rng`).
     pub(crate) group_rngs: Vec<NoiseRng>,
+    /// Whether each step keeps a copy of its gradients (for comparing backends).
+    record_gradients: bool,
+    /// The latest step's gradients under the checkpoint's names, when recorded.
+    recorded: Vec<(String, Tensor)>,
 }
 
 impl Sac {
@@ -224,6 +228,8 @@ impl Sac {
             steps: 0,
             agents,
             group_rngs: rngs.collect(),
+            record_gradients: false,
+            recorded: Vec::new(),
         }
     }
 
@@ -380,6 +386,34 @@ impl Sac {
         }
     }
 
+    /// Keep (or stop keeping) a copy of each step's gradients, for [`Sac::gradients`].
+    pub fn set_record_gradients(&mut self, on: bool) {
+        self.record_gradients = on;
+        self.recorded.clear();
+    }
+
+    /// The latest step's gradient of every parameter of agent `agent` under
+    /// the checkpoint's names (`actor.*`, `critic.*`, `log_alpha`), when
+    /// recorded ([`Sac::set_record_gradients`]).
+    pub fn gradients(&self, agent: usize) -> Vec<(String, Vec<f32>)> {
+        self.recorded
+            .iter()
+            .map(|(n, g)| {
+                let own = if self.is_group() {
+                    g.get(agent as i64)
+                } else {
+                    g.shallow_clone()
+                };
+                let (_, bytes) = crate::weights::tensor_bytes(&own);
+                let v = bytes
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                    .collect();
+                (n.clone(), v)
+            })
+            .collect()
+    }
+
     /// One gradient step on `batch`.
     pub fn update(&mut self, batch: &Batch) -> Result<Losses> {
         if self.is_group() {
@@ -440,6 +474,7 @@ impl Sac {
     /// The gradient step (see the module docs) with the step's noise given;
     /// one [`Losses`] per agent.
     fn step(&mut self, batch: &Batch, eps_pi: &Tensor, eps_next: &Tensor) -> Vec<Losses> {
+        self.recorded.clear();
         let pi = self.sample(&batch.obs, eps_pi);
 
         // Entropy coefficient.
@@ -450,6 +485,14 @@ impl Sac {
             let loss = self.per_agent_mean(&(&self.log_alpha * target)).neg();
             let grads =
                 Tensor::run_backward(&[&self.total(&loss)], &[&self.log_alpha], false, false);
+            let on = self.record_gradients;
+            record(
+                &mut self.recorded,
+                on,
+                "",
+                &[crate::checkpoint::LOG_ALPHA.to_string()],
+                &grads,
+            );
             self.alpha_opt.step(&[&self.log_alpha], &grads);
             ent_coef_loss = Some(loss);
         }
@@ -477,6 +520,14 @@ impl Sac {
         let critic_params = tensors(&self.critic.params());
         let grads =
             Tensor::run_backward(&[&self.total(&critic_loss)], &critic_params, false, false);
+        let on = self.record_gradients;
+        record(
+            &mut self.recorded,
+            on,
+            "critic.",
+            &names(&self.critic.params()),
+            &grads,
+        );
         self.critic_opt.step(&critic_params, &grads);
 
         // Actor, against the updated critics.
@@ -484,6 +535,14 @@ impl Sac {
         let actor_loss = self.per_agent_mean(&(&alpha_rows * pi.log_prob.unsqueeze(-1) - q_pi));
         let actor_params = tensors(&self.actor.params());
         let grads = Tensor::run_backward(&[&self.total(&actor_loss)], &actor_params, false, false);
+        let on = self.record_gradients;
+        record(
+            &mut self.recorded,
+            on,
+            "actor.",
+            &names(&self.actor.params()),
+            &grads,
+        );
         self.actor_opt.step(&actor_params, &grads);
 
         self.polyak();
@@ -529,6 +588,26 @@ impl Sac {
     pub fn act_deterministic(&self, obs: &Tensor) -> Tensor {
         tch::no_grad(|| self.actor.forward(obs).mean.tanh())
     }
+}
+
+/// Keeps copies of `grads` under `prefix` + their parameters' names when `on`.
+fn record(
+    out: &mut Vec<(String, Tensor)>,
+    on: bool,
+    prefix: &str,
+    names: &[String],
+    grads: &[Tensor],
+) {
+    if on {
+        for (n, g) in names.iter().zip(grads) {
+            out.push((format!("{prefix}{n}"), g.detach().copy()));
+        }
+    }
+}
+
+/// The names of a named parameter list.
+fn names(named: &[(String, &Tensor)]) -> Vec<String> {
+    named.iter().map(|(n, _)| n.clone()).collect()
 }
 
 /// The tensors of a named parameter list.

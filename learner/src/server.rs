@@ -12,8 +12,9 @@ use tokio::sync::mpsc::Receiver;
 use tonic::server::NamedService;
 use tracing::{error, info};
 
+use crate::backend::Learner;
 use crate::pipeline::{Pipeline, PipelineSettings};
-use crate::sac::{Sac, SacSettings};
+use crate::sac::SacSettings;
 use crate::service::{Identity, LearnerService};
 use crate::train::{Shared, TrainSettings, train_loop};
 use crate::{Error, Result};
@@ -99,12 +100,9 @@ pub async fn run(
     let settings = SacSettings::from_config(&config.run)?;
     let resume = config.resume.clone();
     let agents = config.run.run().agents;
-    let sac = tokio::task::spawn_blocking(move || -> Result<Sac> {
-        let mut sac = if agents > 1 {
-            Sac::new_group(settings, agents)?
-        } else {
-            Sac::new(settings)?
-        };
+    let (backend, threads) = (config.run.sac().backend, config.run.sac().threads);
+    let sac = tokio::task::spawn_blocking(move || -> Result<Learner> {
+        let mut sac = Learner::new(settings, agents, backend, threads)?;
         if let Some(dir) = &resume {
             sac.load_checkpoint(dir)?;
             info!(dir = %dir.display(), step = sac.steps(), "resumed from checkpoint");
@@ -119,7 +117,7 @@ pub async fn run(
 /// Serves an already built learner as [`run`] does.
 pub async fn serve(
     config: LearnerConfig,
-    sac: Sac,
+    sac: Learner,
     listener: TcpListener,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<()> {
@@ -131,6 +129,7 @@ pub async fn serve(
     })?;
     let start_step = sac.steps();
     let device = format!("{:?}", sac.settings().device).to_lowercase();
+    let sac_backend = sac.backend_name();
     let (pipeline, rx) = Pipeline::start(pipeline_settings(&config, sac.agents(), start_step));
     let shared = Shared::with_agents(sac.agents());
     let service = LearnerService::new(
@@ -163,6 +162,7 @@ pub async fn serve(
     info!(
         %addr,
         %device,
+        backend = sac_backend,
         shards = config.replay.len(),
         start_step,
         tls = config.security.tls.is_some(),
@@ -252,7 +252,7 @@ type Compute = (
 
 /// Starts the compute thread on the batches of `rx`.
 fn spawn_compute(
-    sac: Sac,
+    sac: Learner,
     rx: Vec<Receiver<pb::SampleBatch>>,
     settings: TrainSettings,
     shared: Arc<Shared>,

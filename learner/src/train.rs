@@ -10,8 +10,9 @@ use prost::bytes::Bytes;
 use tokio::sync::{mpsc, watch};
 use tracing::{error, info, warn};
 
-use crate::batch::{Batch, BatchColumns};
-use crate::sac::{Losses, Sac};
+use crate::backend::Learner;
+use crate::batch::{BatchColumns, HostBatch};
+use crate::sac::Losses;
 use crate::{Error, Result};
 
 /// What the compute thread does besides gradient steps.
@@ -174,15 +175,11 @@ impl Publisher {
 }
 
 /// Agent `agent`'s policy file (the learner's own for one agent).
-fn policy_bytes(sac: &Sac, agent: usize) -> Result<Vec<u8>> {
-    if sac.agents() == 1 {
-        sac.policy_safetensors()
-    } else {
-        sac.agent_policy_safetensors(agent)
-    }
+fn policy_bytes(sac: &Learner, agent: usize) -> Result<Vec<u8>> {
+    sac.agent_policy_safetensors(agent)
 }
 
-fn publish(sac: &Sac, publisher: &mut Publisher, shared: &Shared) -> Result<()> {
+fn publish(sac: &Learner, publisher: &mut Publisher, shared: &Shared) -> Result<()> {
     let t = Instant::now();
     let version = sac.steps();
     let files = (0..sac.agents())
@@ -204,7 +201,7 @@ fn publish(sac: &Sac, publisher: &mut Publisher, shared: &Shared) -> Result<()> 
     Ok(())
 }
 
-fn checkpoint(sac: &Sac, settings: &TrainSettings, shared: &Shared) -> Result<()> {
+fn checkpoint(sac: &Learner, settings: &TrainSettings, shared: &Shared) -> Result<()> {
     let Some(dir) = &settings.checkpoint_dir else {
         return Ok(());
     };
@@ -219,7 +216,7 @@ fn checkpoint(sac: &Sac, settings: &TrainSettings, shared: &Shared) -> Result<()
 
 /// The batch of a wire batch, or `None` (counted and logged) when its
 /// columns do not fit the networks.
-fn to_batch(sac: &Sac, b: &pb::SampleBatch, shared: &Shared) -> Result<Option<Batch>> {
+fn to_batch(sac: &Learner, b: &pb::SampleBatch, shared: &Shared) -> Result<Option<HostBatch>> {
     let (want_obs, want_action) = (sac.settings().input_dim, sac.settings().action_dim);
     let columns = BatchColumns {
         batch_size: b.batch_size as usize,
@@ -233,7 +230,7 @@ fn to_batch(sac: &Sac, b: &pb::SampleBatch, shared: &Shared) -> Result<Option<Ba
     };
     let fits = columns.obs_dim == want_obs && columns.action_dim == want_action;
     let batch = if fits {
-        Batch::from_columns(&columns, sac.settings().device)
+        HostBatch::from_columns(&columns)
     } else {
         Err(Error::BatchShape {
             obs_dim: columns.obs_dim,
@@ -254,10 +251,10 @@ fn to_batch(sac: &Sac, b: &pb::SampleBatch, shared: &Shared) -> Result<Option<Ba
 
 /// The next usable batch of every agent, agent 0 first (`None` once a queue has ended).
 fn next_batches(
-    sac: &Sac,
+    sac: &Learner,
     rx: &mut [mpsc::Receiver<pb::SampleBatch>],
     shared: &Shared,
-) -> Result<Option<Vec<Batch>>> {
+) -> Result<Option<Vec<HostBatch>>> {
     let mut batches = Vec::with_capacity(rx.len());
     for queue in rx.iter_mut() {
         loop {
@@ -273,24 +270,15 @@ fn next_batches(
     Ok(Some(batches))
 }
 
-/// One gradient step of every agent on its batch; every agent's scalars, agent 0 first.
-fn step(sac: &mut Sac, batches: &[Batch]) -> Result<Vec<Losses>> {
-    if sac.agents() == 1 {
-        Ok(vec![sac.update(&batches[0])?])
-    } else {
-        sac.update_group(batches)
-    }
-}
-
 /// Runs until a queue ends (the pipeline stopped) or `max_steps` is
 /// reached; then publishes and checkpoints a last time. Returns the learner.
 /// `rx` holds one queue per agent of `sac`.
 pub fn train_loop(
-    mut sac: Sac,
+    mut sac: Learner,
     mut rx: Vec<mpsc::Receiver<pb::SampleBatch>>,
     settings: TrainSettings,
     shared: Arc<Shared>,
-) -> Result<Sac> {
+) -> Result<Learner> {
     check_agents(&sac, &rx, &shared)?;
     let size_hint = policy_bytes(&sac, 0)?.len();
     let mut publisher = Publisher::open(settings.shm_service.as_deref(), sac.agents(), size_hint)?;
@@ -311,7 +299,7 @@ pub fn train_loop(
         let Some(batches) = next_batches(&sac, &mut rx, &shared)? else {
             break;
         };
-        let losses = step(&mut sac, &batches)?;
+        let losses = sac.update(&batches)?;
         let steps = sac.steps();
         record_step(&sac, &losses, &shared);
         if steps - published_at >= settings.publish_every.get() {
@@ -338,7 +326,11 @@ pub fn train_loop(
 }
 
 /// One batch queue and one weight channel per agent of `sac`.
-fn check_agents(sac: &Sac, rx: &[mpsc::Receiver<pb::SampleBatch>], shared: &Shared) -> Result<()> {
+fn check_agents(
+    sac: &Learner,
+    rx: &[mpsc::Receiver<pb::SampleBatch>],
+    shared: &Shared,
+) -> Result<()> {
     if rx.len() == sac.agents() && shared.weights.len() == sac.agents() {
         return Ok(());
     }
@@ -354,7 +346,7 @@ fn check_agents(sac: &Sac, rx: &[mpsc::Receiver<pb::SampleBatch>], shared: &Shar
 }
 
 /// The step's count, losses and entropy coefficients into the shared stats (what Status reports).
-fn record_step(sac: &Sac, losses: &[Losses], shared: &Shared) {
+fn record_step(sac: &Learner, losses: &[Losses], shared: &Shared) {
     let steps = sac.steps();
     let mut s = shared.stats.lock().expect("stats lock");
     s.steps = steps;
@@ -373,7 +365,7 @@ fn record_step(sac: &Sac, losses: &[Losses], shared: &Shared) {
 
 /// The last publication (when there are unpublished steps) and the last checkpoint.
 fn finish(
-    sac: &Sac,
+    sac: &Learner,
     publisher: &mut Publisher,
     published_at: u64,
     settings: &TrainSettings,

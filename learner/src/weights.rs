@@ -28,23 +28,77 @@ pub(crate) fn tensor_bytes(t: &Tensor) -> (Vec<usize>, Vec<u8>) {
     (shape, bytes)
 }
 
+/// A named F32 tensor as its shape and little-endian bytes.
+pub(crate) type Owned = (String, Vec<usize>, Vec<u8>);
+
+/// Little-endian bytes of f32 values.
+pub(crate) fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
 /// safetensors bytes of named tensors with metadata.
 pub(crate) fn encode(
     named: &[(String, &Tensor)],
     metadata: HashMap<String, String>,
 ) -> Result<Vec<u8>> {
-    let owned: Vec<(String, Vec<usize>, Vec<u8>)> = named
+    let owned: Vec<Owned> = named
         .iter()
         .map(|(n, t)| {
             let (s, b) = tensor_bytes(t);
             (n.clone(), s, b)
         })
         .collect();
+    serialize(&owned, metadata)
+}
+
+/// safetensors bytes of owned tensors with metadata.
+pub(crate) fn serialize(owned: &[Owned], metadata: HashMap<String, String>) -> Result<Vec<u8>> {
     let views = owned
         .iter()
         .map(|(n, s, b)| Ok((n.as_str(), TensorView::new(Dtype::F32, s.clone(), b)?)))
         .collect::<Result<Vec<_>>>()?;
     Ok(safetensors::serialize(views, Some(metadata))?)
+}
+
+/// The values of a named F32 tensor of `st`, which must have shape `want`.
+pub(crate) fn read_f32(
+    st: &SafeTensors<'_>,
+    name: &str,
+    want: &[usize],
+    origin: &str,
+) -> Result<Vec<f32>> {
+    let bad = |reason: String| Error::Checkpoint {
+        path: origin.to_string(),
+        reason,
+    };
+    let view = st
+        .tensor(name)
+        .map_err(|e| bad(format!("tensor {name}: {e}")))?;
+    if view.dtype() != Dtype::F32 || view.shape() != want {
+        return Err(bad(format!(
+            "tensor {name}: {:?} {:?}, expected F32 {want:?}",
+            view.dtype(),
+            view.shape()
+        )));
+    }
+    Ok(view
+        .data()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect())
+}
+
+/// The policy file's metadata for a learner of these settings after `steps` gradient steps.
+pub(crate) fn policy_metadata(s: &crate::sac::SacSettings, steps: u64) -> HashMap<String, String> {
+    PolicyHeader {
+        version: steps,
+        input_dim: s.input_dim,
+        action_dim: s.action_dim,
+        net_arch: s.net_arch.clone(),
+        use_sde: s.use_sde,
+        clip_mean: CLIP_MEAN,
+    }
+    .metadata()
 }
 
 /// Copies a named F32 tensor of `st` into `dst` (same shape), on `dst`'s device.
@@ -115,16 +169,7 @@ impl Sac {
     }
 
     fn policy_metadata(&self) -> HashMap<String, String> {
-        let s = &self.settings;
-        PolicyHeader {
-            version: self.steps,
-            input_dim: s.input_dim,
-            action_dim: s.action_dim,
-            net_arch: s.net_arch.clone(),
-            use_sde: s.use_sde,
-            clip_mean: CLIP_MEAN,
-        }
-        .metadata()
+        policy_metadata(&self.settings, self.steps)
     }
 
     /// Loads policy weights exported by [`Sac::policy_safetensors`] into the actor.

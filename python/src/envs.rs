@@ -11,6 +11,7 @@ pub fn push_config(scenario: Scenario, env: &EnvConfig) -> PushConfig {
         obstacle: scenario == Scenario::PushObstacle,
         action_noise: env.action_noise,
         drift: env.drift,
+        clip_before_perturb: env.clip_before_perturb,
         random_finger_start: env.random_finger_start,
     }
 }

@@ -5,7 +5,9 @@
 //! actor does ([`l2e_actor::runtime::planner::problem`]), solves it with the
 //! planner library's code, which the service runs ([`Task::solve`]) and decodes and encodes the
 //! plan as an actor does ([`decode`]). When the planner finds no plan the
-//! start is redrawn as an actor redraws it (at most [`MAX_REDRAWS`] draws).
+//! start is redrawn as the evaluator redraws it (at most [`MAX_REDRAWS`]
+//! draws; [`l2e_actor::evaluation`]), so `reset(episode_seed(s, i))` is
+//! episode `i` of an evaluation seeded with `s`.
 //!
 //! `step(a)` takes the policy's action `a` (the learner's action space,
 //! nominally [-1, 1]^A) and gives the environment `0.1 * a`, as the rollout
@@ -14,7 +16,6 @@
 use crate::envs;
 use crate::error::{Error, Result};
 use l2e_actor::Env;
-use l2e_actor::env::seed::splitmix64;
 use l2e_actor::runtime::condition::Condition;
 use l2e_actor::runtime::planner::{PlannedEpisode, decode, problem};
 use l2e_core::config::RunConfig;
@@ -25,22 +26,8 @@ use l2e_core::{RewardFn, Scenario};
 use l2e_planning::problem::Task;
 use l2e_planning::{DEFAULT_MAX_PLAN_LEN, PlanDefaults};
 
-/// Most draws of one episode start when the planner finds no plan (the actor's limit).
-pub const MAX_REDRAWS: u64 = 100;
-/// Mixed into the episode seed for the planner's random stream.
-const PLANNER_SALT: u64 = 0x5EED_F00D_9A4E_0001;
-/// Mixed into the seed of a start the planner could not plan (the actor's constant).
-const REDRAW_SALT: u64 = 0xA076_1D64_78BD_642F;
-
-/// The seed of the planner's stream for draw `redraw` of an episode reset with `seed`.
-pub fn planner_seed(seed: u64, redraw: u64) -> u64 {
-    splitmix64(splitmix64(seed ^ PLANNER_SALT) ^ redraw)
-}
-
-/// The environment seed of draw `redraw + 1` after draw `redraw` had `seed`.
-pub fn redraw_seed(seed: u64) -> u64 {
-    splitmix64(seed ^ REDRAW_SALT)
-}
+// The draws of an episode start: the evaluator's protocol, defined once in the actor.
+pub use l2e_actor::evaluation::{MAX_REDRAWS, planner_seed, redraw_seed};
 
 /// The episode being run.
 #[derive(Debug, Clone)]

@@ -18,7 +18,7 @@
 
 use crate::error::{Error, Result};
 use crate::fenwick::Fenwick;
-use l2e_core::config::{CapacityCounts, HerReward};
+use l2e_core::config::{CapacityCounts, HerReward, TimeLimitDone};
 use l2e_core::relabel::{GoalPair, PlanId, goal_reached};
 use l2e_core::reward::is_success;
 use l2e_core::{RewardFn, Scenario};
@@ -57,6 +57,8 @@ pub struct Layout {
     pub mode: InputMode,
     /// What HER copies are rewarded for.
     pub her_reward: HerReward,
+    /// Which copies end in a terminal transition at the time limit.
+    pub time_limit_done: TimeLimitDone,
 }
 
 impl Layout {
@@ -67,6 +69,17 @@ impl Layout {
                 InputMode::Plan => self.enc_dim,
                 InputMode::Goal => self.scenario.goal_dim(),
             }
+    }
+
+    /// Whether row `step` of an episode of `steps` transitions is terminal as
+    /// `source` (the `done` column): the last transition of a terminated
+    /// episode in every copy; of one that ran out of time (every episode
+    /// that is not terminated: the environments end only at their time
+    /// limit) in the real copy only with `time_limit_done = "real"`.
+    pub fn done(&self, terminated: bool, step: usize, steps: usize, source: Source) -> bool {
+        step + 1 == steps
+            && (terminated
+                || (source == Source::Real && self.time_limit_done == TimeLimitDone::Real))
     }
 }
 
@@ -467,11 +480,7 @@ impl Store {
             }
             let reward = self.write_row(ep, step, source, out)?;
             extend_le_bytes(&mut out.reward, &[reward]);
-            let done = if ep.terminated && step + 1 == t {
-                1.0
-            } else {
-                0.0
-            };
+            let done = f32::from(u8::from(l.done(ep.terminated, step, t, source)));
             extend_le_bytes(&mut out.done, &[done]);
             if provenance {
                 out.provenance.push(Row {

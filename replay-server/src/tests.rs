@@ -3,7 +3,7 @@
 use crate::config::ShardConfig;
 use crate::shard::{Outcome, Shard};
 use crate::store::{Batch, InputMode, Source};
-use l2e_core::config::{ConfigSource, RunConfig};
+use l2e_core::config::{ConfigSource, OwnPlanJoins, RunConfig, TimeLimitDone};
 use l2e_core::relabel::{GoalPair, Relabeler, goal_reached};
 use l2e_core::reward::is_success;
 use l2e_proto::conv::le_bytes_to_f32s;
@@ -120,12 +120,13 @@ fn check_rows(shard: &Shard, inserted: &Inserted, plans: &[Vec<f32>], batch: &Ba
             "next obs is the next step's"
         );
         assert_eq!(&act[i * 2..i * 2 + 2], &ep.actions[t * 2..t * 2 + 2]);
-        let want_done = if ep.terminated && t + 1 == ep.steps as usize {
-            1.0
-        } else {
-            0.0
-        };
-        assert_eq!(done[i], want_done);
+        // the last transition: terminal in every copy of a terminated episode,
+        // in the real copy of one that ran out of time (the published default)
+        let last = t + 1 == ep.steps as usize;
+        let real = row.source == Source::Real;
+        let time_limit = lay.time_limit_done == TimeLimitDone::Real;
+        let want_done = last && (ep.terminated || (real && time_limit));
+        assert_eq!(done[i], f32::from(u8::from(want_done)), "done of row {i}");
         let ach = &ep.achieved_goals;
         let (cond, reward): (Vec<f32>, f32) = match (lay.mode, row.source) {
             (InputMode::Plan, Source::Real) | (InputMode::Plan, Source::Plan(_)) => {
@@ -337,9 +338,9 @@ fn uniform_sampling_covers_real_and_relabelled_in_proportion() {
             .insert_blocking(maze_episode(&mut rng, "a", seq, 10))
             .unwrap();
     }
-    // the first episode has no past plans: 19 episodes with 3 copies each
+    // the own plan joins the pool first: the first episode too has 3 copies
     let (real, relabelled) = shard.with_store(|s| (s.real(), s.relabelled()));
-    assert_eq!((real, relabelled), (200, 19 * 3 * 10));
+    assert_eq!((real, relabelled), (200, 20 * 3 * 10));
     let mut batch = Batch::default();
     let mut n_rel = 0;
     for _ in 0..50 {
@@ -351,6 +352,105 @@ fn uniform_sampling_covers_real_and_relabelled_in_proportion() {
     let frac = n_rel as f64 / (50.0 * 256.0);
     let want = relabelled as f64 / (real + relabelled) as f64;
     assert!((frac - want).abs() < 0.02, "{frac} vs {want}");
+}
+
+/// The plan ids of the copies of every stored episode, oldest first.
+fn copy_plans(shard: &Shard) -> Vec<Vec<u64>> {
+    shard.with_store(|s| {
+        s.episodes()
+            .map(|e| match &e.copies {
+                crate::store::Copies::Plans(ids) => ids.to_vec(),
+                _ => vec![],
+            })
+            .collect()
+    })
+}
+
+#[test]
+fn the_own_plan_is_a_candidate_only_when_it_joins_the_pool_before_relabelling() {
+    let shard = |order: &str| {
+        let keys = [("replay.own_plan_joins_pool", order.to_owned())];
+        Shard::open(ShardConfig::new(maze_config("uniform:300", &keys), 0)).unwrap()
+    };
+    let (before, after) = (shard("before"), shard("after"));
+    assert_eq!(
+        before.config().run.replay().own_plan_joins_pool,
+        OwnPlanJoins::Before
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let eps: Vec<pb::Episode> = (0..2).map(|q| maze_episode(&mut rng, "a", q, 6)).collect();
+    for ep in &eps {
+        before.insert_blocking(ep.clone()).unwrap();
+        after.insert_blocking(ep.clone()).unwrap();
+    }
+    // before: the first episode is replayed with its own plan (id 0), the
+    // second with plan 0 and its own (id 1), drawn uniformly from the two
+    let b = copy_plans(&before);
+    assert_eq!(b[0], vec![0; 300]);
+    let own = b[1].iter().filter(|&&id| id == 1).count();
+    assert!(
+        (100..200).contains(&own),
+        "{own} of 300 copies with the own plan"
+    );
+    assert!(b[1].iter().all(|&id| id <= 1));
+    // after: no candidate for the first, only plan 0 for the second
+    let a = copy_plans(&after);
+    assert_eq!((a[0].len(), a[1].clone()), (0, vec![0; 300]));
+    // the rows of own-plan copies carry the episode's own plan and rewards
+    let plans: Vec<Vec<f32>> = eps
+        .iter()
+        .map(|e| e.plan.as_ref().unwrap().states.clone())
+        .collect();
+    let inserted: Inserted = eps
+        .iter()
+        .map(|e| ((e.actor_id.clone(), e.sequence), e.clone()))
+        .collect();
+    let mut batch = Batch::default();
+    before
+        .sample_blocking(&mut rng, 256, &mut batch, true)
+        .unwrap();
+    assert!(batch.provenance.iter().any(|r| r.source == Source::Plan(1)));
+    check_rows(&before, &inserted, &plans, &batch);
+}
+
+#[test]
+fn the_time_limit_transition_is_terminal_in_the_real_copy_only_when_published() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let eps: Vec<pb::Episode> = (0..3)
+        .map(|q| pb::Episode {
+            terminated: false,
+            ..maze_episode(&mut rng, "a", q, 8)
+        })
+        .collect();
+    for (value, want) in [("real", TimeLimitDone::Real), ("none", TimeLimitDone::None)] {
+        let keys = [("replay.time_limit_done", value.to_owned())];
+        let shard = Shard::open(ShardConfig::new(maze_config("uniform:2", &keys), 0)).unwrap();
+        assert_eq!(shard.layout().time_limit_done, want);
+        for ep in &eps {
+            shard.insert_blocking(ep.clone()).unwrap();
+        }
+        let mut batch = Batch::default();
+        shard
+            .sample_blocking(&mut rng, 2000, &mut batch, true)
+            .unwrap();
+        let done = le_bytes_to_f32s(&batch.done).unwrap();
+        let (mut real_last, mut copy_last) = (0, 0);
+        for (row, &d) in batch.provenance.iter().zip(&done) {
+            let last = row.t == 7;
+            match (row.source, last) {
+                (Source::Real, true) => {
+                    real_last += 1;
+                    assert_eq!(d, f32::from(u8::from(want == TimeLimitDone::Real)));
+                }
+                (_, true) => {
+                    copy_last += 1;
+                    assert_eq!(d, 0.0, "a relabelled copy bootstraps at the time limit");
+                }
+                (_, false) => assert_eq!(d, 0.0, "only the last transition can be terminal"),
+            }
+        }
+        assert!(real_last > 0 && copy_last > 0, "{real_last} {copy_last}");
+    }
 }
 
 #[test]

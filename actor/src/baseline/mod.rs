@@ -7,5 +7,5 @@ pub mod plan_exec;
 
 pub use eval::{EvalReport, evaluate};
 pub use idm::{IdmController, InverseDynamics};
-pub use idm_data::{IdmCollectConfig, IdmTransitions, collect_idm};
+pub use idm_data::{IdmCollectConfig, IdmTransitions, IdmVariant, collect_idm};
 pub use plan_exec::{Controller, PlanExecution};

@@ -1,15 +1,19 @@
 //! Action clipping and the published action perturbations (reference 4.1 pushing, 4.3 maze).
 //!
-//! Pushing (our documented reading of "perturb, then clip"): the incoming
-//! action is first clipped to [-0.1, 0.1] per component, so that `||a||` is
-//! the norm of an action the finger could actually execute (a policy output
-//! far outside the box cannot inflate the noise); then each component is
-//! perturbed with its own rho uniform in [0, 1):
+//! Pushing, as the published environment (gym-physx `PhysxPushingEnv.step`)
+//! does it: each component of the incoming action is perturbed with its own
+//! rho uniform in [0, 1):
 //! - drift: `a_i += u * ||a|| * 2 * (rho_i - 1)` (always <= 0, mean `-u * ||a||`);
 //! - no drift: `a_i += u * ||a|| * (2 rho_i - 1)` (mean 0);
 //!
-//! and the result is clipped to [-0.1, 0.1] again. Three rho values are drawn
-//! on every step, whatever `u`, so the random stream does not depend on it.
+//! and the result is clipped to [-0.1, 0.1]. With `clip_first`
+//! (`env.clip_before_perturb`, this system's earlier reading) the action is
+//! clipped to [-0.1, 0.1] before it is perturbed as well, so that `||a||` is
+//! the norm of an action the finger could execute. The two agree for actions
+//! inside [-0.1, 0.1]. The published environment perturbs the caller's array
+//! in place: [`Perturbed::perturbed`] is what it leaves there. Three rho
+//! values are drawn on every step, whatever `u`, so the random stream does
+//! not depend on it.
 
 use l2e_core::geometry::ACTION_LIMIT;
 use rand::Rng;
@@ -24,19 +28,30 @@ pub fn clip(x: f32) -> f32 {
     }
 }
 
-/// The pushing perturbation: clip, perturb with uncertainty `u` (`drift`
-/// selects the one-sided variant), clip again.
+/// One pushing action through the perturbation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Perturbed {
+    /// The perturbed action before the final clip (what the published
+    /// environment leaves in the caller's array).
+    pub perturbed: [f32; 3],
+    /// The action the finger executes: `perturbed` clipped to [-0.1, 0.1].
+    pub executed: [f32; 3],
+}
+
+/// The pushing perturbation: (with `clip_first`, clip), perturb with
+/// uncertainty `u` (`drift` selects the one-sided variant), clip.
 #[inline]
 pub fn perturb_push<R: Rng + ?Sized>(
     action: [f32; 3],
     u: f32,
     drift: bool,
+    clip_first: bool,
     rng: &mut R,
-) -> [f32; 3] {
-    let a = action.map(clip);
+) -> Perturbed {
+    let a = if clip_first { action.map(clip) } else { action };
     let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
     let scale = u * norm;
-    let mut out = [0.0f32; 3];
+    let mut perturbed = [0.0f32; 3];
     for i in 0..3 {
         let rho: f32 = rng.random();
         let delta = if drift {
@@ -44,9 +59,12 @@ pub fn perturb_push<R: Rng + ?Sized>(
         } else {
             scale * (2.0 * rho - 1.0)
         };
-        out[i] = clip(a[i] + delta);
+        perturbed[i] = a[i] + delta;
     }
-    out
+    Perturbed {
+        perturbed,
+        executed: perturbed.map(clip),
+    }
 }
 
 /// The maze perturbation: clip, add uniform noise in [-`half_width`,
@@ -73,7 +91,7 @@ mod tests {
         let mut sum = [0.0f64; 3];
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
         for _ in 0..n {
-            let p = perturb_push(a, u, drift, &mut rng);
+            let p = perturb_push(a, u, drift, false, &mut rng).executed;
             for i in 0..3 {
                 let d = p[i] - a[i];
                 sum[i] += d as f64;
@@ -114,15 +132,39 @@ mod tests {
     fn clipping_before_and_after() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         for _ in 0..1000 {
-            let p = perturb_push([5.0, -5.0, f32::NAN], 0.5, false, &mut rng);
-            assert!(p.iter().all(|x| x.abs() <= ACTION_LIMIT));
+            for clip_first in [false, true] {
+                let p = perturb_push([5.0, -5.0, f32::NAN], 0.5, false, clip_first, &mut rng);
+                assert!(p.executed.iter().all(|x| x.abs() <= ACTION_LIMIT));
+            }
             let m = perturb_maze([1.0, -1.0], 0.01, &mut rng);
             assert!(m.iter().all(|x| x.abs() <= ACTION_LIMIT));
             assert!(m[0] >= 0.09 && m[1] <= -0.09);
         }
         // The norm is that of the clipped action: |a| = 0.1 * sqrt(2) for (5, -5, 0).
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let p = perturb_push([0.0, 0.0, 0.0], 0.5, true, &mut rng);
-        assert_eq!(p, [0.0; 3], "zero action: zero noise");
+        let p = perturb_push([0.0, 0.0, 0.0], 0.5, true, false, &mut rng);
+        assert_eq!(p.executed, [0.0; 3], "zero action: zero noise");
+    }
+
+    #[test]
+    fn the_order_matters_only_outside_the_action_bounds() {
+        // the same draws for both orders
+        let run = |a: [f32; 3], clip_first: bool| {
+            perturb_push(a, 0.1, true, clip_first, &mut ChaCha8Rng::seed_from_u64(3))
+        };
+        let inside = [0.06, -0.04, 0.01];
+        assert_eq!(run(inside, false), run(inside, true));
+        // outside: perturbed as it comes, the noise scales with its own norm
+        // (0.5 here), and the drift of at most 0.1 * 0.5 * 2 leaves x above
+        // the bound, so the finger moves the full 0.1
+        let outside = [0.5, 0.0, 0.0];
+        let published = run(outside, false);
+        assert_eq!(published.executed[0], ACTION_LIMIT);
+        assert!(published.perturbed[0] > 0.39 && published.perturbed[0] < 0.5);
+        // clipped first, the drift acts on 0.1 and the finger moves less
+        let earlier = run(outside, true);
+        assert!(earlier.executed[0] < ACTION_LIMIT && earlier.executed[0] >= 0.08);
+        // y and z: drift from 0 in proportion to each norm
+        assert!(published.executed[1] < earlier.executed[1]);
     }
 }

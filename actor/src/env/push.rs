@@ -1,6 +1,7 @@
 //! Basic and obstacle pushing (reference 4.1, 4.2): a kinematic finger pushes a box across a table on rapier3d.
 //!
-//! One step perturbs and clips the action ([`super::noise::perturb_push`]),
+//! One step perturbs and clips the action ([`super::noise::perturb_push`], in
+//! the published order unless `clip_before_perturb`),
 //! then moves the finger in 50 sub-steps of a/50, each followed by 0.01 s of
 //! physics. Per axis, a sub-step that would leave the allowed range
 //! (|x|, |y| < 1.7, relative z in (0.08, 1.0)) is skipped for that axis; in
@@ -45,6 +46,9 @@ pub struct PushConfig {
     pub action_noise: f32,
     /// One-sided "drift" perturbation (true) or the centred one (false).
     pub drift: bool,
+    /// Clip the action to [-0.1, 0.1] before perturbing it too (this
+    /// system's earlier order; false: perturb, then clip, as published).
+    pub clip_before_perturb: bool,
     /// Draw the finger's start uniformly in [-1, 1]^2 instead of (0, 0).
     pub random_finger_start: bool,
 }
@@ -63,6 +67,7 @@ impl PushConfig {
             obstacle: sc == Scenario::PushObstacle,
             action_noise: sc.default_action_noise(),
             drift: sc.default_drift(),
+            clip_before_perturb: false,
             random_finger_start: false,
         }
     }
@@ -107,6 +112,8 @@ pub struct PushEnv {
     start: EpisodeStart,
     /// Finger (x, y, relative z): the commanded position the kinematic body follows exactly.
     finger: [f32; 3],
+    /// The last step's action after the perturbation, before its clip.
+    perturbed: [f32; 3],
     steps: usize,
     world: PushWorld,
     stats: PushStats,
@@ -156,6 +163,7 @@ impl PushEnv {
                 goal: [0.0; 2],
             },
             finger,
+            perturbed: [0.0; 3],
             steps: 0,
             world: PushWorld::new(config.obstacle, [1.0, 1.0], finger_abs(finger)),
             stats: PushStats::default(),
@@ -207,6 +215,7 @@ impl PushEnv {
 
     fn place(&mut self, finger: [f32; 3], box_xy: [f32; 2], goal: [f32; 2]) {
         self.finger = finger;
+        self.perturbed = [0.0; 3];
         self.steps = 0;
         self.world = PushWorld::new(self.config.obstacle, box_xy, finger_abs(finger));
         self.start = EpisodeStart::Push {
@@ -219,6 +228,13 @@ impl PushEnv {
     /// The finger (x, y, relative z).
     pub fn finger(&self) -> [f32; 3] {
         self.finger
+    }
+
+    /// The last step's action after its perturbation and before the clip to
+    /// [-0.1, 0.1]: what the published environment leaves in the caller's
+    /// array, which it perturbs in place (zero before the first step).
+    pub fn perturbed_action(&self) -> [f32; 3] {
+        self.perturbed
     }
 
     /// Box centre (x, y, z absolute) and orientation quaternion (w, x, y, z).
@@ -293,13 +309,15 @@ impl Env for PushEnv {
     }
 
     fn step(&mut self, action: &[f32]) {
-        let a = perturb_push(
+        let p = perturb_push(
             [action[0], action[1], action[2]],
             self.config.action_noise,
             self.config.drift,
+            self.config.clip_before_perturb,
             &mut self.rng,
         );
-        let d = a.map(|x| x / SUBSTEPS as f32);
+        self.perturbed = p.perturbed;
+        let d = p.executed.map(|x| x / SUBSTEPS as f32);
         let mut f = self.finger;
         // Whether the kinematic body lags behind `f` because sub-steps were skipped.
         let mut lagging = false;

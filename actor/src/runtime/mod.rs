@@ -3,13 +3,16 @@
 //! [`run`] is what the `l2e-actor` binary calls. Its parts:
 //! - [`rollout`]: the OS thread that owns the environments and the policy;
 //! - [`planner`]: one batched `PlanBatch` call per episode start;
-//! - [`weights`]: the newest weights, polled at every episode start;
+//! - [`weights`]: the newest weights, polled at every step and taken every
+//!   `sac.weight_refresh_steps` steps and at every episode start;
+//! - `explore`: each environment's gSDE matrix and the action noise;
 //! - [`spool`]: acked, resumable streaming to shard [`keys::shard_for`];
 //! - [`status`]: counters and the `l2e.v1.Agent` service;
 //! - [`shards`]: the evaluator's step count (its learning curve is [`l2e_core::curve`]).
 
 pub mod condition;
 pub mod config;
+mod explore;
 pub mod keys;
 pub mod planner;
 mod rollout;

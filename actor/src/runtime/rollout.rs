@@ -6,12 +6,21 @@
 //! Actions: the policy's squashed action `a` in [-1, 1]^A is what episodes
 //! record (the learner's action space, as in SB3's replay buffer); the
 //! environment receives `0.1 * a` (the action bounds). Exploring, `a` is the
-//! gSDE action `tanh(mu + z E)` (E drawn per episode, or every
-//! `sac.sde_sample_freq` steps) or the diagonal-Gaussian action for a policy
-//! exported without gSDE, plus Gaussian noise of `sac.action_noise_sigma`,
-//! clipped to [-1, 1]. Until the first weights with a version >= 1 arrive
-//! (the learner publishes only after it has started learning, which it does
-//! after `sac.learning_starts` transitions) actions are uniform in [-1, 1]^A.
+//! gSDE action `tanh(mu + z E)` (E redrawn every `sac.sde_sample_freq`
+//! steps, or once per episode: [`super::explore`]) or the diagonal-Gaussian
+//! action for a policy exported without gSDE, plus Gaussian noise of
+//! `sac.action_noise_sigma`, clipped to [-1, 1]. Until the first weights
+//! with a version >= 1 arrive (the learner publishes only after it has
+//! started learning, which it does after `sac.learning_starts` transitions)
+//! actions are uniform in [-1, 1]^A (plus the same noise with
+//! `sac.warmup_action_noise`).
+//!
+//! Weights: the feed is polled every step; a training actor takes the
+//! newest weights every `sac.weight_refresh_steps` steps (1: every step, as
+//! the published code acts with its current policy) and when a wave of
+//! episodes starts (0: then only). The policy lag it reports is the newest
+//! version received minus the one it acts with (learner updates) and the
+//! steps of its environments since it took them.
 //! Training episodes run `env.episode_len` steps (a truncation: the
 //! environments have no terminal state); `success` records whether the goal
 //! was reached at any step. Evaluation episodes use the deterministic action
@@ -24,28 +33,29 @@ use crate::error::{Error, Result};
 use crate::evaluation::{
     EvalReport, PolicyAgent, RandomAgent, ServicePlanner, TestProtocol, run_test_episodes,
 };
-use crate::policy::{ExplorationMatrix, Policy, normal_pair};
+use crate::policy::{Policy, normal_pair};
 use crate::runtime::condition::Condition;
 use crate::runtime::config::{ActorConfig, Mode};
+use crate::runtime::explore::Exploration;
 use crate::runtime::keys::{Seeds, Stream};
 use crate::runtime::planner::{PlannedEpisode, PlannerClient, decode, problem};
 use crate::runtime::shards::ShardCounter;
 use crate::runtime::spool::Spool;
 use crate::runtime::status::Counters;
 use crate::runtime::stop::Stop;
-use crate::runtime::weights::{Feed, Slot};
+use crate::runtime::weights::{Feed, Slot, Weights};
 use l2e_core::curve::{CurveRow, append_row};
 use l2e_core::encoder::PlanEncoder;
 use l2e_core::geometry::ACTION_LIMIT;
 use l2e_core::{RewardFn, Scenario};
 use l2e_proto::v1 as pb;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 use std::sync::atomic::Ordering::Relaxed;
 use std::time::Instant;
 use tokio::runtime::Handle;
-use tracing::{error, info, warn};
+use tracing::{debug, error, info, warn};
 
 /// Most fresh draws of one episode start when the planner finds no plan.
 pub const MAX_REDRAWS: u64 = 100;
@@ -72,6 +82,7 @@ pub(crate) fn run_thread(ctx: Ctx) -> Result<()> {
             obstacle: scenario == Scenario::PushObstacle,
             action_noise: env.action_noise,
             drift: env.drift,
+            clip_before_perturb: env.clip_before_perturb,
             random_finger_start: env.random_finger_start,
         };
         let envs = (0..m)
@@ -114,7 +125,15 @@ struct Rollout<E: Env> {
     reward: RewardFn,
     scenario: Scenario,
     steps: usize,
-    matrices: Vec<Option<ExplorationMatrix>>,
+    explore: Exploration,
+    /// The newest weights received and not yet taken.
+    pending: Option<Weights>,
+    /// The newest weight version received.
+    newest: u64,
+    /// Steps of the environments taken (training waves).
+    stepped: u64,
+    /// `stepped` when the current weights were taken.
+    taken_at: u64,
     input: Vec<f32>,
     norm: Vec<f32>,
     env_actions: Vec<f32>,
@@ -147,7 +166,11 @@ impl<E: Env> Rollout<E> {
             reward: run.reward_fn(),
             scenario,
             steps: run.env().episode_len,
-            matrices: vec![None; m],
+            explore: Exploration::new(m, run.sac()),
+            pending: None,
+            newest: 0,
+            stepped: 0,
+            taken_at: 0,
             input: Vec::with_capacity(run.policy_input_dim()),
             norm: vec![0.0; m * ad],
             env_actions: vec![0.0; m * ad],
@@ -172,9 +195,24 @@ impl<E: Env> Rollout<E> {
         }
     }
 
-    /// Takes the newest weights from the feed, if any; bad weights are logged and skipped.
+    /// Polls the feed, keeping the newest weights received until they are taken.
+    fn receive_weights(&mut self) -> Result<()> {
+        if let Some(w) = self.feed.poll()? {
+            // the latest received (a learner restarted from a checkpoint goes back)
+            self.newest = w.version;
+            self.ctx
+                .counters
+                .newest_weight_version
+                .store(self.newest, Relaxed);
+            self.pending = Some(w);
+        }
+        Ok(())
+    }
+
+    /// Takes the newest weights received, if any; bad weights are logged and skipped.
     fn refresh_policy(&mut self) -> Result<()> {
-        let Some(w) = self.feed.poll()? else {
+        self.receive_weights()?;
+        let Some(w) = self.pending.take() else {
             return Ok(());
         };
         if self.policy.is_some() && w.version == self.version {
@@ -204,9 +242,9 @@ impl<E: Env> Rollout<E> {
                         "the weights' exploration differs from sac.use_sde; following the weights"
                     );
                 }
-                info!(version = w.version, previous = self.version, "new weights");
+                debug!(version = w.version, previous = self.version, "new weights");
                 self.version = w.version;
-                self.matrices.iter_mut().for_each(|m| *m = None);
+                self.taken_at = self.stepped;
                 self.policy = Some(p);
                 c.weight_version.store(w.version, Relaxed);
                 c.weight_updates.fetch_add(1, Relaxed);
@@ -307,19 +345,14 @@ impl<E: Env> Rollout<E> {
         let out = &mut self.norm[out_range];
         let learned = self.version >= 1;
         let Some(policy) = self.policy.as_mut().filter(|_| learned) else {
-            for a in out.iter_mut() {
-                *a = self.rng.random_range(-1.0f32..1.0);
-            }
+            self.explore.warmup_action(out, &mut self.rng);
             return Ok(());
         };
         if deterministic {
             return policy.deterministic_action(&self.input, out);
         }
         if policy.use_sde() {
-            let matrix = match &mut self.matrices[i] {
-                Some(m) => m,
-                slot => slot.insert(ExplorationMatrix::sample(policy, &mut self.rng)?),
-            };
+            let matrix = self.explore.matrix(i, policy, &mut self.rng)?;
             policy.explore_action(&self.input, matrix, out)?;
         } else {
             for k in (0..self.eps.len()).step_by(2) {
@@ -331,16 +364,7 @@ impl<E: Env> Rollout<E> {
             }
             policy.explore_action_diag(&self.input, &self.eps, out)?;
         }
-        let sigma = self.ctx.config.run.sac().action_noise_sigma as f32;
-        if sigma > 0.0 {
-            for k in (0..out.len()).step_by(2) {
-                let (x, y) = normal_pair(&mut self.rng);
-                out[k] = (out[k] + sigma * x).clamp(-1.0, 1.0);
-                if k + 1 < out.len() {
-                    out[k + 1] = (out[k + 1] + sigma * y).clamp(-1.0, 1.0);
-                }
-            }
-        }
+        self.explore.add_noise(out, &mut self.rng);
         Ok(())
     }
 
@@ -356,9 +380,7 @@ impl<E: Env> Rollout<E> {
             .iter()
             .map(|p| Condition::for_episode(&self.ctx.config.run, p))
             .collect();
-        // A fresh gSDE matrix per episode.
-        self.matrices.iter_mut().for_each(|m| *m = None);
-        let freq = self.ctx.config.run.sac().sde_sample_freq;
+        self.explore.start_episodes();
         let t0 = Instant::now();
         for t in 0..self.steps {
             if self.ctx.stop.is_raised() {
@@ -367,16 +389,42 @@ impl<E: Env> Rollout<E> {
             if records.iter().all(|r| r.done) {
                 break;
             }
-            if freq > 0 && t > 0 && t % freq as usize == 0 {
-                self.matrices.iter_mut().for_each(|m| *m = None);
+            self.explore.before_step(t);
+            if !deterministic {
+                self.refresh_during_wave(t)?;
             }
             self.choose_actions(&records, &mut conds, plans, deterministic)?;
+            if !deterministic {
+                self.record_lag();
+            }
             self.batch.step(&self.env_actions)?;
             let stepped = self.record_step(&mut records, &mut conds, plans, end_at_goal);
             self.ctx.counters.env_steps.fetch_add(stepped, Relaxed);
         }
         self.ctx.counters.step_s.add(t0.elapsed().as_secs_f64());
         Ok(records)
+    }
+
+    /// Before step `t > 0` of a training wave: receives weights, and takes
+    /// the newest every `sac.weight_refresh_steps` steps (never with 0: the
+    /// wave's start takes them).
+    fn refresh_during_wave(&mut self, t: usize) -> Result<()> {
+        let every = self.ctx.config.run.sac().weight_refresh_steps;
+        if t > 0 && every > 0 && (t as u64).is_multiple_of(every) {
+            self.refresh_policy()
+        } else {
+            self.receive_weights()
+        }
+    }
+
+    /// Counts one step of the training environments and the lag of the policy that chose it.
+    fn record_lag(&mut self) {
+        self.stepped += 1;
+        if self.learned() {
+            let lag = self.newest.saturating_sub(self.version);
+            let age = self.stepped - 1 - self.taken_at;
+            self.ctx.counters.record_policy_lag(lag, age);
+        }
     }
 
     /// One empty record per active environment, holding its first observation and achieved goal.

@@ -56,6 +56,19 @@ pub struct Counters {
     pub weight_version: AtomicU64,
     /// Weight versions loaded since start.
     pub weight_updates: AtomicU64,
+    /// The newest weight version received (taken or not).
+    pub newest_weight_version: AtomicU64,
+    /// Policy lag of the last training step: the newest version received
+    /// minus the version acted with, in learner updates.
+    pub policy_lag_updates: AtomicU64,
+    /// Steps of the environments since the weights acted with were taken, at the last training step.
+    pub policy_age_steps: AtomicU64,
+    /// Training steps acted with learned weights (the means' count).
+    pub policy_steps: AtomicU64,
+    /// Sum of `policy_lag_updates` over those steps.
+    pub policy_lag_sum: AtomicF64,
+    /// Sum of `policy_age_steps` over those steps.
+    pub policy_age_sum: AtomicF64,
     /// Published weights that could not be used (bad file or shapes).
     pub weights_rejected: AtomicU64,
     /// Episode starts redrawn because the planner found no plan.
@@ -143,6 +156,26 @@ impl Counters {
         self.last_eval_final_distance
             .set(report.mean_final_distance);
         self.last_eval_started_solved.set(report.started_solved);
+    }
+
+    /// Records the policy lag of one training step (one writer: the rollout thread).
+    pub fn record_policy_lag(&self, lag_updates: u64, age_steps: u64) {
+        self.policy_lag_updates.store(lag_updates, Relaxed);
+        self.policy_age_steps.store(age_steps, Relaxed);
+        self.policy_steps.fetch_add(1, Relaxed);
+        self.policy_lag_sum.add(lag_updates as f64);
+        self.policy_age_sum.add(age_steps as f64);
+    }
+
+    /// Mean policy lag in updates and age in steps over the training steps
+    /// acted with learned weights since start (0 before any).
+    pub fn mean_policy_lag(&self) -> (f64, f64) {
+        let n = self.policy_steps.load(Relaxed);
+        if n == 0 {
+            return (0.0, 0.0);
+        }
+        let n = n as f64;
+        (self.policy_lag_sum.get() / n, self.policy_age_sum.get() / n)
     }
 
     /// Episodes acknowledged as stored or duplicate.
@@ -246,7 +279,10 @@ impl AgentService {
             last_evaluation_success_rate: c.last_eval_success.get(),
             last_evaluation_env_steps: c.last_eval_env_steps.load(Relaxed),
             agent: id.agent,
+            policy_lag_updates: c.policy_lag_updates.load(Relaxed),
+            policy_age_steps: c.policy_age_steps.load(Relaxed),
         };
+        let (lag_mean, age_mean) = c.mean_policy_lag();
         let u = |a: &AtomicU64| a.load(Relaxed) as f64;
         let counters: HashMap<String, f64> = [
             ("env_steps", u(&c.env_steps)),
@@ -259,6 +295,9 @@ impl AgentService {
             ("insert_streams", u(&c.insert_streams)),
             ("weight_version", u(&c.weight_version)),
             ("weight_updates", u(&c.weight_updates)),
+            ("newest_weight_version", u(&c.newest_weight_version)),
+            ("policy_lag_updates_mean", lag_mean),
+            ("policy_age_steps_mean", age_mean),
             ("weights_rejected", u(&c.weights_rejected)),
             ("redraws", u(&c.redraws)),
             ("subgoals_reached", u(&c.subgoals_reached)),
@@ -356,6 +395,32 @@ mod tests {
             c.record_episode(false, 10.0);
         }
         assert_eq!((c.recent_return(), c.recent_success_rate()), (10.0, 0.0));
+    }
+
+    #[test]
+    fn policy_lag_is_reported_now_and_as_a_mean() {
+        let c = Arc::new(Counters::default());
+        assert_eq!(c.mean_policy_lag(), (0.0, 0.0));
+        c.record_policy_lag(300, 4);
+        c.record_policy_lag(100, 0);
+        assert_eq!(c.mean_policy_lag(), (200.0, 2.0));
+        let identity = Identity {
+            actor_id: "a".into(),
+            instance: "actor-a".into(),
+            evaluator: false,
+            envs: 8,
+            config_digest: "0".into(),
+            scenario: "push-basic".into(),
+            shard: 0,
+            agent: 0,
+        };
+        let status = AgentService::new(c, identity).status();
+        let Some(pb::status::Detail::Actor(a)) = status.detail else {
+            panic!("actor detail")
+        };
+        assert_eq!((a.policy_lag_updates, a.policy_age_steps), (100, 0));
+        assert_eq!(status.counters["policy_lag_updates_mean"], 200.0);
+        assert_eq!(status.counters["policy_age_steps_mean"], 2.0);
     }
 
     #[test]

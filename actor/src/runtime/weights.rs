@@ -1,4 +1,4 @@
-//! Weight feeds: the newest published policy weights, from shared memory (iceoryx2), the learner's gRPC stream, a file or memory, polled at every episode start.
+//! Weight feeds: the newest published policy weights, from shared memory (iceoryx2), the learner's gRPC stream, a file or memory, polled by the rollout thread at every step (taken every `sac.weight_refresh_steps` steps and at every episode start).
 
 use crate::error::{Error, Result};
 use crate::policy::Policy;

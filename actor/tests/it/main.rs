@@ -3,6 +3,7 @@
 mod batch;
 mod cluster;
 mod common;
+mod evaluation;
 mod maze;
 mod push_env;
 mod push_physics;

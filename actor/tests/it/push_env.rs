@@ -127,6 +127,7 @@ fn noisy(obstacle: bool) -> PushEnv {
         obstacle,
         action_noise: 0.5,
         drift: false,
+        clip_before_perturb: false,
         random_finger_start: false,
     })
     .unwrap()
@@ -333,6 +334,7 @@ fn drift_slows_the_finger_and_centred_noise_does_not() {
             obstacle: false,
             action_noise: u,
             drift,
+            clip_before_perturb: false,
             random_finger_start: false,
         })
         .unwrap();

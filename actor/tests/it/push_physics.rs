@@ -9,6 +9,7 @@ fn quiet(obstacle: bool) -> PushEnv {
         obstacle,
         action_noise: 0.0,
         drift: false,
+        clip_before_perturb: false,
         random_finger_start: false,
     })
     .unwrap()

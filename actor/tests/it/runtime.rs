@@ -323,7 +323,9 @@ async fn a_subgoal_agent_takes_goal_conditioned_weights_only() -> Result<()> {
 async fn new_weights_on_shared_memory_reach_the_actor_and_its_episodes() -> Result<()> {
     let dir = tempfile::tempdir()?;
     let name = unique_name("shm");
-    let (config, run) = write_config(dir.path(), &config_text(&name, 1, ""))?;
+    // weights taken when a wave starts only: one version per wave below
+    let wave_only = "\n[sac]\nweight_refresh_steps = 0\n";
+    let (config, run) = write_config(dir.path(), &config_text(&name, 1, wave_only))?;
     let (planner, _planner_stop) = start_planner(&run).await?;
     let data = dir.path().join("s0");
     std::fs::create_dir_all(&data)?;
@@ -561,4 +563,158 @@ async fn planner_calls_spread_over_every_replica_the_name_resolves_to() -> Resul
         after - nb
     );
     Ok(())
+}
+
+/// An actor on shared-memory weights with `sac.weight_refresh_steps = every`
+/// and episodes of `steps` steps, its shard and publisher.
+struct RefreshRig {
+    _dir: tempfile::TempDir,
+    _planner_stop: tokio::sync::oneshot::Sender<()>,
+    shard: Proc,
+    actor: Proc,
+    publisher: l2e_runtime::weights_bus::WeightsPublisher,
+    weights: Box<dyn Fn(u64) -> Vec<u8>>,
+}
+
+impl RefreshRig {
+    async fn start(every: u64, steps: usize) -> Result<Self> {
+        let dir = tempfile::tempdir()?;
+        let name = unique_name(&format!("refresh-{every}"));
+        let extra = format!("\n[sac]\nweight_refresh_steps = {every}\n");
+        // room for one such episode with its copies
+        let text = config_text(&name, 1, &extra)
+            .replace("episode_len = 50", &format!("episode_len = {steps}"))
+            .replace(
+                "n = 10\n",
+                &format!("n = 10\ncapacity = {}\n", 11 * steps.max(100_000)),
+            );
+        let (config, run) = write_config(dir.path(), &text)?;
+        let (planner, planner_stop) = start_planner(&run).await?;
+        let data = dir.path().join("s0");
+        std::fs::create_dir_all(&data)?;
+        let shard = spawn_replay(&config, 0, &data, "127.0.0.1:0")?;
+        let service = l2e_runtime::weights_bus::service_name(&name);
+        let input = run.policy_input_dim();
+        let weights = move |v: u64| synthetic_export(input, 2, &[32, 16], -3.0, v, v).unwrap();
+        let publisher =
+            l2e_runtime::weights_bus::WeightsPublisher::open(&service, weights(1).len())?;
+        let id = format!("refresh-{every}");
+        let actor = spawn_actor(
+            &[
+                "--id",
+                &id,
+                "--planner",
+                &planner,
+                "--replay",
+                &shard.addr,
+                "--config",
+                config.to_str().unwrap(),
+                "--weights",
+                "shm",
+            ],
+            &id,
+        )?;
+        let a = actor.addr.clone();
+        // the first wave is under way (warm-up actions) before any weights exist
+        wait_for(Duration::from_secs(30), "the first steps", || async {
+            let (s, _) = actor_status(&a).await.ok()?;
+            (s.env_steps > 0).then_some(())
+        })
+        .await?;
+        Ok(RefreshRig {
+            _dir: dir,
+            _planner_stop: planner_stop,
+            shard,
+            actor,
+            publisher,
+            weights: Box::new(weights),
+        })
+    }
+
+    fn publish(&mut self, version: u64) -> Result<()> {
+        let bytes = (self.weights)(version);
+        self.publisher.publish(version, &bytes)?;
+        Ok(())
+    }
+
+    /// The actor's Status once `f` holds for it.
+    async fn until(
+        &self,
+        what: &str,
+        f: impl Fn(&l2e_proto::v1::ActorStatus, &HashMap<String, f64>) -> bool,
+    ) -> Result<(l2e_proto::v1::ActorStatus, HashMap<String, f64>)> {
+        let a = self.actor.addr.clone();
+        wait_for(Duration::from_secs(60), what, || async {
+            let (s, c) = actor_status(&a).await.ok()?;
+            f(&s, &c).then_some((s, c))
+        })
+        .await
+    }
+
+    fn stop(mut self) -> Result<()> {
+        self.actor.terminate(Duration::from_secs(20))?;
+        self.shard.kill();
+        Ok(())
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn weights_published_mid_episode_are_taken_at_the_next_step() -> Result<()> {
+    // episodes far longer than the test: no wave ends while it runs
+    let mut rig = RefreshRig::start(1, 200_000).await?;
+    for version in [7u64, 9] {
+        rig.publish(version)?;
+        let (s, c) = rig
+            .until("the new version", |s, _| s.weight_version == version)
+            .await?;
+        assert_eq!(s.episodes, 0, "taken within the first episodes");
+        assert_eq!(c["newest_weight_version"], version as f64);
+        assert_eq!(s.policy_lag_updates, 0, "acting with the newest weights");
+    }
+    let (s, c) = rig
+        .until("steps under version 9", |s, _| s.policy_age_steps >= 3)
+        .await?;
+    assert_eq!(s.weight_version, 9);
+    assert_eq!(c["policy_lag_updates_mean"], 0.0);
+    rig.stop()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn weights_wait_for_the_next_wave_with_refresh_steps_zero() -> Result<()> {
+    let mut rig = RefreshRig::start(0, 3000).await?;
+    rig.publish(7)?;
+    let (s, _) = rig
+        .until("version 7 received", |_, c| {
+            c.get("newest_weight_version") == Some(&7.0)
+        })
+        .await?;
+    assert!(
+        s.weight_version == 0 || s.episodes >= 4,
+        "taken before the wave ended: {s:?}"
+    );
+    let (s, _) = rig
+        .until("version 7 taken", |s, _| s.weight_version == 7)
+        .await?;
+    assert!(s.episodes >= 4, "taken when a wave started: {s:?}");
+    let after = s.episodes;
+    // published just after a wave started: the actor sees it and waits
+    rig.publish(9)?;
+    let (s, _) = rig
+        .until("version 9 received", |s, _| {
+            s.policy_lag_updates == 2 || s.weight_version == 9
+        })
+        .await?;
+    if s.weight_version == 7 {
+        assert_eq!((s.policy_lag_updates, s.episodes), (2, after), "{s:?}");
+    }
+    let (s, c) = rig
+        .until("version 9 taken", |s, _| s.weight_version == 9)
+        .await?;
+    assert!(
+        s.episodes >= after + 4,
+        "taken when the next wave started: {s:?}"
+    );
+    assert!(c["policy_lag_updates_mean"] > 0.0, "{c:?}");
+    assert!(c["policy_age_steps_mean"] > 0.0, "{c:?}");
+    rig.stop()
 }

@@ -1,5 +1,6 @@
 //! `l2e collect-idm`: random-action rollouts of a pushing environment written as inverse-dynamics training data (safetensors obs, next_obs, action).
 
+use crate::experiment::baseline::idm_variant;
 use anyhow::{Context, Result, bail};
 use l2e_actor::baseline::{IdmCollectConfig, collect_idm};
 use l2e_actor::env::{PushConfig, PushEnv};
@@ -24,6 +25,11 @@ pub struct CollectArgs {
     /// Seed of the states, actions and noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// published (the authors' data script: executed, perturbed, unclipped
+    /// actions; unscaled toward-box actions; the environment's starts) or
+    /// described (commanded actions, starts spread over the finger's height).
+    #[arg(long, default_value = "published")]
+    variant: String,
 }
 
 /// What was written.
@@ -46,8 +52,10 @@ pub fn run(args: &CollectArgs) -> Result<CollectReport> {
     }
     let mut env = PushEnv::new(PushConfig::published(scenario))
         .context("building the pushing environment")?;
+    let variant = idm_variant(&args.variant).map_err(|e| anyhow::anyhow!(e))?;
     let config = IdmCollectConfig {
         steps: args.steps,
+        variant,
         ..IdmCollectConfig::published(args.episodes, args.seed)
     };
     let data = collect_idm(&mut env, &config)?;

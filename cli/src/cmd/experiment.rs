@@ -60,6 +60,9 @@ pub struct BaselineArgs {
     idm_episodes: Option<usize>,
     #[arg(long)]
     idm_epochs: Option<usize>,
+    /// published or described (an idm arm's `idm_variant`).
+    #[arg(long, default_value = "published")]
+    idm_variant: String,
 }
 
 /// An error of the user's input (exit 2) as opposed to a failure (exit 1).
@@ -116,8 +119,13 @@ pub fn run(cmd: &ExperimentCmd) -> Result<bool> {
                     .into());
                 }
             };
+            let variant = baseline::idm_variant(&a.idm_variant).map_err(InputError)?;
             let idm = match (a.idm_episodes, a.idm_epochs) {
-                (Some(episodes), Some(epochs)) => Some(baseline::IdmTraining { episodes, epochs }),
+                (Some(episodes), Some(epochs)) => Some(baseline::IdmTraining {
+                    episodes,
+                    epochs,
+                    variant,
+                }),
                 _ => None,
             };
             let bins = super::up::procs::bin_dir(a.bin_dir.as_deref())?;

@@ -5,35 +5,31 @@ use super::manifest::ArmKind;
 use crate::cmd::eval::{Protocol, evaluate_with};
 use anyhow::{Context, Result, bail};
 use l2e_actor::baseline::{
-    Controller, EvalReport, IdmCollectConfig, IdmController, InverseDynamics, PlanExecution,
-    collect_idm,
+    Controller, EvalReport, IdmCollectConfig, IdmController, IdmVariant, InverseDynamics,
+    PlanExecution, collect_idm,
 };
-use l2e_actor::env::{MazeConfig, PushConfig, PushEnv};
+use l2e_actor::env::{PushConfig, PushEnv};
 use l2e_core::Scenario;
 use l2e_core::config::RunConfig;
 use std::path::Path;
 use std::process::Command;
 
-/// The evaluation protocol of a run configuration: its evaluation episodes,
-/// episode length, seed and environment (noise, drift, obstacles).
+/// The evaluation protocol of a run configuration: its evaluation episodes
+/// and episode length, drawn from its seed (the environment, plans and
+/// reward are the configuration's).
 pub fn protocol(run: &RunConfig) -> Protocol {
-    let scenario = run.scenario();
+    Protocol::of_run(run, run.run().seed)
+}
+
+/// The pushing environment of a run configuration (noise, drift, finger start).
+fn push_config(run: &RunConfig) -> PushConfig {
     let env = run.env();
-    Protocol {
-        scenario,
-        episodes: run.run().eval_episodes,
-        steps: env.episode_len,
-        seed: run.run().seed,
-        push: PushConfig {
-            obstacle: scenario == Scenario::PushObstacle,
-            action_noise: env.action_noise,
-            drift: env.drift,
-            random_finger_start: env.random_finger_start,
-        },
-        maze: MazeConfig {
-            obstacles: env.maze_obstacles,
-            action_noise: env.action_noise,
-        },
+    PushConfig {
+        obstacle: run.scenario() == Scenario::PushObstacle,
+        action_noise: env.action_noise,
+        drift: env.drift,
+        clip_before_perturb: env.clip_before_perturb,
+        random_finger_start: env.random_finger_start,
     }
 }
 
@@ -44,6 +40,16 @@ pub struct IdmTraining {
     pub episodes: usize,
     /// Epochs of `l2e-train idm`.
     pub epochs: usize,
+    /// Published or described data, model widths and minibatch.
+    pub variant: IdmVariant,
+}
+
+/// An inverse-model variant by name (`published` or `described`); the error names the flag.
+pub fn idm_variant(name: &str) -> std::result::Result<IdmVariant, String> {
+    [IdmVariant::Published, IdmVariant::Described]
+        .into_iter()
+        .find(|v| v.name() == name)
+        .ok_or_else(|| format!("invalid --idm-variant: {name:?} (expected published or described)"))
 }
 
 /// Runs one baseline arm at one seed in `dir` and writes `result.json`.
@@ -62,7 +68,7 @@ pub fn run(
         (ArmKind::Idm, None) => bail!("an idm arm needs idm_episodes and idm_epochs"),
         (ArmKind::Train, _) => bail!("a train arm is not a baseline"),
     };
-    let report = evaluate_with(controller.as_mut(), &protocol(run))?;
+    let report = evaluate_with(controller.as_mut(), run, &protocol(run))?;
     layout::write_json(&dir.join(RESULT_FILE), &report)?;
     Ok(report)
 }
@@ -81,9 +87,10 @@ fn idm_controller(
     if !model_path.exists() {
         let data_path = dir.join("idm-data.safetensors");
         let p = protocol(run);
-        let mut env = PushEnv::new(p.push).context("building the pushing environment")?;
+        let mut env = PushEnv::new(push_config(run)).context("building the pushing environment")?;
         let config = IdmCollectConfig {
             steps: p.steps,
+            variant: t.variant,
             ..IdmCollectConfig::published(t.episodes, run.run().seed)
         };
         let data = collect_idm(&mut env, &config)?;
@@ -98,6 +105,17 @@ fn idm_controller(
             .arg(&tmp)
             .arg("--epochs")
             .arg(t.epochs.to_string())
+            .arg("--hidden")
+            .arg(
+                t.variant
+                    .hidden()
+                    .iter()
+                    .map(|w| w.to_string())
+                    .collect::<Vec<_>>()
+                    .join(","),
+            )
+            .arg("--batch-size")
+            .arg(t.variant.batch_size().to_string())
             .arg("--seed")
             .arg(run.run().seed.to_string())
             .status()

@@ -105,6 +105,10 @@ impl Layout {
     pub fn figure_return(&self) -> PathBuf {
         self.root.join("figure-return.png")
     }
+    /// `OUT/figure-progress.png`.
+    pub fn figure_progress(&self) -> PathBuf {
+        self.root.join("figure-progress.png")
+    }
 }
 
 /// Writes `value` as pretty JSON through a temporary file and a rename.

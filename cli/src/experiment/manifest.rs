@@ -73,6 +73,11 @@ pub struct Arm {
     /// `idm` arms: training epochs.
     #[serde(default)]
     pub idm_epochs: Option<usize>,
+    /// `idm` arms: the baseline as the authors' scripts collect and train it
+    /// (`published`, the default) or as the reference describes it
+    /// (`described`, this system's earlier baseline): `IdmVariant`.
+    #[serde(default)]
+    pub idm_variant: Option<l2e_actor::baseline::IdmVariant>,
     /// Train arms with `plan.encoding = "vae"`: the VAE to train first.
     #[serde(default)]
     pub vae: Option<VaeTraining>,
@@ -175,9 +180,18 @@ pub enum Metric {
     Early,
     /// Area under the success curve (mean success over the budget).
     Auc,
-    /// Mean return under the plan over the run (the report's progress
-    /// measure, not a number of the paper: it moves before success does).
+    /// Mean return of the test episodes under their plans over the run (not
+    /// a number of the paper, and no progress measure: the episodes end at
+    /// the goal, so an agent that stalls near the plan collects more of it).
     ReturnAuc,
+    /// Success at the last evaluation, episodes that started solved excluded.
+    FinalUnsolved,
+    /// Area under the success curve, episodes that started solved excluded.
+    UnsolvedAuc,
+    /// Plan progress at the last evaluation (the furthest plan state reached).
+    FinalProgress,
+    /// Mean plan progress over the run.
+    ProgressAuc,
 }
 
 /// A machine-checked form of the paper's claim: some arm of `arms` above
@@ -311,6 +325,12 @@ impl Manifest {
             return Err(invalid(
                 format!("arm[{i}].set.{k}"),
                 "the runner sets it per run",
+            ));
+        }
+        if a.idm_variant.is_some() && a.kind != ArmKind::Idm {
+            return Err(invalid(
+                format!("arm[{i}].idm_variant"),
+                "idm_variant belongs to kind = \"idm\" arms",
             ));
         }
         let idm_fields = a.idm_episodes.is_some() || a.idm_epochs.is_some();

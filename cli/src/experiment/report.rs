@@ -50,15 +50,30 @@ pub struct SeedResult {
     pub final_env_steps: Option<u64>,
     /// Mean success over the evaluated range of a finished run (trapezoidal area / range).
     pub auc: Option<f64>,
-    /// Mean return under the plan at the last evaluation of a finished run.
+    /// Success without the started-solved episodes at the last evaluation of a finished run.
+    pub final_unsolved: Option<f64>,
+    /// Mean success without the started-solved episodes over the evaluated range of a finished run.
+    pub unsolved_auc: Option<f64>,
+    /// Plan progress at the last evaluation of a finished run.
+    pub final_progress: Option<f64>,
+    /// Mean plan progress over the evaluated range of a finished run.
+    pub progress_auc: Option<f64>,
+    /// Final distance to the goal at the last evaluation of a finished run.
+    pub final_distance: Option<f64>,
+    /// Mean return of the test episodes under their plans at the last evaluation of a finished run.
     pub final_return: Option<f64>,
-    /// Mean return under the plan over the evaluated range of a finished run (trapezoidal area / range).
+    /// The same over the evaluated range of a finished run (trapezoidal area / range).
     pub return_auc: Option<f64>,
     /// Wall seconds over all launches.
     pub wall_s: f64,
     /// The curve: (environment transitions, success rate).
     pub curve: Vec<(u64, f64)>,
-    /// The return curve: (environment transitions, mean return under the plan).
+    /// (environment transitions, success rate without the started-solved episodes); empty for
+    /// runs from before the measure.
+    pub unsolved_curve: Vec<(u64, f64)>,
+    /// (environment transitions, plan progress); empty for runs from before the measure.
+    pub progress_curve: Vec<(u64, f64)>,
+    /// The return curve: (environment transitions, mean return of the test episodes under their plans).
     pub return_curve: Vec<(u64, f64)>,
 }
 
@@ -79,6 +94,16 @@ pub struct ArmSummary {
     pub final_success: Option<Stat>,
     /// Over seeds.
     pub auc: Option<Stat>,
+    /// Over seeds.
+    pub final_unsolved: Option<Stat>,
+    /// Over seeds.
+    pub unsolved_auc: Option<Stat>,
+    /// Over seeds.
+    pub final_progress: Option<Stat>,
+    /// Over seeds.
+    pub progress_auc: Option<Stat>,
+    /// Over seeds.
+    pub final_distance: Option<Stat>,
     /// Over seeds.
     pub final_return: Option<Stat>,
     /// Over seeds.
@@ -171,6 +196,55 @@ fn run_results(
         .collect()
 }
 
+/// A seed's curves: success, success without started-solved episodes, plan
+/// progress, final distance and return, each as (environment transitions, value).
+#[derive(Default)]
+struct Curves {
+    success: Vec<(f64, f64)>,
+    unsolved: Vec<(f64, f64)>,
+    progress: Vec<(f64, f64)>,
+    distance: Vec<(f64, f64)>,
+    ret: Vec<(f64, f64)>,
+}
+
+impl Curves {
+    /// The curves of a learning run.
+    fn of_curve(c: &Curve) -> Curves {
+        let of = |m: plot::Metric| plot::sorted_xy_of(c, |p| m.value(p));
+        Curves {
+            success: plot::sorted_xy(c),
+            unsolved: of(plot::Metric::SuccessUnsolved),
+            progress: of(plot::Metric::Progress),
+            distance: of(plot::Metric::Distance),
+            ret: of(plot::Metric::Return),
+        }
+    }
+
+    /// Flat lines over `[0, to]` of a baseline's `result.json` (measures it lacks stay empty).
+    fn of_result(path: &Path, to: f64) -> Result<Curves> {
+        let v: serde_json::Value = layout::read_json(path)?;
+        let flat = |field: &str| {
+            v[field]
+                .as_f64()
+                .map(|y| vec![(0.0, y), (to, y)])
+                .unwrap_or_default()
+        };
+        let required = |field: &str| {
+            v[field]
+                .as_f64()
+                .map(|_| flat(field))
+                .with_context(|| format!("{}: no {field}", path.display()))
+        };
+        Ok(Curves {
+            success: required("success_rate")?,
+            unsolved: flat("success_rate_unsolved"),
+            progress: flat("mean_plan_progress"),
+            distance: flat("mean_final_distance"),
+            ret: required("mean_return")?,
+        })
+    }
+}
+
 fn seed_result(
     kind: ArmKind,
     dir: &Path,
@@ -178,46 +252,47 @@ fn seed_result(
     curve: Option<&Curve>,
     scale: &Scale,
 ) -> Result<SeedResult> {
-    let (xy, ret) = match kind {
-        ArmKind::Train => match curve {
-            Some(c) => (plot::sorted_xy(c), plot::sorted_xy_of(c, |p| p.mean_return)),
-            None => (Vec::new(), Vec::new()),
-        },
+    let curves = match kind {
+        ArmKind::Train => curve.map(Curves::of_curve).unwrap_or_default(),
         ArmKind::Plan | ArmKind::Idm => {
             let path = dir.join(RESULT_FILE);
             if path.exists() {
-                let v: serde_json::Value = layout::read_json(&path)?;
-                let number = |field: &str| {
-                    v[field]
-                        .as_f64()
-                        .with_context(|| format!("{}: no {field}", path.display()))
-                };
-                let flat = |y: f64| vec![(0.0, y), (scale.max_env_steps as f64, y)];
-                (flat(number("success_rate")?), flat(number("mean_return")?))
+                Curves::of_result(&path, scale.max_env_steps as f64)?
             } else {
-                (Vec::new(), Vec::new())
+                Curves::default()
             }
         }
     };
+    let xy = &curves.success;
     let at_budgets = scale
         .budgets
         .iter()
-        .map(|b| plot::interpolate(&xy, *b as f64))
+        .map(|b| plot::interpolate(xy, *b as f64))
         .collect();
     // a run still going has no final success or area yet, only its budgets so far
     let finished = rec.status == RunStatus::Finished;
+    let last = |c: &[(f64, f64)]| c.last().filter(|_| finished).map(|p| p.1);
+    let area = |c: &[(f64, f64)]| auc(c).filter(|_| finished);
+    let steps = |c: &[(f64, f64)]| c.iter().map(|&(x, y)| (x as u64, y)).collect();
     Ok(SeedResult {
         seed: rec.seed,
         status: rec.status,
         at_budgets,
-        final_success: xy.last().filter(|_| finished).map(|p| p.1),
+        final_success: last(xy),
         final_env_steps: xy.last().map(|p| p.0 as u64),
-        auc: auc(&xy).filter(|_| finished),
-        final_return: ret.last().filter(|_| finished).map(|p| p.1),
-        return_auc: auc(&ret).filter(|_| finished),
+        auc: area(xy),
+        final_unsolved: last(&curves.unsolved),
+        unsolved_auc: area(&curves.unsolved),
+        final_progress: last(&curves.progress),
+        progress_auc: area(&curves.progress),
+        final_distance: last(&curves.distance),
+        final_return: last(&curves.ret),
+        return_auc: area(&curves.ret),
         wall_s: rec.wall_s,
-        curve: xy.iter().map(|&(x, y)| (x as u64, y)).collect(),
-        return_curve: ret.iter().map(|&(x, y)| (x as u64, y)).collect(),
+        curve: steps(xy),
+        unsolved_curve: steps(&curves.unsolved),
+        progress_curve: steps(&curves.progress),
+        return_curve: steps(&curves.ret),
     })
 }
 
@@ -227,6 +302,10 @@ fn check(c: &Check, arms: &[ArmSummary]) -> CheckResult {
         Metric::Auc => a.auc,
         Metric::Early => a.at_budgets.first().copied().flatten(),
         Metric::ReturnAuc => a.return_auc,
+        Metric::FinalUnsolved => a.final_unsolved,
+        Metric::UnsolvedAuc => a.unsolved_auc,
+        Metric::FinalProgress => a.final_progress,
+        Metric::ProgressAuc => a.progress_auc,
     };
     let find = |k: &str| arms.iter().find(|a| a.key == k);
     let other = find(&c.other).and_then(pick);
@@ -289,6 +368,11 @@ pub fn summarise(dir: &Path) -> Result<Summary> {
             at_budgets,
             final_success: over(&|r: &SeedResult| r.final_success),
             auc: over(&|r: &SeedResult| r.auc),
+            final_unsolved: over(&|r: &SeedResult| r.final_unsolved),
+            unsolved_auc: over(&|r: &SeedResult| r.unsolved_auc),
+            final_progress: over(&|r: &SeedResult| r.final_progress),
+            progress_auc: over(&|r: &SeedResult| r.progress_auc),
+            final_distance: over(&|r: &SeedResult| r.final_distance),
             final_return: over(&|r: &SeedResult| r.final_return),
             return_auc: over(&|r: &SeedResult| r.return_auc),
             finished: results
@@ -333,7 +417,13 @@ fn metric_name(m: Metric) -> &'static str {
         Metric::Final => "final success",
         Metric::Early => "success at the first budget",
         Metric::Auc => "area under the curve",
-        Metric::ReturnAuc => "mean return under the plan over the run, not the paper's measure",
+        Metric::ReturnAuc => {
+            "mean return of the test episodes under their plans over the run, not the paper's measure and no progress measure"
+        }
+        Metric::FinalUnsolved => "final success, started-solved episodes excluded",
+        Metric::UnsolvedAuc => "area under the success curve, started-solved episodes excluded",
+        Metric::FinalProgress => "final plan progress",
+        Metric::ProgressAuc => "mean plan progress over the run",
     }
 }
 
@@ -387,6 +477,7 @@ pub fn markdown(s: &Summary) -> String {
          deterministic policy on fresh test episodes. Final success and AUC (mean success over the evaluated \
          range) count finished runs only. Non-learning baselines are flat.\n"
     );
+    progress_table(&mut md, s);
     return_table(&mut md, s);
     if !s.checks.is_empty() {
         let _ = writeln!(md, "## The paper's claims, checked\n");
@@ -422,9 +513,45 @@ pub fn markdown(s: &Summary) -> String {
     md
 }
 
-/// The second table: the mean return under the plan, which moves before success does.
+/// The second table: success without the episodes that start solved, and how far along their
+/// plans the test episodes get.
+fn progress_table(md: &mut String, s: &Summary) {
+    let _ = writeln!(md, "## Progress along the plan\n");
+    let _ = writeln!(
+        md,
+        "| arm | final success (started-solved excluded) | its AUC | final plan progress | plan progress over the range | final distance to the goal |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    for a in &s.arms {
+        let n = a.seeds.len();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} |",
+            a.label,
+            cell(&a.final_unsolved, n),
+            cell(&a.unsolved_auc, n),
+            cell(&a.final_progress, n),
+            cell(&a.progress_auc, n),
+            cell(&a.final_distance, n)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nThe same test episodes. Success with the episodes that start within the success tolerance of \
+         their goal left out (they succeed after one step whatever the agent does; the published environment \
+         keeps them, so the first table counts them). Plan progress: the furthest plan state the box (maze: \
+         the point) came within the success tolerance of, as a fraction of the plan's box path (0: it never \
+         left its start, 1: it reached the goal); the final distance is the box's (the point's) to its goal. \
+         Not numbers of the paper; `-` where a run predates them.\n"
+    );
+}
+
+/// The third table: the mean return of the test episodes under their plans.
 fn return_table(md: &mut String, s: &Summary) {
-    let _ = writeln!(md, "## Progress before success: return under the plan\n");
+    let _ = writeln!(
+        md,
+        "## Return of the test episodes under their plans (not a progress measure)\n"
+    );
     let _ = writeln!(md, "| arm | final return | mean return over the range |");
     let _ = writeln!(md, "|---|---|---|");
     for a in &s.arms {
@@ -440,29 +567,35 @@ fn return_table(md: &mut String, s: &Summary) {
     let _ = writeln!(
         md,
         "\nThe undiscounted return of the same test episodes under each episode's plan (the plan-shaped \
-         reward, the same for every arm whatever reward it trains on; an episode ends at the goal, so a success \
-         shortens it). Not a number of the paper: it shows progress where success is still near 0.\n"
+         reward, the same for every arm whatever reward it trains on). An episode ends at the goal, so a \
+         success shortens it: an agent that stalls near the plan for the whole episode collects more than \
+         one that pushes the box home, and this return rewards stalling. Not a number of the paper, and no \
+         measure of progress (the table above is).\n"
     );
 }
 
-/// A figure of `metric` (the success rate, or the return under the plan): one colour per arm,
-/// mean ± s.e.m. over seeds.
-pub fn figure(s: &Summary, metric: plot::Metric, out: &Path) -> Result<()> {
+/// A figure of `metric` (the success rate, plan progress, or the return of the test episodes
+/// under their plans): one colour per arm, mean ± s.e.m. over seeds. `false` when no seed has
+/// the measure (runs from before it), and then nothing is drawn.
+pub fn figure(s: &Summary, metric: plot::Metric, out: &Path) -> Result<bool> {
     let series: Vec<Series> = s
         .arms
         .iter()
-        .filter(|a| a.seeds.iter().any(|r| !r.curve.is_empty()))
+        .filter(|a| a.seeds.iter().any(|r| !curve_of(r, metric).is_empty()))
         .map(|a| Series {
             label: a.label.clone(),
             runs: a
                 .seeds
                 .iter()
-                .filter(|r| !r.curve.is_empty())
+                .filter(|r| !curve_of(r, metric).is_empty())
                 .map(|r| (format!("seed {}", r.seed), to_curve(r, metric)))
                 .collect(),
             mean: true,
         })
         .collect();
+    if series.is_empty() {
+        return Ok(false);
+    }
     let title = format!(
         "Figure {} ({} scale): {}",
         s.figure,
@@ -470,40 +603,61 @@ pub fn figure(s: &Summary, metric: plot::Metric, out: &Path) -> Result<()> {
         metric.label()
     );
     plot::render_metric(&series, metric, out, &title)?;
-    Ok(())
+    Ok(true)
 }
 
-/// The seed's curve of `metric` as a plot curve.
-fn to_curve(r: &SeedResult, metric: plot::Metric) -> Curve {
-    let xy = match metric {
+/// The seed's curve of `metric` (empty for a measure the report does not keep).
+fn curve_of(r: &SeedResult, metric: plot::Metric) -> &[(u64, f64)] {
+    match metric {
         plot::Metric::Success => &r.curve,
+        plot::Metric::SuccessUnsolved => &r.unsolved_curve,
+        plot::Metric::Progress => &r.progress_curve,
         plot::Metric::Return => &r.return_curve,
-    };
+        plot::Metric::Distance | plot::Metric::Displacement => &[],
+    }
+}
+
+/// The seed's curve of `metric` as a plot curve (the value in the field the metric reads).
+fn to_curve(r: &SeedResult, metric: plot::Metric) -> Curve {
     Curve {
-        points: xy
+        points: curve_of(r, metric)
             .iter()
-            .map(|&(x, y)| CurvePoint {
-                env_steps: x,
-                success_rate: if metric == plot::Metric::Success {
-                    y
-                } else {
-                    0.0
-                },
-                mean_return: if metric == plot::Metric::Return {
-                    y
-                } else {
-                    0.0
-                },
-                weight_version: 0,
-                wall_time_s: 0.0,
-                agent: 0,
+            .map(|&(x, y)| {
+                let p = CurvePoint::new(x, 0.0, 0.0, 0, 0.0, 0);
+                match metric {
+                    plot::Metric::Success => CurvePoint {
+                        success_rate: y,
+                        ..p
+                    },
+                    plot::Metric::SuccessUnsolved => CurvePoint {
+                        success_rate_unsolved: Some(y),
+                        ..p
+                    },
+                    plot::Metric::Progress => CurvePoint {
+                        plan_progress: Some(y),
+                        ..p
+                    },
+                    plot::Metric::Distance => CurvePoint {
+                        final_distance: Some(y),
+                        ..p
+                    },
+                    plot::Metric::Displacement => CurvePoint {
+                        box_displacement: Some(y),
+                        ..p
+                    },
+                    plot::Metric::Return => CurvePoint {
+                        mean_return: y,
+                        ..p
+                    },
+                }
             })
             .collect(),
     }
 }
 
-/// Writes `report.md`, `summary.json`, `figure.png` (success rate) and `figure-return.png` (return
-/// under the plan) into the experiment directory.
+/// Writes `report.md`, `summary.json`, `figure.png` (success rate), `figure-progress.png` (plan
+/// progress, when the runs have it) and `figure-return.png` (the return of the test episodes
+/// under their plans) into the experiment directory.
 pub fn write(dir: &Path) -> Result<Summary> {
     let s = summarise(dir)?;
     let layout = Layout {
@@ -516,6 +670,10 @@ pub fn write(dir: &Path) -> Result<Summary> {
         .any(|a| a.seeds.iter().any(|r| !r.curve.is_empty()))
     {
         figure(&s, plot::Metric::Success, &layout.figure())?;
+        if !figure(&s, plot::Metric::Progress, &layout.figure_progress())? {
+            // a figure of an earlier report whose runs have no progress measure is not kept
+            let _ = std::fs::remove_file(layout.figure_progress());
+        }
         figure(&s, plot::Metric::Return, &layout.figure_return())?;
     }
     Ok(s)
@@ -553,6 +711,11 @@ mod tests {
             at_budgets: vec![Some(Stat { mean, sem, n: 3 })],
             final_success: Some(Stat { mean, sem, n: 3 }),
             auc: None,
+            final_unsolved: None,
+            unsolved_auc: None,
+            final_progress: None,
+            progress_auc: None,
+            final_distance: None,
             final_return: None,
             return_auc: None,
             finished: 3,
@@ -593,5 +756,120 @@ mod tests {
         assert_eq!((r.verdict.as_str(), r.margins[0].1), ("holds", 16.0));
         let r = check(&c, &[with_return("a", 4.0), with_return("b", 3.0)]);
         assert_eq!(r.verdict, "does not hold");
+        // success without the started-solved episodes, and plan progress
+        let stat = |mean: f64| {
+            Some(Stat {
+                mean,
+                sem: 0.02,
+                n: 3,
+            })
+        };
+        let measured = |key: &str, unsolved: f64, progress: f64| ArmSummary {
+            final_unsolved: stat(unsolved),
+            unsolved_auc: stat(unsolved / 2.0),
+            final_progress: stat(progress),
+            progress_auc: stat(progress / 2.0),
+            // the success with started-solved episodes says the opposite
+            final_success: stat(1.0 - unsolved),
+            ..arm(key, 0.0, 0.0)
+        };
+        let arms = [measured("a", 0.3, 0.2), measured("b", 0.1, 0.6)];
+        for (metric, want) in [
+            (Metric::FinalUnsolved, "holds"),
+            (Metric::UnsolvedAuc, "holds"),
+            (Metric::FinalProgress, "does not hold"),
+            (Metric::ProgressAuc, "does not hold"),
+            (Metric::Final, "does not hold"),
+        ] {
+            let c = Check {
+                metric,
+                ..c.clone()
+            };
+            assert_eq!(check(&c, &arms).verdict, want, "{metric:?}");
+        }
+        assert!(metric_name(Metric::FinalUnsolved).contains("started-solved"));
+    }
+
+    #[test]
+    fn the_progress_table_and_figure_read_the_new_measures_and_skip_old_runs() {
+        let seed = |progress: Vec<(u64, f64)>| SeedResult {
+            seed: 0,
+            status: RunStatus::Finished,
+            at_budgets: vec![],
+            final_success: Some(0.5),
+            final_env_steps: Some(100),
+            auc: Some(0.25),
+            final_unsolved: progress.last().map(|p| p.1 / 2.0),
+            unsolved_auc: None,
+            final_progress: progress.last().map(|p| p.1),
+            progress_auc: None,
+            final_distance: None,
+            final_return: Some(3.0),
+            return_auc: None,
+            wall_s: 1.0,
+            curve: vec![(0, 0.0), (100, 0.5)],
+            unsolved_curve: vec![],
+            progress_curve: progress,
+            return_curve: vec![(0, 1.0), (100, 3.0)],
+        };
+        let c = to_curve(&seed(vec![(0, 0.1), (100, 0.8)]), plot::Metric::Progress);
+        let got: Vec<Option<f64>> = c.points.iter().map(|p| p.plan_progress).collect();
+        assert_eq!(got, vec![Some(0.1), Some(0.8)]);
+        assert!(curve_of(&seed(vec![]), plot::Metric::Progress).is_empty());
+        let summary = |progress: Vec<(u64, f64)>| Summary {
+            name: "t".into(),
+            figure: "1b".into(),
+            claim: "c".into(),
+            scale: "cpu".into(),
+            changes: vec![],
+            budgets: vec![],
+            arms: vec![ArmSummary {
+                final_progress: stat(&[0.8]),
+                seeds: vec![seed(progress)],
+                ..arm_of("l2e")
+            }],
+            checks: vec![],
+            machine: "m".into(),
+            manifest_path: "p".into(),
+        };
+        let md = markdown(&summary(vec![(0, 0.1), (100, 0.8)]));
+        assert!(md.contains("## Progress along the plan"), "{md}");
+        assert!(md.contains("| l2e | - | - | 0.800 ± 0.000 |"), "{md}");
+        assert!(md.contains("not a progress measure"), "{md}");
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("figure-progress.png");
+        assert!(
+            figure(
+                &summary(vec![(0, 0.1), (100, 0.8)]),
+                plot::Metric::Progress,
+                &out
+            )
+            .unwrap()
+        );
+        assert!(out.exists());
+        let old = dir.path().join("old.png");
+        assert!(!figure(&summary(vec![]), plot::Metric::Progress, &old).unwrap());
+        assert!(!old.exists());
+    }
+
+    fn arm_of(key: &str) -> ArmSummary {
+        ArmSummary {
+            key: key.into(),
+            label: key.into(),
+            kind: ArmKind::Train,
+            seeds: vec![],
+            at_budgets: vec![],
+            final_success: None,
+            auc: None,
+            final_unsolved: None,
+            unsolved_auc: None,
+            final_progress: None,
+            progress_auc: None,
+            final_distance: None,
+            final_return: None,
+            return_auc: None,
+            finished: 1,
+            wall_s_per_seed: None,
+        }
     }
 }

@@ -235,7 +235,9 @@ fn command(
                 cmd.arg("--idm-episodes")
                     .arg(e.to_string())
                     .arg("--idm-epochs")
-                    .arg(n.to_string());
+                    .arg(n.to_string())
+                    .arg("--idm-variant")
+                    .arg(arm.idm_variant.unwrap_or_default().name());
             }
         }
     }

@@ -46,7 +46,8 @@ const SEED_LINE_WIDTH: u32 = 1;
 const SEED_TINT: f64 = 0.55;
 const TEXT_PX: f64 = 16.0;
 const TITLE_PX: f64 = 22.0;
-const LEGEND_CHARS: usize = 26;
+/// The widest a legend line's text may be; longer labels wrap at spaces (never cut).
+const LEGEND_TEXT_PX: i32 = 300;
 const LEGEND_ROW: i32 = 24;
 const SWATCH: i32 = 28;
 const MARGIN: i32 = 14;
@@ -54,13 +55,25 @@ const MARGIN: i32 = 14;
 const Y_LO: f64 = -0.04;
 const Y_HI: f64 = 1.04;
 
-/// What a plot's y axis shows: a measure of each evaluation in `curve.csv`.
+/// What a plot's y axis shows: a measure of each evaluation in `curve.csv`
+/// (the progress measures of `l2e_core::progress`; evaluations of files
+/// written before a measure existed have no point for it).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Metric {
     /// The success rate of the evaluation episodes, on [0, 1].
     #[default]
     Success,
-    /// The mean return under the plan of the evaluation episodes, on the range of the data.
+    /// The success rate of the evaluation episodes that did not start solved, on [0, 1].
+    SuccessUnsolved,
+    /// The mean plan progress (the furthest plan state the box reached, as a
+    /// fraction of the plan's box path), on [0, 1].
+    Progress,
+    /// The mean final distance of the box (maze: the point) to its goal, on the range of the data.
+    Distance,
+    /// The mean displacement of the box (maze: the point) toward its goal, on the range of the data.
+    Displacement,
+    /// The mean return of the evaluation episodes under their plans, on the range of the data
+    /// (not a progress measure: the episodes end at the goal, so stalling near the plan earns more).
     Return,
 }
 
@@ -69,22 +82,39 @@ impl Metric {
     pub fn label(self) -> &'static str {
         match self {
             Metric::Success => "success rate",
-            Metric::Return => "return under the plan",
+            Metric::SuccessUnsolved => "success rate (started-solved episodes excluded)",
+            Metric::Progress => "plan progress (furthest plan state reached)",
+            Metric::Distance => "final distance to the goal",
+            Metric::Displacement => "displacement toward the goal",
+            Metric::Return => "return of the test episodes under their plans",
         }
     }
 
-    /// The measure of one evaluation.
+    /// The measure of one evaluation (NaN where the evaluation has none).
     pub fn value(self, p: &CurvePoint) -> f64 {
+        let or_nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
         match self {
             Metric::Success => p.success_rate,
+            Metric::SuccessUnsolved => or_nan(p.success_rate_unsolved),
+            Metric::Progress => or_nan(p.plan_progress),
+            Metric::Distance => or_nan(p.final_distance),
+            Metric::Displacement => or_nan(p.box_displacement),
             Metric::Return => p.mean_return,
         }
     }
 
-    /// The y axis' span: [Y_LO, Y_HI] for the success rate; for the return the data's span (with
-    /// 0 in it) padded by the same 4 % on either side, [0, 1] padded when the data are all 0.
+    /// Whether the measure is a fraction, drawn on [0, 1].
+    pub fn is_fraction(self) -> bool {
+        matches!(
+            self,
+            Metric::Success | Metric::SuccessUnsolved | Metric::Progress
+        )
+    }
+
+    /// The y axis' span: [Y_LO, Y_HI] for a fraction; otherwise the data's span (with 0 in it)
+    /// padded by the same 4 % on either side, [0, 1] padded when the data are all 0.
     fn y_range(self, series: &[Series]) -> (f64, f64) {
-        if self == Metric::Success {
+        if self.is_fraction() {
             return (Y_LO, Y_HI);
         }
         let values = series
@@ -171,6 +201,8 @@ pub fn render_metric(series: &[Series], metric: Metric, out: &Path, title: &str)
 
 struct LegendEntry {
     text: String,
+    /// The text as drawn, one row each (set by [`wrap_entries`]; the whole text until then).
+    lines: Vec<String>,
     colour: Rgb,
     indent: i32,
     width: u32,
@@ -179,41 +211,78 @@ struct LegendEntry {
 
 fn legend_entries(series: &[Series]) -> Vec<LegendEntry> {
     let mut out = Vec::new();
+    let mut push = |text: String, colour: Rgb, indent: i32, width: u32, band: bool| {
+        out.push(LegendEntry {
+            lines: vec![text.clone()],
+            text,
+            colour,
+            indent,
+            width,
+            band,
+        });
+    };
     for (i, s) in series.iter().enumerate() {
         let colour = PALETTE[i % PALETTE.len()];
         if s.mean {
-            out.push(LegendEntry {
-                text: format!("{} ± s.e.m. (n={})", s.label, s.runs.len()),
+            push(
+                format!("{} ± s.e.m. (n={})", s.label, s.runs.len()),
                 colour,
-                indent: 0,
-                width: LINE_WIDTH,
-                band: true,
-            });
+                0,
+                LINE_WIDTH,
+                true,
+            );
             for (name, _) in &s.runs {
-                out.push(LegendEntry {
-                    text: name.clone(),
-                    colour: mix(colour, PAPER, SEED_TINT),
-                    indent: 12,
-                    width: SEED_LINE_WIDTH + 1,
-                    band: false,
-                });
+                let tint = mix(colour, PAPER, SEED_TINT);
+                push(name.clone(), tint, 12, SEED_LINE_WIDTH + 1, false);
             }
         } else {
             for (name, _) in &s.runs {
-                out.push(LegendEntry {
-                    text: name.clone(),
-                    colour,
-                    indent: 0,
-                    width: LINE_WIDTH,
-                    band: false,
-                });
+                push(name.clone(), colour, 0, LINE_WIDTH, false);
             }
         }
     }
-    for e in &mut out {
-        e.text = truncate(&e.text, LEGEND_CHARS - (e.indent as usize / 6));
-    }
     out
+}
+
+/// Wraps `text` at spaces into lines no wider than `max_px` by `width_of`;
+/// a word wider than that alone keeps a line of its own, whole.
+fn wrap(text: &str, max_px: i32, width_of: &dyn Fn(&str) -> i32) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ').filter(|w| !w.is_empty()) {
+        let candidate = if line.is_empty() {
+            word.to_owned()
+        } else {
+            format!("{line} {word}")
+        };
+        if line.is_empty() || width_of(&candidate) <= max_px {
+            line = candidate;
+        } else {
+            lines.push(std::mem::replace(&mut line, word.to_owned()));
+        }
+    }
+    lines.push(line);
+    lines
+}
+
+/// Wraps every entry's text to the legend's width (measured on `area`).
+fn wrap_entries(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    entries: &mut [LegendEntry],
+) -> std::result::Result<(), String> {
+    let style = font(TEXT_PX, INK);
+    let failed = std::cell::Cell::new(None);
+    let width_of = |t: &str| match area.estimate_text_size(t, &style) {
+        Ok((w, _)) => w as i32,
+        Err(e) => {
+            failed.set(Some(e.to_string()));
+            0
+        }
+    };
+    for e in entries.iter_mut() {
+        e.lines = wrap(&e.text, LEGEND_TEXT_PX - e.indent, &width_of);
+    }
+    failed.take().map_or(Ok(()), Err)
 }
 
 fn truncate(s: &str, max_chars: usize) -> String {
@@ -312,7 +381,8 @@ pub(crate) fn draw(
             .into_drawing_area();
         root.fill(&rgb(PAPER)).map_err(err)?;
         let body = draw_title(&root, title)?;
-        let entries = legend_entries(series);
+        let mut entries = legend_entries(series);
+        wrap_entries(&body, &mut entries)?;
         let legend_w = legend_width(&body, &entries)?;
         let (chart_area, legend_area) = body.split_horizontally(WIDTH as i32 - legend_w - MARGIN);
         let placed = draw_chart(&chart_area, series, metric)?;
@@ -355,10 +425,12 @@ fn legend_width(
 ) -> std::result::Result<i32, String> {
     let mut text_w = 0;
     for e in entries {
-        let (w, _) = area
-            .estimate_text_size(&e.text, &font(TEXT_PX, INK))
-            .map_err(err)?;
-        text_w = text_w.max(e.indent + w as i32);
+        for line in &e.lines {
+            let (w, _) = area
+                .estimate_text_size(line, &font(TEXT_PX, INK))
+                .map_err(err)?;
+            text_w = text_w.max(e.indent + w as i32);
+        }
     }
     Ok(10 + SWATCH + 8 + text_w + 10)
 }
@@ -447,10 +519,7 @@ where
             continue;
         }
         let m = mean_sem(runs);
-        let (floor, ceiling) = match metric {
-            Metric::Success => (0.0, 1.0),
-            Metric::Return => y,
-        };
+        let (floor, ceiling) = if metric.is_fraction() { (0.0, 1.0) } else { y };
         let upper = (0..m.x.len()).map(|k| (m.x[k], (m.mean[k] + m.sem[k]).min(ceiling)));
         let lower = (0..m.x.len())
             .rev()
@@ -492,7 +561,25 @@ where
     Ok(())
 }
 
-/// The legend, top of `area`; rows past the plot's height are summarised as `+N more`.
+/// How many of `entries` (by their rows) fit `rows` rows, and how many are left
+/// over (then the last row says `+N more`).
+fn legend_fit(entries: &[LegendEntry], rows: usize) -> (usize, usize) {
+    let needed: usize = entries.iter().map(|e| e.lines.len()).sum();
+    if needed <= rows {
+        return (entries.len(), 0);
+    }
+    let (mut used, mut shown) = (0, 0);
+    for e in entries {
+        if used + e.lines.len() > rows.saturating_sub(1) {
+            break;
+        }
+        used += e.lines.len();
+        shown += 1;
+    }
+    (shown, entries.len() - shown)
+}
+
+/// The legend, top of `area`; entries past the plot's height are summarised as `+N more`.
 fn draw_legend(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     entries: &[LegendEntry],
@@ -503,20 +590,18 @@ fn draw_legend(
     let top = plot.y0 as i32 - ay;
     let width = area.dim_in_pixel().0 as i32 - 1;
     let rows = (((plot.y1 - plot.y0) as i32 - 16) / LEGEND_ROW).max(1) as usize;
-    let (shown, hidden) = if entries.len() > rows {
-        (rows - 1, entries.len() - (rows - 1))
-    } else {
-        (entries.len(), 0)
-    };
-    let box_h = (shown + usize::from(hidden > 0)) as i32 * LEGEND_ROW + 12;
+    let (shown, hidden) = legend_fit(entries, rows);
+    let used: usize = entries[..shown].iter().map(|e| e.lines.len()).sum();
+    let box_h = (used + usize::from(hidden > 0)) as i32 * LEGEND_ROW + 12;
     area.draw(&Rectangle::new(
         [(0, top), (width, top + box_h)],
         rgb(LEGEND_BORDER),
     ))
     .map_err(err)?;
     let text = font(TEXT_PX, INK);
-    for (k, e) in entries.iter().take(shown).enumerate() {
-        let row = top + 6 + k as i32 * LEGEND_ROW;
+    let mut row_index = 0;
+    for e in &entries[..shown] {
+        let row = top + 6 + row_index * LEGEND_ROW;
         let mid = row + LEGEND_ROW / 2 - 2;
         let sx = 10 + e.indent;
         if e.band {
@@ -532,15 +617,19 @@ fn draw_legend(
             style,
         ))
         .map_err(err)?;
-        area.draw(&Text::new(
-            e.text.clone(),
-            (sx + SWATCH + 8, row + 4),
-            text.clone(),
-        ))
-        .map_err(err)?;
+        for line in &e.lines {
+            let row = top + 6 + row_index * LEGEND_ROW;
+            area.draw(&Text::new(
+                line.clone(),
+                (sx + SWATCH + 8, row + 4),
+                text.clone(),
+            ))
+            .map_err(err)?;
+            row_index += 1;
+        }
     }
     if hidden > 0 {
-        let row = top + 6 + shown as i32 * LEGEND_ROW;
+        let row = top + 6 + row_index * LEGEND_ROW;
         area.draw(&Text::new(format!("+{hidden} more"), (10, row + 4), text))
             .map_err(err)?;
     }
@@ -583,13 +672,8 @@ mod tests {
         Curve {
             points: pts
                 .iter()
-                .map(|&(env_steps, success_rate)| CurvePoint {
-                    env_steps,
-                    success_rate,
-                    mean_return: 0.0,
-                    weight_version: 0,
-                    wall_time_s: 0.0,
-                    agent: 0,
+                .map(|&(env_steps, success_rate)| {
+                    CurvePoint::new(env_steps, success_rate, 0.0, 0, 0.0, 0)
                 })
                 .collect(),
         }
@@ -722,14 +806,7 @@ mod tests {
     fn the_return_metric_scales_the_axis_to_the_largest_return() {
         let rising_return = Curve {
             points: (0..=10)
-                .map(|k| CurvePoint {
-                    env_steps: k * 10_000,
-                    success_rate: 0.0,
-                    mean_return: 3.0 * k as f64,
-                    weight_version: 0,
-                    wall_time_s: 0.0,
-                    agent: 0,
-                })
+                .map(|k| CurvePoint::new(k * 10_000, 0.0, 3.0 * k as f64, 0, 0.0, 0))
                 .collect(),
         };
         let runs = singles(&[("run".to_owned(), rising_return)]);
@@ -786,14 +863,63 @@ mod tests {
     }
 
     #[test]
-    fn forty_runs_draw_with_shortened_legend_entries() {
+    fn legends_show_whole_labels_wrapped_to_the_legend_width() {
         let curves: Vec<(String, Curve)> =
             (0..40).map(|i| (format!("run-{i}"), ramp(0.5))).collect();
         let entries = legend_entries(&singles(&curves));
         assert_eq!(entries.len(), 40);
-        let long = legend_entries(&singles(&[("a".repeat(60), ramp(0.5))]));
-        assert_eq!(long[0].text.chars().count(), LEGEND_CHARS);
+        // forty runs: the rows past the plot's height are summarised
+        let (shown, hidden) = legend_fit(&entries, 20);
+        assert_eq!((shown, hidden), (19, 21));
         draw(&singles(&curves), Metric::Success, "forty runs").unwrap();
+
+        // the labels the published figures have, whole
+        let labels = [
+            "L2E S^bias_{100,1000}",
+            "HER future 5",
+            "planned subgoals + RL (HER future 1, subgoals every 0.3 of the box path)",
+        ];
+        let mean = |label: &str| Series {
+            label: label.into(),
+            runs: (0..3).map(|s| (format!("seed {s}"), ramp(0.5))).collect(),
+            mean: true,
+        };
+        let series: Vec<Series> = labels.iter().map(|l| mean(l)).collect();
+        let d = draw(&series, Metric::Success, "whole labels").unwrap();
+        register_font().unwrap();
+        let mut pixels = vec![255u8; WIDTH * HEIGHT * 3];
+        let root = BitMapBackend::with_buffer(&mut pixels, (WIDTH as u32, HEIGHT as u32))
+            .into_drawing_area();
+        let mut entries = legend_entries(&series);
+        wrap_entries(&root, &mut entries).unwrap();
+        for (e, label) in entries.iter().filter(|e| e.band).zip(labels) {
+            let whole = format!("{label} ± s.e.m. (n=3)");
+            assert_eq!(e.lines.join(" "), whole, "nothing is cut");
+            assert!(!e.lines.iter().any(|l| l.contains("..")));
+            for line in &e.lines {
+                let (w, _) = root.estimate_text_size(line, &font(TEXT_PX, INK)).unwrap();
+                assert!(
+                    w as i32 <= LEGEND_TEXT_PX || !line.contains(' '),
+                    "{line:?} is {w} px"
+                );
+            }
+        }
+        let her = entries.iter().find(|e| e.text.starts_with("HER")).unwrap();
+        assert_eq!(her.lines.len(), 1, "a short label keeps one row");
+        assert!(
+            entries.iter().any(|e| e.lines.len() > 1),
+            "a long one wraps"
+        );
+        // the plot keeps most of the width
+        assert!(d.plot.x1 - d.plot.x0 > WIDTH as i64 * 2 / 5, "{:?}", d.plot);
+
+        let width_of = |t: &str| t.chars().count() as i32;
+        assert_eq!(wrap("a bb ccc", 4, &width_of), vec!["a bb", "ccc"]);
+        assert_eq!(
+            wrap("averyverylongword x", 4, &width_of),
+            vec!["averyverylongword", "x"]
+        );
+        assert_eq!(wrap("", 4, &width_of), vec![""]);
         assert_eq!(truncate("abcdefghij", 6), "abcd..");
     }
 

@@ -15,12 +15,14 @@ pub fn sorted_xy(curve: &Curve) -> Xy {
     sorted_xy_of(curve, |p| p.success_rate)
 }
 
-/// The same with `y` taken from each point by `field` (for example the mean return).
+/// The same with `y` taken from each point by `field` (for example the mean return); points
+/// whose `y` is not a number (a measure the evaluation did not record) are left out.
 pub fn sorted_xy_of(curve: &Curve, field: impl Fn(&CurvePoint) -> f64) -> Xy {
     let mut pts: Vec<(f64, f64)> = curve
         .points
         .iter()
         .map(|p| (p.env_steps as f64, field(p)))
+        .filter(|p| p.1.is_finite())
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut out: Xy = Vec::with_capacity(pts.len());
@@ -99,13 +101,8 @@ mod tests {
         Curve {
             points: pts
                 .iter()
-                .map(|&(env_steps, success_rate)| CurvePoint {
-                    env_steps,
-                    success_rate,
-                    mean_return: 0.0,
-                    weight_version: 0,
-                    wall_time_s: 0.0,
-                    agent: 0,
+                .map(|&(env_steps, success_rate)| {
+                    CurvePoint::new(env_steps, success_rate, 0.0, 0, 0.0, 0)
                 })
                 .collect(),
         }
@@ -115,6 +112,13 @@ mod tests {
     fn sorted_xy_sorts_and_merges_repeated_steps() {
         let c = curve(&[(20, 0.5), (10, 0.1), (20, 0.7)]);
         assert_eq!(sorted_xy(&c), vec![(10.0, 0.1), (20.0, 0.6)]);
+        // a measure an evaluation did not record leaves no point
+        let progress = sorted_xy_of(&c, |p| p.plan_progress.unwrap_or(f64::NAN));
+        assert!(progress.is_empty(), "{progress:?}");
+        let mut some = c.clone();
+        some.points[1].plan_progress = Some(0.25);
+        let progress = sorted_xy_of(&some, |p| p.plan_progress.unwrap_or(f64::NAN));
+        assert_eq!(progress, vec![(10.0, 0.25)]);
     }
 
     #[test]

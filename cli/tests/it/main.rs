@@ -3,6 +3,7 @@
 mod certs;
 mod common;
 mod contracts;
+mod eval;
 mod experiment;
 mod faults;
 mod plot;

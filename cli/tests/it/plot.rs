@@ -200,3 +200,54 @@ fn metric_return_draws_the_return_on_its_own_scale() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8(out.stderr).unwrap().contains("--metric"));
 }
+
+#[test]
+fn metric_progress_draws_plan_progress_and_skips_evaluations_without_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    std::fs::create_dir_all(&dir).unwrap();
+    // success stays 0 while plan progress climbs to 0.9; the first rows predate the measure
+    let mut csv = format!("{}\n", l2e_core::curve::HEADER);
+    for k in 0..=20u64 {
+        let progress = if k < 5 {
+            String::new()
+        } else {
+            format!("{}", 0.9 * k as f64 / 20.0)
+        };
+        csv.push_str(&format!(
+            "{},0,1.0,{k},{},0,0,{progress},0.1,0.5,0.05,{k}\n",
+            k * 50_000,
+            k as f64 * 3.5
+        ));
+    }
+    std::fs::write(dir.join("curve.csv"), csv).unwrap();
+    let draw = |metric: &str| {
+        let png = tmp.path().join(format!("{metric}.png"));
+        let out = l2e_plot(
+            &[
+                dir.to_str().unwrap(),
+                "--metric",
+                metric,
+                "--out",
+                png.to_str().unwrap(),
+            ],
+            tmp.path(),
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        decode(&png).2
+    };
+    let (success, progress) = (draw("success"), draw("progress"));
+    // on the same [0, 1] axis the progress line reaches near the top, success stays at the bottom
+    let (s_top, p_top) = (top_row(&success, BLUE), top_row(&progress, BLUE));
+    assert!(
+        p_top + 300 < s_top,
+        "progress top row {p_top}, success's {s_top}"
+    );
+    // the unsolved success and the distance draw too
+    assert_ne!(draw("success-unsolved"), progress);
+    assert_ne!(draw("distance"), progress);
+}

@@ -59,7 +59,7 @@ print(json.dumps(out))
 /// Every role's numbers are in the run's TensorBoard directory, read by
 /// TensorBoard itself: the learner's losses, entropy coefficient, Q values,
 /// updates/s and policy lag; the actors' return, success and steps/s; the
-/// evaluator's success rate and return; the shards' size and relabelling time.
+/// evaluator's success rate, return and progress measures; the shards' size and relabelling time.
 fn check_tensorboard(dir: &Path) {
     let runs = tensorboard_scalars(dir);
     let find = |prefix: &str| {
@@ -99,6 +99,9 @@ fn check_tensorboard(dir: &Path) {
             &[
                 "evaluator/last_evaluation_success_rate",
                 "evaluator/last_evaluation_return",
+                "evaluator/last_evaluation_plan_progress",
+                "evaluator/last_evaluation_final_distance",
+                "evaluator/last_evaluation_started_solved",
             ],
         ),
         (
@@ -373,20 +376,19 @@ fn up_trains_three_agents_each_with_its_own_actor_table_weights_and_curve() {
     }
 }
 
-/// (agent, env_steps) of every row of a curve file with an `agent` column.
+/// (agent, env_steps) of every row of a curve file of this build's columns
+/// (the progress measures and the evaluation's seed in every row).
 fn curve_rows(path: &Path) -> Vec<(u64, u64)> {
     let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    assert_eq!(
-        lines.next(),
-        Some("env_steps,success_rate,mean_return,weight_version,wall_time_s,agent")
-    );
-    lines
-        .filter(|l| !l.is_empty())
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f[5].parse().unwrap(), f[0].parse().unwrap())
-        })
+    assert_eq!(text.lines().next(), Some(l2e_core::curve::HEADER));
+    let rows = l2e_core::curve::read_rows(path).unwrap();
+    for r in &rows {
+        let progress = r.plan_progress.expect("plan progress in every row");
+        assert!((0.0..=1.0).contains(&progress), "{r:?}");
+        assert!(r.final_distance.is_some() && r.eval_seed.is_some(), "{r:?}");
+    }
+    rows.iter()
+        .map(|r| (u64::from(r.agent), r.env_steps))
         .collect()
 }
 

@@ -26,6 +26,7 @@ mod overrides;
 mod raw;
 mod resolve;
 mod sections;
+mod threads;
 /// The keys of the same section that setting `parts` drops: they belong to the previous choice.
 fn stale_keys(parts: &[&str]) -> &'static [&'static str] {
     match parts {
@@ -42,9 +43,11 @@ mod validate;
 pub use overrides::{ENV_PREFIX, SECTIONS, env_var_key};
 pub use resolve::CONFIG_VERSION;
 pub use sections::{
-    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, HerReward,
-    MAX_AGENTS, PlanConfig, ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
+    Backend, CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, HerReward,
+    MAX_AGENTS, MAX_LEARNER_THREADS, OwnPlanJoins, PlanConfig, ReplayConfig, RunSettings,
+    SacConfig, Strategy, TargetEntropy, TimeLimitDone,
 };
+pub use threads::ThreadSplit;
 
 use crate::encoder::{PlanEncoder, encoding_dim};
 use crate::error::{Error, Result};

@@ -3,7 +3,9 @@
 //! Floats are f64 here whatever their resolved type, so that a resolved f32
 //! (written through its shortest decimal form) reads back as the same f32.
 
-use super::sections::{CapacityCounts, Device, Fsync, HerReward};
+use super::sections::{
+    Backend, CapacityCounts, Device, Fsync, HerReward, OwnPlanJoins, TimeLimitDone,
+};
 use crate::encoder::Encoding;
 use crate::reward::Shaping;
 use serde::de::{self, Visitor};
@@ -52,6 +54,8 @@ pub(crate) struct RawEnv {
     pub action_noise: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drift: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clip_before_perturb: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub random_finger_start: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -120,11 +124,15 @@ pub(crate) struct RawReplay {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub her_reward: Option<HerReward>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_limit_done: Option<TimeLimitDone>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub min_size: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub batch_size: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pool_capacity: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub own_plan_joins_pool: Option<OwnPlanJoins>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub samples_per_insert: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -171,9 +179,17 @@ pub(crate) struct RawSac {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub action_noise_sigma: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    pub warmup_action_noise: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub device: Option<Device>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    pub backend: Option<Backend>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub threads: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub publish_every: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weight_refresh_steps: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub checkpoint_every: Option<u64>,
 }

@@ -6,8 +6,9 @@ use super::raw::{
     StrategyName,
 };
 use super::sections::{
-    CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, HerReward,
-    PlanConfig, ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
+    Backend, CapacityCounts, ClusterConfig, Device, EntCoef, EnvConfig, Fsync, HerGoals, HerReward,
+    OwnPlanJoins, PlanConfig, ReplayConfig, RunSettings, SacConfig, Strategy, TargetEntropy,
+    TimeLimitDone,
 };
 use crate::encoder::Encoding;
 use crate::error::{Error, Result};
@@ -152,6 +153,7 @@ fn resolve_env(env: RawEnv, scenario: Scenario) -> Result<EnvConfig> {
             None => scenario.default_action_noise(),
         },
         drift: env.drift.unwrap_or(scenario.default_drift()),
+        clip_before_perturb: env.clip_before_perturb.unwrap_or(false),
         random_finger_start: env.random_finger_start.unwrap_or(false),
         episode_len: env.episode_len.unwrap_or(scenario.episode_len()),
         maze_obstacles: env
@@ -199,11 +201,15 @@ fn resolve_sac(sac: RawSac, scenario: Scenario) -> Result<SacConfig> {
         net_arch: sac.net_arch.unwrap_or_else(|| scenario.default_net_arch()),
         use_sde: sac.use_sde.unwrap_or(true),
         log_std_init: sac.log_std_init.unwrap_or(-3.0),
-        sde_sample_freq: sac.sde_sample_freq.unwrap_or(-1),
+        sde_sample_freq: sac.sde_sample_freq.unwrap_or(1),
         action_noise_sigma: sac.action_noise_sigma.unwrap_or(0.1),
+        warmup_action_noise: sac.warmup_action_noise.unwrap_or(true),
         device: sac.device.unwrap_or(Device::Auto),
+        backend: sac.backend.unwrap_or(Backend::Auto),
+        threads: sac.threads.unwrap_or(0),
         publish_every: std::num::NonZeroU64::new(sac.publish_every.unwrap_or(100))
             .ok_or_else(|| Error::invalid("sac.publish_every", "must be >= 1"))?,
+        weight_refresh_steps: sac.weight_refresh_steps.unwrap_or(1),
         checkpoint_every: sac.checkpoint_every.unwrap_or(100_000),
     })
 }
@@ -230,11 +236,13 @@ fn resolve_replay(replay: RawReplay, sac: &SacConfig) -> Result<ReplayConfig> {
         capacity: replay.capacity.unwrap_or(1_000_000),
         capacity_counts: replay.capacity_counts.unwrap_or(CapacityCounts::All),
         her_reward: replay.her_reward.unwrap_or(HerReward::Relabelled),
+        time_limit_done: replay.time_limit_done.unwrap_or(TimeLimitDone::Real),
         min_size: replay
             .min_size
             .unwrap_or(usize::try_from(sac.learning_starts).unwrap_or(usize::MAX)),
         batch_size: replay.batch_size.unwrap_or(sac.batch_size),
         pool_capacity: replay.pool_capacity.unwrap_or(100_000),
+        own_plan_joins_pool: replay.own_plan_joins_pool.unwrap_or(OwnPlanJoins::Before),
         samples_per_insert: replay
             .samples_per_insert
             .unwrap_or(sac.gradient_steps_per_env_step),
@@ -289,6 +297,7 @@ fn raw_env(env: &EnvConfig) -> RawEnv {
     RawEnv {
         action_noise: Some(pretty_f64(env.action_noise)),
         drift: Some(env.drift),
+        clip_before_perturb: Some(env.clip_before_perturb),
         random_finger_start: Some(env.random_finger_start),
         episode_len: Some(env.episode_len),
         maze_obstacles: Some(env.maze_obstacles),
@@ -342,9 +351,11 @@ fn raw_replay(replay: &ReplayConfig) -> RawReplay {
         capacity: Some(replay.capacity),
         capacity_counts: Some(replay.capacity_counts),
         her_reward: Some(replay.her_reward),
+        time_limit_done: Some(replay.time_limit_done),
         min_size: Some(replay.min_size),
         batch_size: Some(replay.batch_size),
         pool_capacity: Some(replay.pool_capacity),
+        own_plan_joins_pool: Some(replay.own_plan_joins_pool),
         samples_per_insert: Some(replay.samples_per_insert),
         rate_tolerance: Some(replay.rate_tolerance),
         rate_limiter: Some(replay.rate_limiter),
@@ -377,8 +388,12 @@ fn raw_sac(sac: &SacConfig) -> RawSac {
         log_std_init: Some(sac.log_std_init),
         sde_sample_freq: Some(sac.sde_sample_freq),
         action_noise_sigma: Some(sac.action_noise_sigma),
+        warmup_action_noise: Some(sac.warmup_action_noise),
         device: Some(sac.device),
+        backend: Some(sac.backend),
+        threads: Some(sac.threads),
         publish_every: Some(sac.publish_every.get()),
+        weight_refresh_steps: Some(sac.weight_refresh_steps),
         checkpoint_every: Some(sac.checkpoint_every),
     }
 }

@@ -6,6 +6,8 @@ use crate::scenario::Scenario;
 
 /// Most agents one run may train (`run.agents`): one learner holds all their networks.
 pub const MAX_AGENTS: usize = 64;
+/// The most compute threads a learner may be given (`sac.threads`).
+pub const MAX_LEARNER_THREADS: usize = 256;
 
 /// `[run]`: what this run is.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,11 +48,21 @@ pub struct EnvConfig {
     /// Whether the pushing perturbation is the one-sided drift (true for basic
     /// pushing, false for obstacle pushing; ignored by the maze).
     pub drift: bool,
+    /// Whether a pushing step clips the action to [-0.1, 0.1] before it
+    /// perturbs it (default false: the published environment perturbs the
+    /// action as it comes, with noise in proportion to its norm, and clips
+    /// only the result; true: clip, perturb, clip, this system's earlier
+    /// reading). The two differ only for actions outside [-0.1, 0.1], which
+    /// the SAC actors never send (their actions are clipped to the action
+    /// space first) but the baselines' controllers and the inverse model's
+    /// data may. Ignored by the maze.
+    pub clip_before_perturb: bool,
     /// Draw the finger's start uniformly in [-1, 1]^2 instead of fixing it at
     /// (0, 0) (default false: the L2E runs fix it). Pushing only; it adds the
     /// finger start to the analytical encoding.
     pub random_finger_start: bool,
-    /// Steps per episode (default 250; a truncation, not a terminal state).
+    /// Steps per episode (default 250; whether the last transition is stored
+    /// as terminal is `replay.time_limit_done`).
     pub episode_len: usize,
     /// Obstacles drawn per maze episode (default 3; ignored by pushing).
     pub maze_obstacles: usize,
@@ -103,6 +115,37 @@ pub enum HerReward {
     RealGoal,
 }
 
+/// Which stored copies of an episode that ran out of time end in a terminal
+/// transition (`replay.time_limit_done`): the environments have no terminal
+/// state, so every stored episode ends at the time limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeLimitDone {
+    /// The real copy's last transition is terminal (done = 1), the relabelled
+    /// copies' are not: what the published code stores (its Stable-Baselines3
+    /// 0.11 takes the time-limit wrapper's `done` as terminal, and its HER
+    /// stores relabelled transitions with done = 0). The default.
+    Real,
+    /// None is: the time limit is a truncation and every transition
+    /// bootstraps (the correct reading when the state holds no time; this
+    /// system's earlier behaviour).
+    None,
+}
+
+/// When an episode's own plan joins the plan pool (`replay.own_plan_joins_pool`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OwnPlanJoins {
+    /// Before the episode is relabelled, so that its own plan is one of the
+    /// candidates the relabelling draws from (the published code stores the
+    /// episode's desired goal in its pool at the episode's last step, then
+    /// relabels). The default.
+    Before,
+    /// After the episode is relabelled: the candidates are past episodes'
+    /// plans only (this system's earlier behaviour).
+    After,
+}
+
 /// When a replay shard's write-ahead log is flushed to disk.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -126,12 +169,18 @@ pub struct ReplayConfig {
     pub capacity_counts: CapacityCounts,
     /// What HER copies are rewarded for (default relabelled; HER strategies only).
     pub her_reward: HerReward,
+    /// Which copies of an episode end in a terminal transition at the time
+    /// limit (default real: the real copy only, as published).
+    pub time_limit_done: TimeLimitDone,
     /// Real transitions stored before sampling starts (default: `sac.learning_starts`).
     pub min_size: usize,
     /// Transitions per sampled batch (default: `sac.batch_size`).
     pub batch_size: usize,
     /// Plans kept in the plan pool, one per episode (default 100,000).
     pub pool_capacity: usize,
+    /// When an episode's own plan joins the pool: before it is relabelled
+    /// (default, as published) or after.
+    pub own_plan_joins_pool: OwnPlanJoins,
     /// Sampled batches per inserted real transition the rate limiter holds
     /// (default: `sac.gradient_steps_per_env_step`, 1.0 = the reference's one
     /// gradient step of batch 256 per environment step).
@@ -193,6 +242,19 @@ pub enum Device {
     Cuda,
 }
 
+/// What computes the learner's updates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// The faster one for the device and the networks: tch on CUDA, the
+    /// native backend on the CPU (it is faster there at every measured size).
+    Auto,
+    /// libtorch through tch (CPU or CUDA; the reference the native one is tested against).
+    Tch,
+    /// This project's own CPU implementation over flat buffers.
+    Native,
+}
+
 /// `[sac]`: the learner (reference section 7).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SacConfig {
@@ -220,15 +282,32 @@ pub struct SacConfig {
     pub use_sde: bool,
     /// Initial log standard deviation of gSDE (-3.0).
     pub log_std_init: f64,
-    /// Steps between redraws of the gSDE exploration matrix; -1 = once per episode (-1).
+    /// Steps between redraws of each environment's gSDE exploration matrix;
+    /// -1 = once per episode (1: every step, as the published code redraws
+    /// it at every `collect_rollouts` call, one per step).
     pub sde_sample_freq: i64,
     /// Standard deviation of the added Gaussian action noise (0.1).
     pub action_noise_sigma: f64,
+    /// Whether the warm-up's uniform actions (before the first weights) get
+    /// the Gaussian action noise too, then are clipped to [-1, 1] (true, as
+    /// Stable-Baselines3 adds it to every action; false: uniform actions only).
+    pub warmup_action_noise: bool,
     /// Compute device (auto).
     pub device: Device,
+    /// What computes the updates (auto).
+    pub backend: Backend,
+    /// The learner's compute threads (0: one per available core; `l2e up`
+    /// sets it for the machine and prints its split).
+    pub threads: usize,
     /// Gradient steps between weight publications to the actors (100; at
     /// least 1, which the type keeps so no consumer checks it again).
     pub publish_every: std::num::NonZeroU64,
+    /// Steps of an actor's environments between its checks for new weights,
+    /// taking the newest (1: every step, so the actors act with the newest
+    /// published policy as Stable-Baselines3 acts with its current one);
+    /// 0 = only when a wave of episodes starts (this system's earlier
+    /// behaviour). The evaluator keeps one policy through an evaluation.
+    pub weight_refresh_steps: u64,
     /// Gradient steps between checkpoints; 0 disables them (100,000).
     pub checkpoint_every: u64,
 }

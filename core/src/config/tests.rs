@@ -48,8 +48,10 @@ fn defaults_are_the_published_values() {
         assert_eq!(s.net_arch, sc.default_net_arch());
         assert!(s.use_sde);
         assert_eq!(s.log_std_init, -3.0);
-        assert_eq!(s.sde_sample_freq, -1);
+        assert_eq!(s.sde_sample_freq, 1);
         assert_eq!(s.action_noise_sigma, 0.1);
+        assert!(s.warmup_action_noise);
+        assert_eq!(s.weight_refresh_steps, 1);
         assert_eq!(s.device, Device::Auto);
         let k = c.cluster();
         assert_eq!((k.replay_shards, k.actors, k.envs_per_actor), (1, 2, 8));
@@ -184,6 +186,81 @@ fn bad_values_name_the_field() {
     let e = err("[sac]\nent_coef = \"manual\"\n");
     assert!(e.contains("auto"), "{e}");
     assert!(RunConfig::from_toml_str("version = 1\n").is_ok());
+}
+
+/// The seven gaps to the published code (issue 27), each a key whose
+/// default is the published behaviour, the earlier behaviour a value away.
+const EARLIER_BEHAVIOUR: &str = "[env]\nclip_before_perturb = true\n\
+    [replay]\ntime_limit_done = \"none\"\nown_plan_joins_pool = \"after\"\n\
+    [sac]\nsde_sample_freq = -1\nwarmup_action_noise = false\nweight_refresh_steps = 0\n";
+
+#[test]
+fn fidelity_settings_default_to_the_published_code() {
+    for sc in Scenario::ALL {
+        let c = RunConfig::default_for(sc);
+        assert_eq!(c.sac().sde_sample_freq, 1, "gSDE redrawn every step");
+        assert_eq!(c.sac().weight_refresh_steps, 1, "new weights every step");
+        assert!(c.sac().warmup_action_noise);
+        assert!(!c.env().clip_before_perturb, "perturb, then clip");
+        assert_eq!(c.replay().time_limit_done, TimeLimitDone::Real);
+        assert_eq!(c.replay().own_plan_joins_pool, OwnPlanJoins::Before);
+    }
+    let earlier = RunConfig::from_toml_str(EARLIER_BEHAVIOUR).unwrap();
+    assert_eq!(earlier.sac().sde_sample_freq, -1);
+    assert_eq!(earlier.sac().weight_refresh_steps, 0);
+    assert!(!earlier.sac().warmup_action_noise);
+    assert!(earlier.env().clip_before_perturb);
+    assert_eq!(earlier.replay().time_limit_done, TimeLimitDone::None);
+    assert_eq!(earlier.replay().own_plan_joins_pool, OwnPlanJoins::After);
+    let text = earlier.to_toml_string();
+    for line in [
+        "clip_before_perturb = true\n",
+        "time_limit_done = \"none\"\n",
+        "own_plan_joins_pool = \"after\"\n",
+        "sde_sample_freq = -1\n",
+        "warmup_action_noise = false\n",
+        "weight_refresh_steps = 0\n",
+    ] {
+        assert!(text.contains(line), "{line:?} written out: {text}");
+    }
+    assert_eq!(RunConfig::from_toml_str(&text).unwrap(), earlier);
+    assert_ne!(
+        earlier.digest(),
+        RunConfig::default_for(Scenario::PushBasic).digest()
+    );
+    // bad values name the key
+    for (text, key) in [
+        (
+            "[replay]\ntime_limit_done = \"sometimes\"\n",
+            "time_limit_done",
+        ),
+        (
+            "[replay]\nown_plan_joins_pool = \"during\"\n",
+            "own_plan_joins_pool",
+        ),
+        ("[sac]\nweight_refresh_steps = -1\n", "weight_refresh_steps"),
+        ("[sac]\nwarmup_action_noise = 1\n", "warmup_action_noise"),
+        (
+            "[env]\nclip_before_perturb = \"yes\"\n",
+            "clip_before_perturb",
+        ),
+    ] {
+        let e = err(text);
+        assert!(e.contains(key), "{text:?}: {e}");
+    }
+    let e = err("[replay]\ntime_limit_done = \"sometimes\"\n");
+    assert!(e.contains("real") && e.contains("none"), "{e}");
+    let mut c = RunConfig::default_for(Scenario::PushBasic);
+    let e = c
+        .apply_override("replay.own_plan_joins_pool", "never")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("replay.own_plan_joins_pool"), "{e}");
+    c.apply_override("replay.own_plan_joins_pool", "after")
+        .unwrap();
+    assert_eq!(c.replay().own_plan_joins_pool, OwnPlanJoins::After);
+    c.apply_override("sac.weight_refresh_steps", "25").unwrap();
+    assert_eq!(c.sac().weight_refresh_steps, 25);
 }
 
 #[test]
@@ -458,4 +535,27 @@ fn agents_default_to_one_and_round_trip() {
             .unwrap()
             .digest()
     );
+}
+
+#[test]
+fn learner_backend_and_threads_are_settings() {
+    let c = RunConfig::default_for(Scenario::PushBasic);
+    assert_eq!(c.sac().backend, Backend::Auto);
+    assert_eq!(c.sac().threads, 0);
+    let text = "[sac]\nbackend = \"native\"\nthreads = 3\ndevice = \"cpu\"\n";
+    let n = RunConfig::from_toml_str(text).unwrap();
+    assert_eq!((n.sac().backend, n.sac().threads), (Backend::Native, 3));
+    let written = n.to_toml_string();
+    assert!(written.contains("backend = \"native\"\n"), "{written}");
+    assert!(written.contains("threads = 3\n"), "{written}");
+    assert_eq!(RunConfig::from_toml_str(&written).unwrap(), n);
+    let e = err("[sac]\nbackend = \"fast\"\n");
+    assert!(e.contains("backend") && e.contains("native"), "{e}");
+    let e = err(&format!("[sac]\nthreads = {}\n", MAX_LEARNER_THREADS + 1));
+    assert!(e.contains("sac.threads"), "{e}");
+    let e = err("[sac]\nbackend = \"native\"\ndevice = \"cuda\"\n");
+    assert!(e.contains("sac.backend"), "{e}");
+    let mut c = c;
+    c.apply_override("sac.backend", "tch").unwrap();
+    assert_eq!(c.sac().backend, Backend::Tch);
 }

@@ -2,7 +2,8 @@
 
 use super::RunConfig;
 use super::sections::{
-    CapacityCounts, EntCoef, Fsync, HerReward, MAX_AGENTS, Strategy, TargetEntropy,
+    Backend, CapacityCounts, Device, EntCoef, Fsync, HerReward, MAX_AGENTS, MAX_LEARNER_THREADS,
+    Strategy, TargetEntropy,
 };
 use crate::encoder::encoding_dim;
 use crate::error::{Error, Result};
@@ -253,7 +254,20 @@ fn validate_sac(c: &RunConfig) -> Result<()> {
     }
     non_negative("sac.action_noise_sigma", s.action_noise_sigma)?;
     fits_toml("sac.publish_every", s.publish_every.get())?;
+    fits_toml("sac.weight_refresh_steps", s.weight_refresh_steps)?;
     fits_toml("sac.checkpoint_every", s.checkpoint_every)?;
+    if s.threads > MAX_LEARNER_THREADS {
+        return Err(Error::invalid(
+            "sac.threads",
+            format!("must be <= {MAX_LEARNER_THREADS} (0: one per available core)"),
+        ));
+    }
+    if s.backend == Backend::Native && s.device == Device::Cuda {
+        return Err(Error::invalid(
+            "sac.backend",
+            "native computes on the cpu; device cuda needs backend tch or auto",
+        ));
+    }
     Ok(())
 }
 

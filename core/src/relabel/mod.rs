@@ -21,7 +21,7 @@ mod props;
 pub use bias::select_biased;
 pub use her::{MAX_HER_STEPS, goal_reached, her_pairs};
 pub use kernel::KernelKind;
-pub use pool::{PlanId, PlanPool};
+pub use pool::{Candidates, OWN_PLAN, PlanId, PlanPool};
 pub use relabeler::Relabeler;
 pub use strategy::{
     GoalPair, GoalRelabelling, HerGoals, PlanRelabelling, Relabelling, StepIdx, Strategy,

@@ -205,11 +205,104 @@ impl PlanPool {
     }
 }
 
+/// The id an episode's own plan has among [`Candidates`] before it joins the
+/// pool (its pool id is known only when the episode is committed); no pool
+/// ever reaches it.
+pub const OWN_PLAN: PlanId = PlanId::MAX;
+
+/// The plans a relabelling draws from: a pool's, or a pool's with the
+/// episode's own plan pushed first (`replay.own_plan_joins_pool = "before"`,
+/// as the published code does), seen as the pool would be after that push:
+/// the own plan is [`OWN_PLAN`], and a full pool's oldest plan, which the
+/// push would evict, is not drawn.
+#[derive(Debug, Clone, Copy)]
+pub struct Candidates<'a> {
+    pool: &'a PlanPool,
+    own: Option<&'a [f32]>,
+}
+
+impl<'a> Candidates<'a> {
+    /// The pool's plans only.
+    pub fn pool(pool: &'a PlanPool) -> Self {
+        Candidates { pool, own: None }
+    }
+
+    /// The pool's plans and `own` (`plan_len * D` numbers, row-major) as if
+    /// it had been pushed.
+    pub fn with_own(pool: &'a PlanPool, own: &'a [f32]) -> Result<Self> {
+        if own.len() != pool.stride() {
+            return Err(Error::invalid(
+                "own_plan",
+                format!(
+                    "expected {} numbers (the pool's plans), got {}",
+                    pool.stride(),
+                    own.len()
+                ),
+            ));
+        }
+        Ok(Candidates {
+            pool,
+            own: Some(own),
+        })
+    }
+
+    /// The pool underneath.
+    pub fn plans(&self) -> &'a PlanPool {
+        self.pool
+    }
+
+    /// Whether the episode's own plan is a candidate.
+    pub fn has_own(&self) -> bool {
+        self.own.is_some()
+    }
+
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        match self.own {
+            None => self.pool.len(),
+            Some(_) => (self.pool.len() + 1).min(self.pool.capacity()),
+        }
+    }
+
+    /// Whether there is no candidate.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Draws a candidate uniformly (None when there is none). Without the own
+    /// plan this is [`PlanPool::sample`], draw for draw.
+    #[inline]
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Option<PlanId> {
+        if self.own.is_none() {
+            return self.pool.sample(rng);
+        }
+        let n = self.len();
+        let k = rng.random_range(0..n);
+        if k + 1 == n {
+            return Some(OWN_PLAN);
+        }
+        // the push evicts a full pool's oldest plan
+        let first = self.pool.oldest_id() + PlanId::from(self.pool.len() == self.pool.capacity());
+        Some(first + k as PlanId)
+    }
+
+    /// The candidate with this id (the own plan for [`OWN_PLAN`]).
+    #[inline]
+    pub fn get(&self, id: PlanId) -> Option<&'a [f32]> {
+        if id == OWN_PLAN {
+            self.own
+        } else {
+            self.pool.get(id)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+    use std::collections::HashMap;
 
     fn plan(v: f32) -> Vec<f32> {
         vec![v; 3 * 2]
@@ -252,6 +345,38 @@ mod tests {
         assert!(PlanPool::new(Scenario::Maze, 5, 0).is_err());
         let e = PlanPool::from_plans(Scenario::Maze, 2, &[vec![0.0; 4], vec![0.0; 3]]).unwrap_err();
         assert!(e.to_string().contains("plans[1]"), "{e}");
+    }
+
+    #[test]
+    fn candidates_with_the_own_plan_are_the_pool_after_its_push() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut pool = PlanPool::new(Scenario::Maze, 3, 3).unwrap();
+        let own = plan(9.0);
+        // an empty pool: the own plan is the only candidate
+        let c = Candidates::with_own(&pool, &own).unwrap();
+        assert_eq!((c.len(), c.sample(&mut rng)), (1, Some(OWN_PLAN)));
+        assert_eq!(c.get(OWN_PLAN), Some(&own[..]));
+        assert!(Candidates::pool(&pool).is_empty());
+        for v in 0..3 {
+            pool.push(&plan(v as f32)).unwrap();
+        }
+        // a full pool: its oldest plan (id 0) would be evicted by the push
+        let c = Candidates::with_own(&pool, &own).unwrap();
+        assert_eq!(c.len(), 3);
+        let mut seen = HashMap::new();
+        for _ in 0..3000 {
+            *seen.entry(c.sample(&mut rng).unwrap()).or_insert(0) += 1;
+        }
+        let mut ids: Vec<PlanId> = seen.keys().copied().collect();
+        ids.sort();
+        assert_eq!(ids, vec![1, 2, OWN_PLAN]);
+        assert!(seen.values().all(|&n| n > 800), "uniform: {seen:?}");
+        // without the own plan: the pool's draws, unchanged
+        let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(5), ChaCha8Rng::seed_from_u64(5));
+        for _ in 0..20 {
+            assert_eq!(Candidates::pool(&pool).sample(&mut a), pool.sample(&mut b));
+        }
+        assert!(Candidates::with_own(&pool, &own[..5]).is_err());
     }
 
     #[test]

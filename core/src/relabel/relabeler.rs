@@ -5,7 +5,7 @@ use crate::error::{Error, Result};
 use crate::relabel::bias::select_biased;
 use crate::relabel::her::her_pairs;
 use crate::relabel::kernel::{self, KernelKind, Soa};
-use crate::relabel::pool::{PlanId, PlanPool};
+use crate::relabel::pool::{Candidates, PlanId, PlanPool};
 use crate::relabel::strategy::{PlanRelabelling, Relabelling, Strategy};
 use crate::reward::{RewardFn, Shaping};
 use rand::Rng;
@@ -106,7 +106,7 @@ impl Relabeler {
                 format!("plan {} is not in the pool", ids[i]),
             ));
         }
-        self.score_all(achieved, pool, ids)?;
+        self.score_all(achieved, &Candidates::pool(pool), ids)?;
         Ok(&self.returns)
     }
 
@@ -132,6 +132,21 @@ impl Relabeler {
         pool: &PlanPool,
         rng: &mut R,
     ) -> Result<Relabelling> {
+        self.relabel_among(strategy, achieved, &Candidates::pool(pool), rng)
+    }
+
+    /// [`Relabeler::relabel`] drawing from `candidates`: with the episode's
+    /// own plan among them, copies relabelled with it carry [`OWN_PLAN`]
+    /// (`replay.own_plan_joins_pool = "before"`).
+    ///
+    /// [`OWN_PLAN`]: crate::relabel::OWN_PLAN
+    pub fn relabel_among<R: Rng + ?Sized>(
+        &mut self,
+        strategy: Strategy,
+        achieved: &[f32],
+        candidates: &Candidates<'_>,
+        rng: &mut R,
+    ) -> Result<Relabelling> {
         strategy.validate()?;
         match strategy {
             Strategy::None => Ok(Relabelling::None),
@@ -140,10 +155,10 @@ impl Relabeler {
                 Ok(Relabelling::Goals(her_pairs(goals, k, steps, rng)?))
             }
             Strategy::Uniform { n } => {
-                let steps = self.start_plans(achieved, pool)?;
-                self.draw(pool, n, rng);
+                let steps = self.start_plans(achieved, candidates)?;
+                self.draw(candidates, n, rng);
                 let ids = std::mem::take(&mut self.ids);
-                let scored = self.score_all(achieved, pool, &ids);
+                let scored = self.score_all(achieved, candidates, &ids);
                 self.ids = ids;
                 scored?;
                 Ok(Relabelling::Plans(PlanRelabelling {
@@ -154,10 +169,10 @@ impl Relabeler {
                 }))
             }
             Strategy::Biased { n, m } => {
-                let steps = self.start_plans(achieved, pool)?;
-                self.draw(pool, m, rng);
+                let steps = self.start_plans(achieved, candidates)?;
+                self.draw(candidates, m, rng);
                 let ids = std::mem::take(&mut self.ids);
-                let scored = self.score_all(achieved, pool, &ids);
+                let scored = self.score_all(achieved, candidates, &ids);
                 self.ids = ids;
                 scored?;
                 let keep = select_biased(&self.returns, n);
@@ -175,9 +190,9 @@ impl Relabeler {
         }
     }
 
-    /// Checks the pool and the episode for a plan strategy; returns T.
-    fn start_plans(&mut self, achieved: &[f32], pool: &PlanPool) -> Result<usize> {
-        self.check_pool(pool)?;
+    /// Checks the candidates and the episode for a plan strategy; returns T.
+    fn start_plans(&mut self, achieved: &[f32], pool: &Candidates<'_>) -> Result<usize> {
+        self.check_pool(pool.plans())?;
         if pool.is_empty() {
             return Err(Error::invalid("pool", "the plan pool is empty"));
         }
@@ -199,7 +214,7 @@ impl Relabeler {
     }
 
     /// `count` ids drawn uniformly with replacement into `self.ids`.
-    fn draw<R: Rng + ?Sized>(&mut self, pool: &PlanPool, count: usize, rng: &mut R) {
+    fn draw<R: Rng + ?Sized>(&mut self, pool: &Candidates<'_>, count: usize, rng: &mut R) {
         self.ids.clear();
         self.ids
             .extend((0..count).map(|_| pool.sample(rng).expect("pool is not empty")));
@@ -234,8 +249,8 @@ impl Relabeler {
         Ok(steps)
     }
 
-    /// Scores every id (all in the pool) into `self.returns` / `self.rewards`.
-    fn score_all(&mut self, achieved: &[f32], pool: &PlanPool, ids: &[PlanId]) -> Result<()> {
+    /// Scores every id (all candidates) into `self.returns` / `self.rewards`.
+    fn score_all(&mut self, achieved: &[f32], pool: &Candidates<'_>, ids: &[PlanId]) -> Result<()> {
         let steps = self.scorer.steps;
         let total = ids
             .len()
@@ -250,7 +265,7 @@ impl Relabeler {
         {
             // the plan after next: its lines arrive while this one and the next are scored
             let ahead = ids.get(i + PREFETCH_AHEAD).and_then(|&n| pool.get(n));
-            let plan = pool.get(id).expect("id is in the pool");
+            let plan = pool.get(id).expect("id is a candidate");
             self.scorer.rewards(
                 &self.reward,
                 self.kernel,
@@ -455,6 +470,7 @@ fn sums(rewards: &[f32], steps: usize, out: &mut Vec<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::relabel::OWN_PLAN;
     use crate::relabel::strategy::HerGoals;
     use crate::reward::RewardParams;
     use crate::scenario::Scenario;
@@ -583,6 +599,46 @@ mod tests {
         assert_eq!(r.len(), 10, "m <= n keeps all");
         let r = rl.relabel(Strategy::None, &ach, &pool, &mut rng).unwrap();
         assert!(r.is_empty());
+    }
+
+    #[test]
+    fn the_own_plan_is_drawn_and_scored_when_it_is_a_candidate() {
+        let (pool, ach) = setup(Scenario::PushBasic, 4, 30);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let own: Vec<f32> = random(&mut rng, pool.stride());
+        let mut rl = Relabeler::new(RewardFn::published(Scenario::PushBasic));
+        let uni = Strategy::Uniform { n: 200 };
+        let with = Candidates::with_own(&pool, &own).unwrap();
+        let Relabelling::Plans(u) = rl.relabel_among(uni, &ach, &with, &mut rng).unwrap() else {
+            panic!("plans expected")
+        };
+        let own_copies: Vec<usize> = (0..200).filter(|&i| u.plan_ids[i] == OWN_PLAN).collect();
+        // a full pool of 4 after the push: the own plan is one of 4 candidates
+        assert!(
+            (20..80).contains(&own_copies.len()),
+            "{} of 200",
+            own_copies.len()
+        );
+        let mut want = vec![0.0; 30];
+        let ret = rl.plan_rewards(&ach, &own, &mut want).unwrap();
+        for &i in &own_copies {
+            assert_eq!(u.rewards_of(i), &want[..]);
+            assert_eq!(u.returns[i], ret);
+        }
+        assert!(!u.plan_ids.contains(&0), "the push evicts the oldest plan");
+        // without it: never drawn
+        let Relabelling::Plans(p) = rl.relabel(uni, &ach, &pool, &mut rng).unwrap() else {
+            panic!("plans expected")
+        };
+        assert!(p.plan_ids.iter().all(|&id| pool.contains(id)));
+        // an empty pool: every copy is the episode's own plan
+        let empty = PlanPool::new(Scenario::PushBasic, pool.plan_len(), 8).unwrap();
+        let alone = Candidates::with_own(&empty, &own).unwrap();
+        let bias = Strategy::Biased { n: 3, m: 10 };
+        let Relabelling::Plans(b) = rl.relabel_among(bias, &ach, &alone, &mut rng).unwrap() else {
+            panic!("plans expected")
+        };
+        assert_eq!(b.plan_ids, vec![OWN_PLAN; 3]);
     }
 
     #[test]

@@ -13,8 +13,9 @@ use crate::stats::Stats;
 use crate::store::{Batch, InputMode, Layout, Store};
 use crate::validate::{Validated, validate};
 use crate::wal::{Recovery, Wal, WalRecord, kind};
+use l2e_core::config::OwnPlanJoins;
 use l2e_core::encoder::PlanEncoder;
-use l2e_core::relabel::{PlanId, PlanPool, Relabeler, Relabelling, Strategy};
+use l2e_core::relabel::{Candidates, OWN_PLAN, PlanId, PlanPool, Relabeler, Relabelling, Strategy};
 use l2e_core::{RewardFn, Scenario};
 use l2e_proto::v1 as pb;
 use rand::SeedableRng;
@@ -128,6 +129,7 @@ impl Shard {
                 InputMode::Plan
             },
             her_reward: run.replay().her_reward,
+            time_limit_done: run.replay().time_limit_done,
         };
         let reward = run.reward_fn();
         let store = Store::new(
@@ -329,10 +331,18 @@ impl Shard {
         Ok(self.result(outcome))
     }
 
-    /// Relabels against the pool as it is now (read-locked throughout).
+    /// Relabels against the pool as it is now (read-locked throughout), with
+    /// the episode's own plan among the candidates when
+    /// `replay.own_plan_joins_pool = "before"` (its copies carry [`OWN_PLAN`]
+    /// until the commit gives the plan its pool id).
     fn relabel(&self, v: &Validated) -> Result<Relabelling> {
         let pool = self.pool.read().expect("pool lock");
-        if self.strategy.uses_plans() && pool.plans.is_empty() {
+        let candidates = match self.config.run.replay().own_plan_joins_pool {
+            OwnPlanJoins::Before => Candidates::with_own(&pool.plans, &v.plan_states)
+                .map_err(|e| Error::invalid("Episode.plan.states", e.to_string()))?,
+            OwnPlanJoins::After => Candidates::pool(&pool.plans),
+        };
+        if self.strategy.uses_plans() && candidates.is_empty() {
             // the shard's first episode has no past plans to be replayed with
             return Ok(Relabelling::None);
         }
@@ -349,9 +359,12 @@ impl Shard {
                 Some(rl) if rl.reward_fn() == &self.reward => rl,
                 _ => cell.insert(Relabeler::new(self.reward)),
             };
-            let mut r = rl.relabel(self.strategy, &v.achieved, &pool.plans, &mut rng)?;
+            let mut r = rl.relabel_among(self.strategy, &v.achieved, &candidates, &mut rng)?;
             if let Relabelling::Plans(p) = &mut r {
-                p.plan_ids.iter_mut().for_each(|id| *id += pool.offset);
+                p.plan_ids
+                    .iter_mut()
+                    .filter(|id| **id != OWN_PLAN)
+                    .for_each(|id| *id += pool.offset);
             }
             Ok(r)
         })
@@ -373,11 +386,13 @@ impl Shard {
                 Relabelling::Plans(p) => {
                     // a plan that left the pool while this episode was relabelled
                     // (and that no stored episode keeps) is dropped here, so the
-                    // log records only copies a replay can resolve
+                    // log records only copies a replay can resolve; copies with
+                    // the episode's own plan take the id it gets now
                     let ids = p
                         .plan_ids
                         .into_iter()
-                        .filter(|&id| store.has_plan(id) || pool.contains(id))
+                        .map(|id| if id == OWN_PLAN { plan_id } else { id })
+                        .filter(|&id| id == plan_id || store.has_plan(id) || pool.contains(id))
                         .collect();
                     (plan_id, kind::PLANS, ids, vec![])
                 }

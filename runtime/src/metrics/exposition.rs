@@ -588,6 +588,16 @@ fn actor(x: &mut Exposition, a: &pb::ActorStatus) {
         "Training environment steps at the last evaluation (evaluator only).",
         a.last_evaluation_env_steps as f64,
     );
+    x.gauge(
+        "l2e_actor_policy_lag_updates",
+        "Newest weight version received minus the version the policy acts with, in learner updates.",
+        a.policy_lag_updates as f64,
+    );
+    x.gauge(
+        "l2e_actor_policy_age_steps",
+        "Steps of each environment since the weights the policy acts with were taken.",
+        a.policy_age_steps as f64,
+    );
 }
 
 #[cfg(test)]

@@ -15,7 +15,9 @@ use tch::Tensor;
 #[test]
 fn idm_from_push_rollouts_beats_the_mean_and_matches_in_pure_rust() {
     let mut env = PushEnv::published(Scenario::PushBasic).unwrap();
-    let collected = collect_idm(&mut env, &IdmCollectConfig::published(20, 11)).unwrap();
+    // the described data (commanded actions within the bounds): the
+    // published targets hold unscaled toward-box actions no state pair predicts
+    let collected = collect_idm(&mut env, &IdmCollectConfig::described(20, 11)).unwrap();
     assert_eq!(collected.len(), 20 * 250);
     let data = IdmData::from_safetensors(&collected.to_safetensors().unwrap()).unwrap();
     assert_eq!((data.obs_dim, data.action_dim), (10, 3));

@@ -7,7 +7,7 @@ pub mod rundir;
 mod start;
 
 use anyhow::{Context, Result, bail};
-use l2e_core::config::{ConfigSource, RunConfig};
+use l2e_core::config::{ConfigSource, RunConfig, ThreadSplit};
 use procs::Spec;
 use progress::{Addrs, Meter, Progress};
 use rundir::RunDir;
@@ -52,7 +52,9 @@ pub struct UpArgs {
     progress_every_s: f64,
 }
 
-fn load_config(args: &UpArgs) -> Result<(RunConfig, PathBuf, u32)> {
+/// The run's config, its directory, its launch number, and the thread split
+/// chosen for it (when `sac.threads` was left at 0).
+fn load_config(args: &UpArgs) -> Result<(RunConfig, PathBuf, u32, Option<ThreadSplit>)> {
     let (mut source, root, launch) = match &args.resume {
         Some(dir) => {
             let path = dir.join(rundir::CONFIG_FILE);
@@ -81,7 +83,17 @@ fn load_config(args: &UpArgs) -> Result<(RunConfig, PathBuf, u32)> {
     if let Some(n) = args.max_env_steps {
         source.set("run.max_env_steps", &n.to_string())?;
     }
-    let run = source.build()?;
+    let mut run = source.build()?;
+    // the learner's threads, when the config leaves them to the machine:
+    // chosen here and recorded in config.toml, so a resumed run keeps them
+    let split = (run.sac().threads == 0).then(|| {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        ThreadSplit::for_cluster(cores, run.cluster())
+    });
+    if let Some(split) = &split {
+        source.set("sac.threads", &split.learner.to_string())?;
+        run = source.build()?;
+    }
     let root = if args.resume.is_some() {
         root
     } else if let Some(d) = &args.run_dir {
@@ -93,12 +105,12 @@ fn load_config(args: &UpArgs) -> Result<(RunConfig, PathBuf, u32)> {
             .unwrap_or(0);
         PathBuf::from("runs").join(format!("{}-{secs}", run.run().name))
     };
-    Ok((run, root, launch))
+    Ok((run, root, launch, split))
 }
 
 /// Runs the cluster until `--max-env-steps` or a signal, then drains it.
 pub fn run(args: &UpArgs) -> Result<()> {
-    let (run, root, launch) = load_config(args)?;
+    let (run, root, launch, split) = load_config(args)?;
     let bins = procs::bin_dir(args.bin_dir.as_deref())?;
     check_bins(&bins)?;
     let dir = RunDir::create(&root)?;
@@ -110,6 +122,16 @@ pub fn run(args: &UpArgs) -> Result<()> {
         dir.root.display(),
         run.digest()
     );
+    match split {
+        Some(split) => eprintln!(
+            "l2e up: threads: {} (sac.threads chosen for this machine)",
+            split.describe()
+        ),
+        None => eprintln!(
+            "l2e up: threads: learner {} (sac.threads as configured)",
+            run.sac().threads
+        ),
+    }
     let mut cluster = start_cluster(&run, dir, launch, &bins, args.vae.as_deref())?;
     announce(&cluster);
     // the runtime lives until the drain is over: its signal task makes a
