@@ -297,7 +297,12 @@ mod tests {
         ]
         .concat();
         let start = push([-0.3, 0.0], [0.0, 0.0]);
-        let p = run(Scenario::PushBasic, &plan, [0.08, 0.0], &[start.clone()]);
+        let p = run(
+            Scenario::PushBasic,
+            &plan,
+            [0.08, 0.0],
+            std::slice::from_ref(&start),
+        );
         assert!(p.started_solved);
         assert_eq!(p.plan_progress, 1.0, "the goal state is within reach");
         let far = run(Scenario::PushBasic, &plan, [0.11, 0.0], &[start]);

@@ -30,8 +30,10 @@ pub fn resolve(configured: Backend, settings: &SacSettings) -> Result<Backend> {
     }
 }
 
-/// A learner of one agent or a group on one backend.
+/// A learner of one agent or a group on one backend (one per learner process,
+/// so the variants' sizes do not matter).
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum Learner {
     /// libtorch through tch.
     Tch(Sac),

@@ -18,7 +18,7 @@ fn straight(start: &EpisodeStart, len: usize) -> Plan {
 /// Straight plans, except that the first draw of every third episode seed
 /// (by its planner seed) finds none.
 fn flaky_straight(start: &EpisodeStart, planner: u64) -> std::result::Result<Plan, String> {
-    if planner % 3 == 0 {
+    if planner.is_multiple_of(3) {
         return Err(format!("no plan for planner seed {planner}"));
     }
     // states closer than the maze's tolerance (0.05), so that plan execution ends within it
@@ -108,7 +108,7 @@ fn starts_without_a_plan_are_redrawn_as_the_python_environments_redraw_them() {
         // the draws the protocol makes: planner seeds planner_seed(seed, r), env seeds redrawn in turn
         let mut env_seed = e.seed;
         let mut draws = 1;
-        while planner_seed(e.seed, draws - 1) % 3 == 0 {
+        while planner_seed(e.seed, draws - 1).is_multiple_of(3) {
             env_seed = redraw_seed(env_seed);
             draws += 1;
         }
@@ -161,7 +161,7 @@ fn an_episode_that_starts_solved_succeeds_after_one_step_and_is_counted_apart() 
             };
             let near = ((start[0] - goal[0]).powi(2) + (start[1] - goal[1]).powi(2)).sqrt() < 0.03;
             // planned at the first draw, so that the episode keeps this start
-            near && planner_seed(seed, 0) % 3 != 0
+            near && !planner_seed(seed, 0).is_multiple_of(3)
         })
         .expect("a start near its goal in 100,000 draws");
     let protocol = TestProtocol {

@@ -445,7 +445,7 @@ fn min_q_grads(
 ) -> f64 {
     let g = -1.0 / rows as f32;
     let mut loss = 0.0f64;
-    for r in 0..rows {
+    for (r, &lp) in log_prob.iter().enumerate().take(rows) {
         let (q0, q1) = (w0.q_pi[r], w1.q_pi[r]);
         let (g0, g1) = if q0 < q1 {
             (g, 0.0)
@@ -456,7 +456,7 @@ fn min_q_grads(
         };
         w0.g_q[r] = g0;
         w1.g_q[r] = g1;
-        loss += (ent_coef * log_prob[r] - q0.min(q1)) as f64;
+        loss += (ent_coef * lp - q0.min(q1)) as f64;
     }
     loss / rows as f64
 }

@@ -190,6 +190,7 @@ pub(crate) struct OutputGrads<'a> {
 
 /// Back-propagates a loss through the policy pass `pass` (input `x`), writing every
 /// actor parameter's gradient into `g` (laid out as the parameters).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn backward(
     p: &[f32],
     layout: &ActorLayout,
@@ -310,11 +311,11 @@ fn diag_backward(
     g_z: &mut [f32],
     g: &mut [f32],
 ) {
-    for j in 0..pass.g_n.len() {
+    for (j, &e) in eps.iter().enumerate().take(pass.g_n.len()) {
         let (n, s) = (pass.noise[j], pass.std[j]);
         let zq = n / s;
         // noise = std eps, zq = noise / std, and -ln std: every path to std
-        let g_std = pass.g_n[j] * eps[j] + gl * (zq * zq / s - 1.0 / s);
+        let g_std = pass.g_n[j] * e + gl * (zq * zq / s - 1.0 / s);
         let raw = pass.ls_raw[j];
         pass.g_tmp[j] = if (LS_MIN..=LS_MAX).contains(&raw) {
             g_std * s
