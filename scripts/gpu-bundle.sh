@@ -10,7 +10,7 @@
 #                       torch-sys-stubbed-ops lists the ops of tch that the
 #                       older libtorch lacks (scripts/torch-sys-compat.py)
 #   .gpu/whl/           Stable-Baselines3 and Gymnasium wheels for the anchor
-#   .gpu/anchors/       the SB3 anchor script (../shared does not travel)
+#   .gpu/anchors/       the SB3 timing script (bench-learner/python/sb3_sac_updates.py)
 #
 #   bash scripts/gpu-bundle.sh [TORCH_VERSION]
 #
@@ -115,13 +115,8 @@ echo "$torch_version" > "$stage/torch-version"
 cp "$torch_sys/stubbed-ops" "$stage/torch-sys-stubbed-ops"
 tar -C "$stage" -cJf "$out/bundle.tar.xz" .
 
-# 4. The Stable-Baselines3 anchor and its wheels (the host has torch, numpy, pandas, matplotlib).
-shared="${L2E_SHARED:-../shared}"  # the workplace's shared folder (beside the clone)
-[ -f "$shared/anchors/sb3_sac_updates.py" ] || {
-    echo "gpu bundle: no $shared/anchors/sb3_sac_updates.py (set L2E_SHARED to the shared folder)" >&2
-    exit 1
-}
-cp "$shared/anchors/sb3_sac_updates.py" "$out/anchors/"
+# 4. The Stable-Baselines3 timing script (this project's) and its wheels (the host has torch, numpy, pandas, matplotlib).
+cp bench-learner/python/sb3_sac_updates.py "$out/anchors/"
 python3 -m pip download --quiet --no-deps --only-binary=:all: --python-version 3.12 \
     --implementation cp --platform manylinux_2_28_x86_64 --platform manylinux2014_x86_64 \
     -d "$out/whl" stable-baselines3==2.7.0 gymnasium==1.2.0 cloudpickle==3.1.1 \

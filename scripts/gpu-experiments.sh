@@ -6,7 +6,8 @@
 #   1. runs the learner's tests with L2E_TEST_DEVICE=cuda,
 #   2. times SAC gradient steps per second with the paper's networks on CUDA
 #      (l2e-bench-learner --device cuda) next to Stable-Baselines3 on
-#      CUDA in the same run, and agent groups' agent-updates/s (G = 1, 4, 10),
+#      CUDA in the same run, and every backend and group size (G = 1, 10):
+#      tch on CUDA, tch and native on the host's CPU, SB3 beside each,
 #   3. runs figure 1b's L2E arm at paper scale (deploy/configs/push-basic.toml,
 #      published settings, learner on CUDA) for the minutes left and prints
 #      environment steps/s, updates/s and GPU utilisation (nvidia-smi).
@@ -60,23 +61,28 @@ log "learner test binaries: $tests_ok passed, $tests_failed failed"
 # 2. SAC updates/s, paper networks, CUDA: ours and SB3's in the same run
 ours="$(timeout 120 "$root/bin/l2e-bench-learner" --device cuda --steps 300 2>>"$out/bench.log")"
 log "ours: $ours"
-sb3=""
+sb3_python=""
 if [ -d .gpu/whl ]; then
     python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .gpu/whl/*.whl >>"$out/bench.log" 2>&1
-    sb3="$(PYTHONPATH=/tmp/site timeout 120 python3 .gpu/anchors/sb3_sac_updates.py 300 2>>"$out/bench.log" | tail -n 1)"
+    export PYTHONPATH=/tmp/site
+    sb3_python=python3
+    sb3="$(timeout 120 python3 .gpu/anchors/sb3_sac_updates.py 300 1024,512,256,128,64,32 2 cuda 2>>"$out/bench.log" | tail -n 1)"
 fi
 log "sb3: ${sb3:-not run}"
 ours_rate="$(echo "$ours" | python3 -c 'import json,sys; print(json.load(sys.stdin)["sac_updates_per_s_paper_nets"])' 2>/dev/null)"
-sb3_rate="$(echo "$sb3" | sed -n 's/.*: \([0-9.]*\) gradient steps\/s.*/\1/p')"
+sb3_rate="$(echo "${sb3:-}" | python3 -c 'import json,sys; print(json.load(sys.stdin)["updates_per_s"])' 2>/dev/null)"
 if [ -n "$ours_rate" ] && [ -n "$sb3_rate" ]; then
     log "sac_speedup_vs_sb3_cuda: $(python3 -c "print(round($ours_rate / $sb3_rate, 2))")"
 fi
 
-# 2b. agent groups (issue 13) on CUDA: agent-updates/s for G = 1, 4, 10 at
-#     [64, 64], [256, 256] and the paper's networks (goal: G = 10 with the
-#     paper's networks at least 5x G = 1)
-groups="$(timeout 150 "$root/bin/l2e-bench-learner" --device cuda --agents 1,4,10 --steps 100 2>>"$out/bench.log")"
-log "agent groups: ${groups:-not run}"
+# 2b. every backend and group size: tch on CUDA with SB3 on CUDA in the same
+#     run, then both backends on this host's CPU (all its cores) with SB3 on the CPU
+sb3_flags=()
+[ -n "$sb3_python" ] && sb3_flags=(--sb3-python "$sb3_python" --sb3-script .gpu/anchors/sb3_sac_updates.py)
+groups="$(timeout 150 "$root/bin/l2e-bench-learner" --device cuda --backends tch --agents 1,10 --steps 100 "${sb3_flags[@]}" 2>>"$out/bench.log")"
+log "agent groups, CUDA (tch): ${groups:-not run}"
+groups_cpu="$(timeout 150 "$root/bin/l2e-bench-learner" --device cpu --backends tch,native --agents 1,10 --nets small,medium --threads "$(nproc)" --steps 100 "${sb3_flags[@]}" 2>>"$out/bench.log")"
+log "agent groups, host CPU ($(nproc) threads): ${groups_cpu:-not run}"
 
 # 3. figure 1b's L2E arm at paper scale for the time left
 run_s=$(( $(left) - 40 ))

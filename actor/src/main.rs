@@ -54,7 +54,7 @@ struct Args {
     #[arg(long)]
     curve: Option<PathBuf>,
     /// Stop after this many environment steps (own steps; for the evaluator,
-    /// the shards' count, after a last evaluation).
+    /// the shards' count, after a last evaluation: 0 evaluates once and exits).
     #[arg(long)]
     max_env_steps: Option<u64>,
     /// Most finished episodes waiting for the shard's acknowledgement before stepping pauses.

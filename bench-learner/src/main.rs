@@ -7,7 +7,7 @@ use l2e_bench::learner::{GroupReport, GroupRow, LearnerReport, Sb3Row, finite};
 use l2e_bench_learner::sac::{
     GROUP_NET_ARCHS, PAPER_NET_ARCH, agent_updates_per_s, gemm_gflops, settings_on,
 };
-use l2e_bench_learner::sb3::sb3_updates_per_s;
+use l2e_bench_learner::sb3::{SB3_SCRIPT, Sb3, sb3_updates_per_s};
 use l2e_bench_learner::weights::{grpc_weights_latency_ms, paper_policy_bytes, shm_latency_us};
 use l2e_bench_learner::{Result, sac};
 use l2e_core::config::Backend;
@@ -45,6 +45,10 @@ struct Args {
     /// same networks in the same run (bench-learner/python/sb3_sac_updates.py).
     #[arg(long, value_name = "PYTHON")]
     sb3_python: Option<std::path::PathBuf>,
+    /// The SB3 timing script (default: bench-learner/python/sb3_sac_updates.py
+    /// where this binary was built).
+    #[arg(long, value_name = "FILE", default_value = SB3_SCRIPT)]
+    sb3_script: std::path::PathBuf,
     /// With --agents: the networks timed (default all three).
     #[arg(long, value_delimiter = ',', value_enum, default_values_t = [NetsArg::Small, NetsArg::Medium, NetsArg::Paper])]
     nets: Vec<NetsArg>,
@@ -128,7 +132,17 @@ fn main() -> ExitCode {
             threads,
             device,
         };
-        group_report(&plan, args.sb3_python.as_deref()).map(|r| print(&r))
+        let device_name = if device == tch::Device::Cpu {
+            "cpu"
+        } else {
+            "cuda"
+        };
+        let sb3 = args.sb3_python.as_deref().map(|python| Sb3 {
+            python,
+            script: &args.sb3_script,
+            device: device_name,
+        });
+        group_report(&plan, sb3.as_ref()).map(|r| print(&r))
     };
     match printed {
         Ok(()) => ExitCode::SUCCESS,
@@ -189,7 +203,7 @@ struct GroupPlan<'a> {
 
 /// Agent-updates per second for each network, group size and backend (one line
 /// per row on stderr as it goes), the machine's GEMM rate, and SB3 where asked.
-fn group_report(plan: &GroupPlan<'_>, sb3_python: Option<&std::path::Path>) -> Result<GroupReport> {
+fn group_report(plan: &GroupPlan<'_>, sb3: Option<&Sb3<'_>>) -> Result<GroupReport> {
     let gemm = finite(gemm_gflops(plan.threads, plan.device));
     eprintln!(
         "sgemm 1024^3, {} threads: {:.1} GFLOP/s",
@@ -227,15 +241,15 @@ fn group_report(plan: &GroupPlan<'_>, sb3_python: Option<&std::path::Path>) -> R
             }
         }
     }
-    let sb3 = match sb3_python {
+    let sb3 = match sb3 {
         None => Vec::new(),
-        Some(python) => plan
+        Some(sb3) => plan
             .archs
             .iter()
             .filter_map(|arch| {
                 // as many steps as each of ours: fewer are dominated by SB3's start
                 let steps = plan.steps.max(50);
-                match sb3_updates_per_s(python, arch, steps, plan.threads) {
+                match sb3_updates_per_s(sb3, arch, steps, plan.threads) {
                     Ok(r) => {
                         eprintln!("SB3 net_arch {arch:?}: {r:.1} updates/s");
                         Some(Sb3Row {

@@ -204,7 +204,8 @@ impl ActorConfig {
         if self.run.cluster().envs_per_actor == 0 {
             return Err(Error::invalid("cluster.envs_per_actor", "must be >= 1"));
         }
-        if self.max_env_steps == Some(0) {
+        // an evaluator's limit is the shards' count: 0 evaluates once, now, and exits
+        if self.max_env_steps == Some(0) && !self.is_evaluator() {
             return Err(Error::invalid("max-env-steps", "must be >= 1"));
         }
         if self.is_evaluator() && self.run.run().eval_episodes == 0 {

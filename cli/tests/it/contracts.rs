@@ -586,8 +586,9 @@ fn load_then_status_reports_what_the_shard_stored() {
     assert_eq!(shard_row["health"], json!("SERVING"));
     assert_eq!(shard_row["episodes"], json!(12));
     assert_eq!(shard_row["transitions"], json!(12 * 250));
-    // The first episode has an empty plan pool; every later one keeps 3 copies.
-    assert_eq!(shard_row["relabelled"], json!(11 * 3 * 250), "{shard_row}");
+    // An episode's own plan joins the pool before it is relabelled (as
+    // published), so even the first one keeps 3 copies.
+    assert_eq!(shard_row["relabelled"], json!(12 * 3 * 250), "{shard_row}");
     assert_eq!(rows[1]["role"], json!("planner"));
 
     // The table form names both services; a dead endpoint makes the command fail.

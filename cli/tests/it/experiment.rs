@@ -277,7 +277,10 @@ fn run_interrupt_resume_and_report_match_the_curves() {
                 .unwrap()
         })
         .collect();
-    assert!(md.contains("## Progress before success: return under the plan"));
+    assert!(md.contains("## Progress along the plan"), "{md}");
+    assert!(
+        md.contains("## Return of the test episodes under their plans (not a progress measure)")
+    );
     assert!(
         md.contains(&format!("| plan execution | {:.3} ± ", mean(&plan_returns))),
         "{md}"

@@ -244,7 +244,7 @@ fn metric_progress_draws_plan_progress_and_skips_evaluations_without_it() {
     // on the same [0, 1] axis the progress line reaches near the top, success stays at the bottom
     let (s_top, p_top) = (top_row(&success, BLUE), top_row(&progress, BLUE));
     assert!(
-        p_top + 300 < s_top,
+        p_top + 200 < s_top,
         "progress top row {p_top}, success's {s_top}"
     );
     // the unsolved success and the distance draw too

@@ -145,8 +145,8 @@ async fn concurrent_inserters_and_one_sampler() {
     assert_eq!(st.real_transitions, clients * per * 20);
     assert_eq!(
         st.relabelled_transitions,
-        (clients * per - 1) * 4 * 20,
-        "the first episode has no past plans"
+        clients * per * 4 * 20,
+        "each episode's own plan joins the pool before it is relabelled (published), so the first one has candidates too"
     );
     assert_eq!(st.rejected, clients);
     assert_eq!(st.actor_episodes.len(), clients as usize);
