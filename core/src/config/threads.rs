@@ -21,7 +21,8 @@ impl ThreadSplit {
     /// evaluator share one more, and the learner takes what is left, at least
     /// one thread. The rate limiter ties every environment step to a gradient
     /// step, so neither side may starve the other: on 2 cores with one actor
-    /// the learner gets 1 thread (measured against 2 in the benchmarks doc).
+    /// the learner gets 1 thread (docs/benchmarks.md: the cluster at 71-75 %
+    /// of the learner alone; 2 threads in a cluster not yet measured).
     pub fn for_cluster(cores: usize, cluster: &ClusterConfig) -> Self {
         let cores = cores.max(1);
         let services = 1;
