@@ -80,7 +80,7 @@ pub fn sac_updates_per_s_with(
 /// agent; for one agent a single learner's steps per second), over `steps`
 /// timed steps after 3 warm-up steps, each on the next of 4 prepared batches
 /// per agent (building batches is not timed; in the service it overlaps the
-/// updates).
+/// updates), the losses read as often as the service reads them.
 #[allow(clippy::too_many_arguments)]
 pub fn agent_updates_per_s(
     net_arch: &[usize],
@@ -110,9 +110,13 @@ pub fn agent_updates_per_s(
     for p in pools.iter().take(3) {
         learner.update(p)?;
     }
+    // as the service's loop: the losses read back every LOSSES_EVERY steps only
     let start = Instant::now();
     for i in 0..steps {
-        learner.update(&pools[i % pools.len()])?;
+        let losses = learner.step(&pools[i % pools.len()])?;
+        if (i as u64 + 1).is_multiple_of(l2e_learner::train::LOSSES_EVERY) {
+            losses.read();
+        }
     }
     synchronize(device);
     Ok((agents.max(1) * steps) as f64 / start.elapsed().as_secs_f64())

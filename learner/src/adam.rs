@@ -4,9 +4,12 @@
 //!
 //! On the CPU the update is one fused pass over each parameter's memory (the
 //! tensor-op form below makes about seven passes and was a quarter of a step);
-//! on other devices it is the tensor-op form.
+//! on other devices it is the tensor-op form. Over parameters that live in one
+//! buffer ([`crate::flat`]) a step is one such pass (or one tensor-op form) in all.
 
 use tch::{Device, Kind, Tensor};
+
+use crate::flat;
 
 /// Whether the fused CPU pass can update `p` with `g`, `m`, `v`.
 fn fusable(tensors: [&Tensor; 4]) -> bool {
@@ -93,12 +96,23 @@ pub struct Adam {
     pub eps: f64,
     /// Steps taken.
     pub step: u64,
-    /// First moments, one per parameter.
+    /// First moments, one per parameter (views into one buffer when flat).
     pub m: Vec<Tensor>,
-    /// Second moments, one per parameter.
+    /// Second moments, one per parameter (views into one buffer when flat).
     pub v: Vec<Tensor>,
     /// Whether CPU float tensors take the fused pass (true; false forces tensor ops).
     pub fused: bool,
+    /// The parameters' and moments' buffers when the parameters live in one
+    /// ([`Adam::over_flat`]): a step is then one pass over each.
+    flat: Option<Flat>,
+}
+
+/// An optimiser's three flat buffers: parameters, first and second moments.
+#[derive(Debug)]
+struct Flat {
+    p: Tensor,
+    m: Tensor,
+    v: Tensor,
 }
 
 impl Adam {
@@ -119,6 +133,31 @@ impl Adam {
             m: zeros(),
             v: zeros(),
             fused: true,
+            flat: None,
+        }
+    }
+
+    /// Zero state for `params` that [`crate::flat::rehome`] moved into
+    /// `flat_params`: the moments are two buffers of the same layout (the
+    /// per-parameter `m` and `v` are views into them), and each step updates
+    /// the three buffers at once. The same arithmetic as [`Adam::new`],
+    /// element for element.
+    pub(crate) fn over_flat(flat_params: &Tensor, params: &[&Tensor], lr: f64) -> Self {
+        assert!(
+            flat::is_rehomed(flat_params, params),
+            "the parameters live in the buffer, in order"
+        );
+        let m = flat::zeros_like(flat_params);
+        let v = flat::zeros_like(flat_params);
+        Adam {
+            m: flat::views(&m, params),
+            v: flat::views(&v, params),
+            flat: Some(Flat {
+                p: flat_params.shallow_clone(),
+                m,
+                v,
+            }),
+            ..Adam::new(&[], lr)
         }
     }
 
@@ -131,37 +170,45 @@ impl Adam {
         assert_eq!(params.len(), self.m.len(), "parameters of the optimiser");
         let _guard = tch::no_grad_guard();
         self.step += 1;
-        let t = self.step as i32;
-        let bc1 = 1.0 - self.beta1.powi(t);
-        let bc2_sqrt = (1.0 - self.beta2.powi(t)).sqrt();
-        let neg_step = -self.lr / bc1;
         let consts = StepConsts::new(self.lr, self.beta1, self.beta2, self.eps, self.step);
-        for ((p, g), (m, v)) in params
-            .iter()
-            .zip(grads)
-            .zip(self.m.iter_mut().zip(self.v.iter_mut()))
-        {
+        if let Some(f) = &self.flat {
+            debug_assert!(flat::is_rehomed(&f.p, params));
+            let g = flat::concat(grads);
+            self.update(&f.p, &g, &f.m, &f.v, consts);
+            return;
+        }
+        for ((p, g), (m, v)) in params.iter().zip(grads).zip(self.m.iter().zip(&self.v)) {
             let g = if g.is_contiguous() {
                 g.shallow_clone()
             } else {
                 g.contiguous()
             };
-            if self.fused && fusable([p, &g, m, v]) {
-                // SAFETY: layout checked; m and v are this optimiser's own buffers, g a
-                // fresh gradient, p a parameter whose graphs backward has consumed.
-                unsafe { fused_step(p, &g, m, v, consts) };
-                continue;
-            }
-            let _ = m.lerp_(&g, 1.0 - self.beta1);
-            let _ = v.g_mul_scalar_(self.beta2);
-            let _ = v.addcmul_(&g, &(&g * (1.0 - self.beta2)));
-            let mut denom = v.sqrt();
-            let _ = denom.g_div_scalar_(bc2_sqrt);
-            let _ = denom.g_add_scalar_(self.eps);
-            let _ = denom.g_div_scalar_(neg_step);
-            let mut p = p.shallow_clone();
-            let _ = p.addcdiv_(m, &denom);
+            self.update(p, &g, m, v, consts);
         }
+    }
+
+    /// The update of one parameter tensor (or of a flat buffer of them) with its contiguous gradient.
+    fn update(&self, p: &Tensor, g: &Tensor, m: &Tensor, v: &Tensor, consts: StepConsts) {
+        if self.fused && fusable([p, g, m, v]) {
+            // SAFETY: layout checked; m and v are this optimiser's own buffers, g a
+            // fresh gradient, p a parameter whose graphs backward has consumed.
+            unsafe { fused_step(p, g, m, v, consts) };
+            return;
+        }
+        let t = self.step as i32;
+        let bc1 = 1.0 - self.beta1.powi(t);
+        let bc2_sqrt = (1.0 - self.beta2.powi(t)).sqrt();
+        let neg_step = -self.lr / bc1;
+        let (mut m, mut v) = (m.shallow_clone(), v.shallow_clone());
+        let _ = m.lerp_(g, 1.0 - self.beta1);
+        let _ = v.g_mul_scalar_(self.beta2);
+        let _ = v.addcmul_(g, &(g * (1.0 - self.beta2)));
+        let mut denom = v.sqrt();
+        let _ = denom.g_div_scalar_(bc2_sqrt);
+        let _ = denom.g_add_scalar_(self.eps);
+        let _ = denom.g_div_scalar_(neg_step);
+        let mut p = p.shallow_clone();
+        let _ = p.addcdiv_(&m, &denom);
     }
 }
 
@@ -189,5 +236,57 @@ mod tests {
             (&pa - &p0).abs().max().double_value(&[]) > 1e-2,
             "parameters moved"
         );
+    }
+
+    fn refs(v: &[Tensor]) -> Vec<&Tensor> {
+        v.iter().collect()
+    }
+
+    /// Parameters re-homed into one buffer step exactly as the same tensors
+    /// held apart, in the fused pass and in the tensor-op form, and stay the
+    /// buffer's slices.
+    #[test]
+    fn one_flat_buffer_steps_as_its_tensors_apart() {
+        tch::manual_seed(11);
+        let shapes: [&[i64]; 4] = [&[6, 5], &[6], &[2, 3, 4], &[1]];
+        for fused in [true, false] {
+            let apart: Vec<Tensor> = shapes
+                .iter()
+                .map(|s| Tensor::randn(*s, (Kind::Float, Device::Cpu)).set_requires_grad(true))
+                .collect();
+            let together: Vec<Tensor> = apart
+                .iter()
+                .map(|t| t.detach().copy().set_requires_grad(true))
+                .collect();
+            let buffer = crate::flat::rehome(&refs(&together));
+            assert!(crate::flat::is_rehomed(&buffer, &refs(&together)));
+            let mut a = Adam::new(&refs(&apart), 1e-2);
+            let mut b = Adam::over_flat(&buffer, &refs(&together), 1e-2);
+            a.fused = fused;
+            b.fused = fused;
+            for _ in 0..15 {
+                // gradients of any layout, a transposed one among them
+                let grads: Vec<Tensor> = shapes
+                    .iter()
+                    .map(|s| Tensor::randn(*s, (Kind::Float, Device::Cpu)))
+                    .collect();
+                let mut grads_b: Vec<Tensor> = grads.iter().map(Tensor::copy).collect();
+                grads_b[0] = grads[0].transpose(0, 1).contiguous().transpose(0, 1);
+                a.step(&refs(&apart), &grads);
+                b.step(&refs(&together), &grads_b);
+            }
+            for ((x, y), (ma, mb)) in apart.iter().zip(&together).zip(a.m.iter().zip(&b.m)) {
+                let diff = (x - y).abs().max().double_value(&[]);
+                assert!(diff <= 1e-7, "fused {fused}: parameters differ by {diff}");
+                let diff = (ma - mb).abs().max().double_value(&[]);
+                assert!(diff <= 1e-7, "fused {fused}: moments differ by {diff}");
+            }
+            // the parameters are still the buffer's slices, and moved
+            let joined = Tensor::flatten_dense_tensors(
+                &together.iter().map(Tensor::detach).collect::<Vec<_>>(),
+            );
+            assert_eq!((&joined - &buffer).abs().max().double_value(&[]), 0.0);
+            assert!(crate::flat::is_rehomed(&buffer, &refs(&together)));
+        }
     }
 }

@@ -6,7 +6,7 @@ use l2e_core::config::Backend;
 
 use crate::batch::HostBatch;
 use crate::native::NativeSac;
-use crate::sac::{Losses, Sac, SacSettings};
+use crate::sac::{Losses, PendingLosses, Sac, SacSettings};
 use crate::{Error, Result};
 
 /// The backend `configured` resolves to for these settings: `auto` is tch on
@@ -113,8 +113,14 @@ impl Learner {
 
     /// One gradient step of every agent, agent `g` on `batches[g]`; every agent's scalars.
     pub fn update(&mut self, batches: &[HostBatch]) -> Result<Vec<Losses>> {
+        Ok(self.step(batches)?.read())
+    }
+
+    /// [`Learner::update`] with the scalars read only when asked for
+    /// ([`StepLosses::read`]): tch leaves them on the device.
+    pub fn step(&mut self, batches: &[HostBatch]) -> Result<StepLosses> {
         match self {
-            Learner::Native(n) => n.update(batches),
+            Learner::Native(n) => Ok(StepLosses::Host(n.update(batches)?)),
             Learner::Tch(s) => {
                 let device = s.settings().device;
                 let tensors = batches
@@ -126,9 +132,9 @@ impl Learner {
                         name: "batches",
                         reason: format!("{} batches for 1 agent", t.len()),
                     })?;
-                    Ok(vec![s.update(&one)?])
+                    Ok(StepLosses::Device(s.update_pending(&one)?))
                 } else {
-                    s.update_group(&tensors)
+                    Ok(StepLosses::Device(s.update_group_pending(&tensors)?))
                 }
             }
         }
@@ -155,6 +161,25 @@ impl Learner {
         match self {
             Learner::Tch(s) => s.load_checkpoint(dir),
             Learner::Native(n) => n.load_checkpoint(dir),
+        }
+    }
+}
+
+/// One step's scalars: on the host already (native) or on the device until read (tch).
+#[derive(Debug)]
+pub enum StepLosses {
+    /// Computed on the host.
+    Host(Vec<Losses>),
+    /// Left on the device.
+    Device(PendingLosses),
+}
+
+impl StepLosses {
+    /// Every agent's scalars.
+    pub fn read(&self) -> Vec<Losses> {
+        match self {
+            StepLosses::Host(l) => l.clone(),
+            StepLosses::Device(p) => p.read(),
         }
     }
 }

@@ -14,6 +14,7 @@ pub mod backend;
 pub mod batch;
 pub mod checkpoint;
 pub mod error;
+pub(crate) mod flat;
 pub mod gsde;
 pub mod native;
 pub mod nets;
@@ -30,7 +31,7 @@ pub use backend::Learner;
 pub use batch::{Batch, BatchColumns, HostBatch};
 pub use error::{Error, Result};
 pub use native::NativeSac;
-pub use sac::{Losses, Sac, SacSettings};
+pub use sac::{Losses, PendingLosses, Sac, SacSettings};
 
 /// The compute device for a configured device: CUDA when asked for or, for
 /// `auto`, when available; otherwise CPU.

@@ -140,6 +140,58 @@ pub struct Losses {
     pub q_mean: f64,
 }
 
+/// The scalars of one gradient step still on the device, read back to the
+/// host only by [`PendingLosses::read`] (on a GPU every read waits for the
+/// device, so a step that is not logged reads none).
+#[derive(Debug)]
+pub struct PendingLosses {
+    critic: Tensor,
+    actor: Tensor,
+    ent_coef: Tensor,
+    ent_coef_loss: Option<Tensor>,
+    log_prob: Tensor,
+    q1: Tensor,
+    agents: usize,
+}
+
+impl PendingLosses {
+    /// Every agent's [`Losses`] (one for a single learner).
+    pub fn read(&self) -> Vec<Losses> {
+        let group = self.agents > 1;
+        let mean = |t: &Tensor| {
+            if group {
+                let dims: Vec<i64> = (1..t.dim() as i64).collect();
+                t.mean_dim(dims.as_slice(), false, Kind::Float)
+            } else {
+                t.mean(Kind::Float)
+            }
+        };
+        let host = |t: &Tensor| -> Vec<f64> {
+            let flat = t
+                .to_kind(Kind::Double)
+                .to_device(tch::Device::Cpu)
+                .reshape([-1]);
+            Vec::<f64>::try_from(&flat).expect("a 1-D float64 CPU tensor converts")
+        };
+        let critic = host(&self.critic);
+        let actor = host(&self.actor);
+        let ent_coef = host(&self.ent_coef);
+        let ent_coef_loss = self.ent_coef_loss.as_ref().map(&host);
+        let entropy = host(&mean(&self.log_prob).neg());
+        let q_mean = host(&mean(&self.q1));
+        (0..self.agents)
+            .map(|g| Losses {
+                critic: critic[g],
+                actor: actor[g],
+                ent_coef: ent_coef[g],
+                ent_coef_loss: ent_coef_loss.as_ref().map_or(0.0, |l| l[g]),
+                entropy: entropy[g],
+                q_mean: q_mean[g],
+            })
+            .collect()
+    }
+}
+
 /// The learner's networks, optimisers, coefficient, counters and noise stream.
 #[derive(Debug)]
 pub struct Sac {
@@ -147,6 +199,10 @@ pub struct Sac {
     pub(crate) actor: Actor,
     pub(crate) critic: TwinCritic,
     pub(crate) critic_target: TwinCritic,
+    /// The buffer every critic parameter lives in ([`crate::flat`]).
+    critic_flat: Tensor,
+    /// The buffer every target-critic parameter lives in, laid out as `critic_flat`.
+    target_flat: Tensor,
     pub(crate) log_alpha: Tensor,
     pub(crate) actor_opt: Adam,
     pub(crate) critic_opt: Adam,
@@ -209,8 +265,12 @@ impl Sac {
     ) -> Sac {
         let critic_target = critic.detached_copy();
         let lr = settings.learning_rate;
-        let actor_opt = Adam::new(&tensors(&actor.params()), lr);
-        let critic_opt = Adam::new(&tensors(&critic.params()), lr);
+        // each network's parameters in one buffer: Adam and Polyak a pass or two over it
+        let actor_flat = crate::flat::rehome(&tensors(&actor.params()));
+        let critic_flat = crate::flat::rehome(&tensors(&critic.params()));
+        let target_flat = crate::flat::rehome(&tensors(&critic_target.params()));
+        let actor_opt = Adam::over_flat(&actor_flat, &tensors(&actor.params()), lr);
+        let critic_opt = Adam::over_flat(&critic_flat, &tensors(&critic.params()), lr);
         let alpha_opt = Adam::new(&[&log_alpha], lr);
         let agents = rngs.len();
         let mut rngs = rngs.into_iter();
@@ -220,6 +280,8 @@ impl Sac {
             actor,
             critic,
             critic_target,
+            critic_flat,
+            target_flat,
             log_alpha,
             actor_opt,
             critic_opt,
@@ -309,39 +371,45 @@ impl Sac {
     }
 
     /// The noise of one step: `(eps_pi, eps_next)`. A group draws each agent's
-    /// pair from that agent's stream in the order a single learner draws it.
+    /// pair from that agent's stream in the order a single learner draws it,
+    /// and moves each of the two to the device as one tensor.
     fn step_noise(&mut self, rows: i64) -> (Tensor, Tensor) {
         let a = self.settings.action_dim as i64;
         let sde_shape = match &self.actor.log_std {
             LogStd::Sde(t) => Some(t.size()[t.dim() - 2..].to_vec()),
             LogStd::Head(_) => None,
         };
-        let device = self.settings.device;
-        let draw = |rng: &mut NoiseRng| {
-            let tensor = |rng: &mut NoiseRng, shape: &[i64]| {
-                let n = shape.iter().product::<i64>() as usize;
-                Tensor::from_slice(&rng.normals(n))
-                    .view(shape)
-                    .to_device(device)
-            };
-            match &sde_shape {
-                // one exploration matrix for the step (SB3 `reset_noise`)
-                Some(shape) => {
-                    let m = tensor(rng, shape);
-                    (m.shallow_clone(), m)
-                }
-                None => (tensor(rng, &[rows, a]), tensor(rng, &[rows, a])),
+        // one exploration matrix for the step (SB3 `reset_noise`), or a row each
+        let shape = sde_shape.clone().unwrap_or(vec![rows, a]);
+        let n = shape.iter().product::<i64>() as usize;
+        let draw = |rng: &mut NoiseRng, pi: &mut Vec<f32>, next: &mut Vec<f32>| {
+            pi.extend(rng.normals(n));
+            if sde_shape.is_none() {
+                next.extend(rng.normals(n));
             }
         };
-        if !self.is_group() {
-            return draw(&mut self.rng);
-        }
-        let mut pairs = vec![draw(&mut self.rng)];
+        let (mut pi, mut next) = (Vec::new(), Vec::new());
+        draw(&mut self.rng, &mut pi, &mut next);
         for rng in &mut self.group_rngs {
-            pairs.push(draw(rng));
+            draw(rng, &mut pi, &mut next);
         }
-        let (pi, next): (Vec<Tensor>, Vec<Tensor>) = pairs.into_iter().unzip();
-        (Tensor::stack(&pi, 0), Tensor::stack(&next, 0))
+        let mut full = shape;
+        if self.is_group() {
+            full.insert(0, self.agents as i64);
+        }
+        let device = self.settings.device;
+        let tensor = |v: &[f32]| {
+            Tensor::from_slice(v)
+                .view(full.as_slice())
+                .to_device(device)
+        };
+        let eps_pi = tensor(&pi);
+        let eps_next = if sde_shape.is_some() {
+            eps_pi.shallow_clone()
+        } else {
+            tensor(&next)
+        };
+        (eps_pi, eps_next)
     }
 
     /// The mean of `t` per agent: a scalar for a single learner, `[G]` for a group.
@@ -416,6 +484,12 @@ impl Sac {
 
     /// One gradient step on `batch`.
     pub fn update(&mut self, batch: &Batch) -> Result<Losses> {
+        Ok(self.update_pending(batch)?.read()[0])
+    }
+
+    /// One gradient step on `batch`, its scalars not read back from the device
+    /// ([`PendingLosses::read`] reads them, on the steps that log them).
+    pub fn update_pending(&mut self, batch: &Batch) -> Result<PendingLosses> {
         if self.is_group() {
             return Err(Error::Invalid {
                 name: "run.agents",
@@ -427,13 +501,17 @@ impl Sac {
         }
         self.check_shape(batch)?;
         let (eps_pi, eps_next) = self.step_noise(batch.len() as i64);
-        let losses = self.step(batch, &eps_pi, &eps_next);
-        Ok(losses[0])
+        Ok(self.step(batch, &eps_pi, &eps_next))
     }
 
     /// One gradient step of every agent of a group, agent `g` on `batches[g]`
     /// (all of one size): the same step each would take alone.
     pub fn update_group(&mut self, batches: &[Batch]) -> Result<Vec<Losses>> {
+        Ok(self.update_group_pending(batches)?.read())
+    }
+
+    /// [`Sac::update_group`] with its scalars left on the device.
+    pub fn update_group_pending(&mut self, batches: &[Batch]) -> Result<PendingLosses> {
         if !self.is_group() || batches.len() != self.agents {
             return Err(Error::Invalid {
                 name: "batches",
@@ -472,8 +550,8 @@ impl Sac {
     }
 
     /// The gradient step (see the module docs) with the step's noise given;
-    /// one [`Losses`] per agent.
-    fn step(&mut self, batch: &Batch, eps_pi: &Tensor, eps_next: &Tensor) -> Vec<Losses> {
+    /// its scalars left on the device.
+    fn step(&mut self, batch: &Batch, eps_pi: &Tensor, eps_next: &Tensor) -> PendingLosses {
         self.recorded.clear();
         let pi = self.sample(&batch.obs, eps_pi);
 
@@ -548,40 +626,21 @@ impl Sac {
         self.polyak();
         self.steps += 1;
 
-        let entropy = self.per_agent_mean(&pi.log_prob.detach()).neg();
-        let q_mean = self.per_agent_mean(&q1.detach());
-        let ent_coef = ent_coef.reshape([-1]);
-        let at = |t: &Tensor, g: i64| {
-            if t.dim() == 0 {
-                t.double_value(&[])
-            } else {
-                t.double_value(&[g])
-            }
-        };
-        (0..self.agents as i64)
-            .map(|g| Losses {
-                critic: at(&critic_loss, g),
-                actor: at(&actor_loss, g),
-                ent_coef: ent_coef.double_value(&[g]),
-                ent_coef_loss: ent_coef_loss.as_ref().map_or(0.0, |l| at(l, g)),
-                entropy: at(&entropy, g),
-                q_mean: at(&q_mean, g),
-            })
-            .collect()
+        PendingLosses {
+            critic: critic_loss.detach(),
+            actor: actor_loss.detach(),
+            ent_coef,
+            ent_coef_loss: ent_coef_loss.map(|l| l.detach()),
+            log_prob: pi.log_prob.detach(),
+            q1: q1.detach(),
+            agents: self.agents,
+        }
     }
 
-    /// `theta' <- (1 - tau) theta' + tau theta` for every critic parameter.
+    /// `theta' <- (1 - tau) theta' + tau theta` for every critic parameter, in one pass over their buffers.
     pub fn polyak(&mut self) {
         let _guard = tch::no_grad_guard();
-        let tau = self.settings.tau;
-        for ((_, target), (_, online)) in self
-            .critic_target
-            .params()
-            .into_iter()
-            .zip(self.critic.params())
-        {
-            let _ = target.shallow_clone().lerp_(online, tau);
-        }
+        let _ = self.target_flat.lerp_(&self.critic_flat, self.settings.tau);
     }
 
     /// Deterministic actions `tanh(mean)` for a batch of inputs `[B, input_dim]`.

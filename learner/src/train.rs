@@ -13,6 +13,10 @@ use tracing::{error, info, warn};
 use crate::backend::Learner;
 use crate::batch::{BatchColumns, HostBatch};
 use crate::sac::Losses;
+
+/// Steps between reads of the losses into Status (and the first step of a
+/// process): a read waits for the device, so the steps between read none.
+pub const LOSSES_EVERY: u64 = 100;
 use crate::{Error, Result};
 
 /// What the compute thread does besides gradient steps.
@@ -292,6 +296,7 @@ pub fn train_loop(
         publish(&sac, &mut publisher, &shared)?;
     }
     shared.ready.send_replace(true);
+    let first_step = sac.steps();
     let mut published_at = sac.steps();
     let mut checkpointed_at = sac.steps();
     let reached = |steps: u64| settings.max_steps.is_some_and(|m| steps >= m);
@@ -299,9 +304,11 @@ pub fn train_loop(
         let Some(batches) = next_batches(&sac, &mut rx, &shared)? else {
             break;
         };
-        let losses = sac.update(&batches)?;
+        let pending = sac.step(&batches)?;
         let steps = sac.steps();
-        record_step(&sac, &losses, &shared);
+        // the scalars leave the device only on the steps that report them
+        let losses = (steps % LOSSES_EVERY == 0 || steps == first_step + 1).then(|| pending.read());
+        record_step(&sac, losses.as_deref(), &shared);
         if steps - published_at >= settings.publish_every.get() {
             publish(&sac, &mut publisher, &shared)?;
             published_at = steps;
@@ -310,7 +317,7 @@ pub fn train_loop(
             checkpoint(&sac, &settings, &shared)?;
             checkpointed_at = steps;
         }
-        if steps.is_multiple_of(1000) {
+        if let Some(losses) = losses.as_ref().filter(|_| steps.is_multiple_of(1000)) {
             info!(
                 step = steps,
                 critic_loss = losses[0].critic,
@@ -345,11 +352,16 @@ fn check_agents(
     })
 }
 
-/// The step's count, losses and entropy coefficients into the shared stats (what Status reports).
-fn record_step(sac: &Learner, losses: &[Losses], shared: &Shared) {
+/// The step's count, and on the steps that read them its losses and entropy
+/// coefficients, into the shared stats (what Status reports).
+fn record_step(sac: &Learner, losses: Option<&[Losses]>, shared: &Shared) {
     let steps = sac.steps();
     let mut s = shared.stats.lock().expect("stats lock");
     s.steps = steps;
+    s.rate.record(steps);
+    let Some(losses) = losses else {
+        return;
+    };
     s.losses = Some(losses[0]);
     s.ent_coef = sac.ent_coef();
     if losses.len() > 1 {
@@ -360,7 +372,6 @@ fn record_step(sac: &Learner, losses: &[Losses], shared: &Shared) {
             .map(|(l, ent_coef)| Losses { ent_coef, ..*l })
             .collect();
     }
-    s.rate.record(steps);
 }
 
 /// The last publication (when there are unpublished steps) and the last checkpoint.

@@ -400,9 +400,10 @@ mod tests {
 
     /// FNV-1a 64: a checksum both processes compute the same way.
     fn checksum(data: &[u8]) -> u64 {
-        data.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-        })
+        use std::hash::Hasher;
+        let mut h = fnv::FnvHasher::default();
+        h.write(data);
+        h.finish()
     }
 
     fn payload(version: u64, len: usize) -> Vec<u8> {

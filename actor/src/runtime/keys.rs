@@ -1,21 +1,19 @@
 //! Stable keys of an actor: its shard (FNV-1a 64 of the id modulo K) and every random stream it draws (from `run.seed` and the id).
 //!
 //! The shard hash must agree across processes, builds and platforms, so it is
-//! spelled out here rather than taken from `std::hash` (whose `DefaultHasher`
-//! may change between releases): FNV-1a, 64 bits, offset basis
-//! `0xcbf29ce484222325`, prime `0x100000001b3`, over the id's UTF-8 bytes.
+//! not `std::hash`'s `DefaultHasher` (which may change between releases) but
+//! FNV-1a, 64 bits (the `fnv` crate's: offset basis `0xcbf29ce484222325`,
+//! prime `0x100000001b3`), over the id's UTF-8 bytes.
 //! An actor's episodes all go to shard `fnv1a64(id) % K`.
 
 use crate::env::seed::splitmix64;
 
 /// FNV-1a, 64 bits, over `bytes`.
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    use std::hash::Hasher;
+    let mut h = fnv::FnvHasher::default();
+    h.write(bytes);
+    h.finish()
 }
 
 /// The shard (0 to `shards - 1`) that stores every episode of `actor_id`.

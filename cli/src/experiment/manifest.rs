@@ -81,6 +81,10 @@ pub struct Arm {
     /// Train arms with `plan.encoding = "vae"`: the VAE to train first.
     #[serde(default)]
     pub vae: Option<VaeTraining>,
+    /// Train arms: agents per run of this arm instead of its scale's
+    /// `agents_per_run` (the same arm in agent groups and alone, side by side).
+    #[serde(default)]
+    pub agents_per_run: Option<usize>,
 }
 
 fn one() -> usize {
@@ -156,6 +160,20 @@ impl Scale {
         } else {
             1
         };
+        self.groups_of(g, seeds)
+    }
+
+    /// The runs of `arm` over `seeds` seeds: [`Scale::seed_groups`], with the
+    /// arm's own `agents_per_run` where it has one.
+    pub fn arm_seed_groups(&self, arm: &Arm, seeds: usize) -> Vec<(u64, usize)> {
+        match arm.agents_per_run {
+            Some(g) if arm.kind == ArmKind::Train => self.groups_of(g.max(1), seeds),
+            _ => self.seed_groups(arm.kind, seeds),
+        }
+    }
+
+    /// `seeds` consecutive seeds from `first_seed` in runs of `g` (the last takes what is left).
+    fn groups_of(&self, g: usize, seeds: usize) -> Vec<(u64, usize)> {
         (0..seeds)
             .step_by(g)
             .map(|s| (self.first_seed + s as u64, g.min(seeds - s)))
@@ -346,6 +364,26 @@ impl Manifest {
                 "only train arms use a VAE",
             ));
         }
+        if let Some(g) = a.agents_per_run {
+            if a.kind != ArmKind::Train {
+                return Err(invalid(
+                    format!("arm[{i}].agents_per_run"),
+                    "only train arms run agent groups",
+                ));
+            }
+            if !(1..=l2e_core::config::MAX_AGENTS).contains(&g) {
+                return Err(invalid(
+                    format!("arm[{i}].agents_per_run"),
+                    format!("must be in 1..={}", l2e_core::config::MAX_AGENTS),
+                ));
+            }
+            if let Some((name, s)) = self.scale.iter().find(|(_, s)| !s.seeds.is_multiple_of(g)) {
+                return Err(invalid(
+                    format!("arm[{i}].agents_per_run"),
+                    format!("scale.{name}.seeds ({}) is not a multiple of it", s.seeds),
+                ));
+            }
+        }
         if a.vae.is_some_and(|v| v.plans < 2 || v.epochs == 0) {
             return Err(invalid(
                 format!("arm[{i}].vae"),
@@ -500,6 +538,16 @@ impl Manifest {
                 ),
             ));
         }
+        if let Some((i, g)) = self.arms.iter().enumerate().find_map(|(i, a)| {
+            a.agents_per_run
+                .filter(|&g| !seeds.is_multiple_of(g))
+                .map(|g| (i, g))
+        }) {
+            return Err(invalid(
+                "--seeds",
+                format!("{seeds} is not a multiple of arm[{i}].agents_per_run ({g})"),
+            ));
+        }
         let mut out = Vec::new();
         // seed-major: an experiment stopped half-way has every arm at the same seeds
         for s in 0..seeds as u64 {
@@ -508,7 +556,7 @@ impl Manifest {
                 if !scale.runs_arm(&arm.key) {
                     continue;
                 }
-                let groups = scale.seed_groups(arm.kind, seeds);
+                let groups = scale.arm_seed_groups(arm, seeds);
                 let Some(&(_, agents)) = groups.iter().find(|g| g.0 == seed) else {
                     continue;
                 };
@@ -637,6 +685,54 @@ reason = "fits"
         let paper = m.runs("paper", Some(1), Path::new(REPO), "x").unwrap();
         assert_eq!(paper.len(), 2);
         assert_ne!(paper[0].config.sac().net_arch, vec![32, 32]);
+    }
+
+    #[test]
+    fn an_arms_own_agents_per_run_runs_it_in_groups_beside_the_same_arm_alone() {
+        // the "her" arm in groups of 2, the "l2e" arm alone (its scale's 1)
+        let text = tiny().replacen("seeds = 2\n", "seeds = 4\n", 1).replacen(
+            "set = { \"replay.strategy\"",
+            "agents_per_run = 2\nset = { \"replay.strategy\"",
+            1,
+        );
+        let m = Manifest::parse(&text).unwrap();
+        let runs = m.runs("cpu", None, Path::new(REPO), "x").unwrap();
+        let got: Vec<(usize, u64, usize, usize)> = runs
+            .iter()
+            .map(|r| (r.arm, r.seed, r.agents, r.config.run().agents))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (0, 0, 1, 1),
+                (1, 0, 2, 2),
+                (0, 1, 1, 1),
+                (0, 2, 1, 1),
+                (1, 2, 2, 2),
+                (0, 3, 1, 1),
+            ]
+        );
+        let e = m.runs("cpu", Some(3), Path::new(REPO), "x").unwrap_err();
+        assert_eq!(e.field, "--seeds");
+        assert!(e.message.contains("arm[1].agents_per_run"), "{e}");
+        // scale seeds not a multiple of it (cpu has 2 seeds, paper 10), a
+        // baseline arm, out of range
+        for (bad, seeds) in [
+            ("agents_per_run = 3\n", "seeds = 2\n"),
+            ("agents_per_run = 0\n", "seeds = 2\n"),
+        ] {
+            let t = tiny().replacen("seeds = 2\n", seeds, 1).replacen(
+                "set = { \"replay.strategy\"",
+                &format!("{bad}set = {{ \"replay.strategy\""),
+                1,
+            );
+            let e = Manifest::parse(&t).unwrap_err();
+            assert_eq!(e.field, "arm[1].agents_per_run", "{bad}: {e}");
+        }
+        let t = tiny()
+            + "[[arm]]\nkey = \"plan\"\nlabel = \"plan\"\nkind = \"plan\"\nagents_per_run = 2\nconfig = \"deploy/configs/maze-smoke.toml\"\n";
+        let e = Manifest::parse(&t).unwrap_err();
+        assert_eq!(e.field, "arm[2].agents_per_run", "{e}");
     }
 
     #[test]

@@ -346,7 +346,7 @@ pub fn summarise(dir: &Path) -> Result<Summary> {
     let mut arms = Vec::new();
     for a in m.arms.iter().filter(|a| scale.runs_arm(&a.key)) {
         let mut results = Vec::new();
-        for group in scale.seed_groups(a.kind, rec.seeds) {
+        for group in scale.arm_seed_groups(a, rec.seeds) {
             let dir = layout.run_dir(&a.key, group.0);
             results.extend(run_results(a.kind, &dir, group, &a.key, &scale)?);
         }

@@ -431,12 +431,10 @@ fn override_error(key: &str, value: &str, e: Error) -> Error {
     }
 }
 
-/// FNV-1a, 64 bits.
+/// FNV-1a, 64 bits (the `fnv` crate's).
 fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    use std::hash::Hasher;
+    let mut h = fnv::FnvHasher::default();
+    h.write(bytes);
+    h.finish()
 }

@@ -93,18 +93,15 @@ pub struct Shard {
     recovery: Recovery,
 }
 
-/// FNV-1a 64 of the parts, for per-episode relabelling seeds.
+/// FNV-1a 64 (the `fnv` crate's) of the parts, each followed by a 0xff byte, for per-episode relabelling seeds.
 fn mix(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    use std::hash::Hasher;
+    let mut h = fnv::FnvHasher::default();
     for p in parts {
-        for &b in *p {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        h ^= 0xff;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        h.write(p);
+        h.write_u8(0xff);
     }
-    h
+    h.finish()
 }
 
 impl Shard {

@@ -24,12 +24,11 @@ pub struct Backoff {
 /// A jitter seed for the client `identity` (an actor id, `learner-shard-3`)
 /// of a run seeded `run_seed`: FNV-1a over both.
 pub fn seed_of(run_seed: u64, identity: &str) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in run_seed.to_le_bytes().iter().chain(identity.as_bytes()) {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    use std::hash::Hasher;
+    let mut h = fnv::FnvHasher::default();
+    h.write(&run_seed.to_le_bytes());
+    h.write(identity.as_bytes());
+    h.finish()
 }
 
 impl Backoff {

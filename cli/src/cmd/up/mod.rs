@@ -205,10 +205,12 @@ fn supervise(
     mut sig_rx: tokio::sync::oneshot::Receiver<()>,
 ) -> Result<Outcome> {
     // every agent of a group runs to the limit: the shards count all of them
-    let max = run.run().max_env_steps.map(|m| m * run.run().agents as u64);
+    let per_agent = run.run().max_env_steps;
+    let max = per_agent.map(|m| m * run.run().agents as u64);
     let addrs = Addrs {
         shards: cluster.shards.iter().map(|s| s.addr.clone()).collect(),
         learner: cluster.learner.addr.clone(),
+        agents: run.run().agents,
     };
     let tty = std::io::stderr().is_terminal();
     let mut meter = Meter::new(max);
@@ -242,8 +244,8 @@ fn supervise(
             eprintln!("{line}");
             last_line = now;
         }
-        if let Some(m) = max
-            && outcome.progress.env_steps >= m
+        if let Some(m) = per_agent
+            && outcome.progress.reached(m)
         {
             outcome.reached = true;
             end_line(tty);

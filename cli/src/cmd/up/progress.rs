@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Default, Clone)]
 pub(super) struct Progress {
     pub(super) env_steps: u64,
+    /// Each agent's environment steps over every shard (a group only).
+    pub(super) agent_env_steps: Vec<u64>,
     pub(super) updates: u64,
     updates_per_s: f64,
     success: Option<(u64, f64)>,
@@ -17,21 +19,43 @@ pub(super) struct Progress {
 pub(super) struct Addrs {
     pub(super) shards: Vec<String>,
     pub(super) learner: String,
+    /// The run's agents (`run.agents`).
+    pub(super) agents: usize,
 }
 
 /// Asks every shard and the learner for their Status and reads the curve's last row.
 pub(super) async fn poll(addrs: &Addrs, curve: &Path) -> Progress {
     let timeout = Duration::from_secs(2);
-    let mut p = Progress::default();
+    let mut p = Progress {
+        agent_env_steps: vec![0; if addrs.agents > 1 { addrs.agents } else { 0 }],
+        ..Progress::default()
+    };
     for a in &addrs.shards {
         let row = crate::cmd::status::query(a, timeout).await;
         p.env_steps += row["env_steps"].as_u64().unwrap_or(0);
+        for (g, n) in p.agent_env_steps.iter_mut().enumerate() {
+            *n += row[l2e_proto::agent_env_steps_counter(g as u32)]
+                .as_u64()
+                .unwrap_or(0);
+        }
     }
     let row = crate::cmd::status::query(&addrs.learner, timeout).await;
     p.updates = row["gradient_steps"].as_u64().unwrap_or(0);
     p.updates_per_s = row["updates_per_second"].as_f64().unwrap_or(0.0);
     p.success = last_curve_row(curve);
     p
+}
+
+impl Progress {
+    /// Whether every agent has made `per_agent` environment steps (a single
+    /// agent: the shards' total), so that each evaluator's last evaluation
+    /// at the limit comes.
+    pub(super) fn reached(&self, per_agent: u64) -> bool {
+        match self.agent_env_steps.iter().min() {
+            Some(&fewest) => fewest >= per_agent,
+            None => self.env_steps >= per_agent,
+        }
+    }
 }
 
 /// (env steps, success rate) of the last complete row of a learning curve;
@@ -105,5 +129,30 @@ impl Meter {
             fmt_eta(self.started.elapsed().as_secs_f64()),
             eta.map(fmt_eta).unwrap_or_else(|| "-".into()),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Progress;
+
+    #[test]
+    fn a_group_reaches_its_limit_only_when_its_slowest_agent_does() {
+        let group = Progress {
+            env_steps: 9000,
+            agent_env_steps: vec![3200, 2950, 2850],
+            ..Progress::default()
+        };
+        assert!(!group.reached(3000), "the total is no agent's count");
+        let done = Progress {
+            agent_env_steps: vec![3200, 3050, 3000],
+            ..group
+        };
+        assert!(done.reached(3000));
+        let one = Progress {
+            env_steps: 3000,
+            ..Progress::default()
+        };
+        assert!(one.reached(3000) && !one.reached(3001));
     }
 }
