@@ -1,4 +1,4 @@
-//! The one matrix product of the native backend: row-major f32 views over `matrixmultiply`'s sgemm (runtime-dispatched AVX2/FMA, AVX-512 or portable kernels).
+//! The one matrix product of the native backend: row-major f32 views over the `gemm` crate's kernels (runtime-dispatched AVX2/FMA or portable; `l2e-bench-learner`'s `gemm_shapes` example chose it over `matrixmultiply` at a SAC update's shapes).
 
 /// A row-major matrix view: `rows x cols` at row stride `ld` (transposable by swapping strides).
 #[derive(Clone, Copy)]
@@ -56,22 +56,28 @@ pub(crate) fn gemm(alpha: f32, a: View<'_>, b: View<'_>, beta: f32, c: &mut [f32
     // SAFETY: the views' constructors checked that every addressed element lies
     // inside its slice, and `c` holds exactly m * n values at strides (n, 1); the
     // output does not alias the inputs (a `&mut` cannot alias `&` slices).
+    // The crate computes dst = alpha_g dst + beta_g lhs rhs, reading dst only when asked.
     unsafe {
-        matrixmultiply::sgemm(
+        gemm::gemm(
             m,
-            k,
             n,
-            alpha,
-            a.data.as_ptr(),
-            a.rs,
-            a.cs,
-            b.data.as_ptr(),
-            b.rs,
-            b.cs,
-            beta,
+            k,
             c.as_mut_ptr(),
-            n as isize,
             1,
+            n as isize,
+            beta != 0.0,
+            a.data.as_ptr(),
+            a.cs,
+            a.rs,
+            b.data.as_ptr(),
+            b.cs,
+            b.rs,
+            beta,
+            alpha,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
         );
     }
 }
@@ -118,7 +124,10 @@ mod tests {
             0.0,
             &mut c2,
         );
-        assert_eq!(c, c2);
+        // the same product to float32 rounding (the kernels' order of sums may differ by layout)
+        for (x, y) in c.iter().zip(&c2) {
+            assert!((x - y).abs() <= 1e-6 * (1.0 + x.abs()), "{x} vs {y}");
+        }
         // A as the first k of 9 columns, accumulating with beta = 1
         let wide: Vec<f32> = (0..m * 9)
             .map(|i| {

@@ -1,4 +1,4 @@
-//! The native CPU backend: SAC for one agent or a group, as arithmetic over flat parameter buffers (matrix products by `matrixmultiply`, fused elementwise loops, gradients by hand) on a thread pool of its own; this crate's own because libtorch's per-call cost dominates small networks' updates.
+//! The native CPU backend: SAC for one agent or a group, as arithmetic over flat parameter buffers (matrix products by the `gemm` crate, fused elementwise loops, gradients by hand) on a thread pool of its own; this crate's own because libtorch's per-call cost dominates small networks' updates.
 //!
 //! It starts from the tch backend's initialisation (the same seed gives the
 //! same networks), draws the same noise from the same streams, takes the same
