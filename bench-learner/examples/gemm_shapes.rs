@@ -110,7 +110,9 @@ fn main() {
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(1.0);
-    println!("| networks | product | m x k x n | matrixmultiply GFLOP/s | gemm GFLOP/s | gemm / matrixmultiply |");
+    println!(
+        "| networks | product | m x k x n | matrixmultiply GFLOP/s | gemm GFLOP/s | gemm / matrixmultiply |"
+    );
     println!("| --- | --- | --- | --- | --- | --- |");
     for h in [64, 256] {
         for (name, s) in update_shapes(h) {
@@ -121,7 +123,11 @@ fn main() {
             let mm = rate(s, reps, || with_matrixmultiply(s, &a, &b, &mut c1));
             let gm = rate(s, reps, || with_gemm(s, &a, &b, &mut c2));
             let scale_of = c1.iter().map(|x| x.abs()).fold(1.0f32, f32::max);
-            let diff = c1.iter().zip(&c2).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            let diff = c1
+                .iter()
+                .zip(&c2)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
             assert!(
                 diff <= 1e-5 * scale_of * s.k as f32,
                 "{name}: the crates differ by {diff}"

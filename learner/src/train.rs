@@ -307,7 +307,8 @@ pub fn train_loop(
         let pending = sac.step(&batches)?;
         let steps = sac.steps();
         // the scalars leave the device only on the steps that report them
-        let losses = (steps % LOSSES_EVERY == 0 || steps == first_step + 1).then(|| pending.read());
+        let losses =
+            (steps.is_multiple_of(LOSSES_EVERY) || steps == first_step + 1).then(|| pending.read());
         record_step(&sac, losses.as_deref(), &shared);
         if steps - published_at >= settings.publish_every.get() {
             publish(&sac, &mut publisher, &shared)?;
