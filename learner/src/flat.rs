@@ -12,12 +12,8 @@ pub(crate) fn rehome(params: &[&Tensor]) -> Tensor {
     let _guard = tch::no_grad_guard();
     let parts: Vec<Tensor> = params.iter().map(|p| p.detach()).collect();
     let flat = Tensor::flatten_dense_tensors(&parts);
-    let mut offset = 0;
-    for p in params {
-        let n = p.numel() as i64;
-        let view = flat.narrow(0, offset, n).view(p.size().as_slice());
+    for (p, view) in params.iter().zip(views(&flat, params)) {
         p.shallow_clone().set_data(&view);
-        offset += n;
     }
     flat
 }

@@ -157,15 +157,7 @@ pub struct PendingLosses {
 impl PendingLosses {
     /// Every agent's [`Losses`] (one for a single learner).
     pub fn read(&self) -> Vec<Losses> {
-        let group = self.agents > 1;
-        let mean = |t: &Tensor| {
-            if group {
-                let dims: Vec<i64> = (1..t.dim() as i64).collect();
-                t.mean_dim(dims.as_slice(), false, Kind::Float)
-            } else {
-                t.mean(Kind::Float)
-            }
-        };
+        let mean = |t: &Tensor| per_agent_mean(t, self.agents > 1);
         let host = |t: &Tensor| -> Vec<f64> {
             let flat = t
                 .to_kind(Kind::Double)
@@ -414,12 +406,7 @@ impl Sac {
 
     /// The mean of `t` per agent: a scalar for a single learner, `[G]` for a group.
     fn per_agent_mean(&self, t: &Tensor) -> Tensor {
-        if self.is_group() {
-            let dims: Vec<i64> = (1..t.dim() as i64).collect();
-            t.mean_dim(dims.as_slice(), false, Kind::Float)
-        } else {
-            t.mean(Kind::Float)
-        }
+        per_agent_mean(t, self.is_group())
     }
 
     /// The loss to differentiate: the sum of the agents' own losses (each
@@ -646,6 +633,16 @@ impl Sac {
     /// Deterministic actions `tanh(mean)` for a batch of inputs `[B, input_dim]`.
     pub fn act_deterministic(&self, obs: &Tensor) -> Tensor {
         tch::no_grad(|| self.actor.forward(obs).mean.tanh())
+    }
+}
+
+/// The mean of `t` per agent: a scalar for a single learner, `[G]` for a group (`group`).
+fn per_agent_mean(t: &Tensor, group: bool) -> Tensor {
+    if group {
+        let dims: Vec<i64> = (1..t.dim() as i64).collect();
+        t.mean_dim(dims.as_slice(), false, Kind::Float)
+    } else {
+        t.mean(Kind::Float)
     }
 }
 
